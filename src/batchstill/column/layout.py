@@ -1,0 +1,81 @@
+"""Named layout of the state vector, the input vector and the packed parameter vector.
+
+State (``n_stages = n_trays + 2``, stage 0 still, 1..n_trays trays, n_trays + 1 drum)::
+
+    y[0 : ns]        m_k   stage liquid holdups                [mol]
+    y[ns : 2 ns]     M_k   stage ethanol (light) holdups        [mol]
+    y[2 ns]          receiver holdup                            [mol]
+    y[2 ns + 1]      receiver ethanol                           [mol]
+
+Holdups and component holdups (not mole fractions) are the states so that the integrator keeps
+total and component moles exactly (linear invariants of the right-hand side).
+
+Inputs ``u`` (piecewise constant between samples)::
+
+    u[U_QR]    heat input to the still          [kJ/min]
+    u[U_P]     column pressure                  [Pa]
+    u[U_EFF]   Murphree efficiency of the trays [-]
+    u[U_R]     reflux flow demanded             [mol/min]   (production)
+    u[U_D]     distillate flow demanded         [mol/min]   (production)
+    u[U_MODE]  0 total reflux (R = V_NT, D = 0), 1 production
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..thermo.mixture import N_MIX_PARAMS
+from .config import Column
+
+U_QR, U_P, U_EFF, U_R, U_D, U_MODE = range(6)
+N_INPUTS = 6
+MODE_TOTAL_REFLUX = 0.0
+MODE_PRODUCTION = 1.0
+
+# Column parameters after the mixture's in the packed vector.
+P_NT = N_MIX_PARAMS + 0  # number of trays
+P_AREA = N_MIX_PARAMS + 1  # active area [m2]
+P_LW = N_MIX_PARAMS + 2  # weir length [m]
+P_HW = N_MIX_PARAMS + 3  # weir height [m]
+P_CW = N_MIX_PARAMS + 4  # Francis coefficient [m^0.5/s]
+P_MDMIN = N_MIX_PARAMS + 5  # drum minimum holdup [mol]
+P_MDBAND = N_MIX_PARAMS + 6  # drum limit band [mol]
+P_TRAYDRY = N_MIX_PARAMS + 7  # tray dry-out holdup [mol]
+P_STILLDRY = N_MIX_PARAMS + 8  # still dry holdup [mol]
+N_PARAMS = N_MIX_PARAMS + 9
+
+# Internal variables returned by the kernel (rows of the `internals` array, per stage).
+I_X, I_T, I_YSTAR, I_Y, I_L, I_V, I_H, I_HV = range(8)
+N_INTERNAL_ROWS = 8
+# Scalars (in the last row's first entries: see kernel.internals)
+S_R, S_D, S_KB, S_DRUM_LIMIT = range(4)
+
+
+def pack_parameters(column: Column) -> np.ndarray:
+    """Mixture and column constants in one float vector for the kernels."""
+    p = np.zeros(N_PARAMS)
+    p[:N_MIX_PARAMS] = column.mixture.packed()
+    p[P_NT] = column.n_trays
+    p[P_AREA] = column.trays.active_area
+    p[P_LW] = column.trays.weir_length
+    p[P_HW] = column.trays.weir_height
+    p[P_CW] = column.trays.weir_coefficient
+    p[P_MDMIN] = column.drum_min_holdup
+    p[P_MDBAND] = column.drum_limit_band
+    p[P_TRAYDRY] = column.tray_dry_holdup
+    p[P_STILLDRY] = column.still_dry_holdup
+    return p
+
+
+def n_states(column: Column) -> int:
+    return 2 * column.n_stages + 2
+
+
+def make_inputs(*, heat_input: float, pressure: float, efficiency: float, reflux: float = 0.0,
+                distillate: float = 0.0, production: bool = False) -> np.ndarray:
+    """An input vector ``u`` (see the module docstring)."""
+    u = np.zeros(N_INPUTS)
+    u[U_QR], u[U_P], u[U_EFF] = heat_input, pressure, efficiency
+    u[U_R], u[U_D] = reflux, distillate
+    u[U_MODE] = MODE_PRODUCTION if production else MODE_TOTAL_REFLUX
+    return u

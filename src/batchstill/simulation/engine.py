@@ -1,0 +1,107 @@
+"""The simulation engine: the plant advanced between events with piecewise-constant inputs.
+
+:class:`Plant` owns the state of one batch (time, state vector, inputs in force) and records
+every output row.  Phases (total-reflux startup, production) and control samples are
+successive calls of :meth:`Plant.advance`; the integrator is re-initialised at each call, so
+an input change or a phase switch is never smoothed over.  A stop event (a tray dries out, the
+still runs dry) ends the batch: :attr:`Plant.stopped` tells why and when, and everything up to
+the event is kept.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..column.config import Charge, Column, Operation
+from ..column.layout import make_inputs
+from ..column.startup import initial_state
+from .integrators import STOP_REASONS, IntegrationError, Tolerances, make_integrator
+from .result import SimulationResult, algebraic_table
+
+
+class BatchStopped(Exception):
+    """Raised by :meth:`Plant.advance` after a physical stop event; the plant keeps its data."""
+
+
+class Plant:
+    """One batch of one column, advanced in segments of constant inputs."""
+
+    def __init__(self, column: Column, charge: Charge, *, integrator: str = "cvode",
+                 tolerances: Tolerances = Tolerances()):
+        self.column = column
+        self.charge = charge
+        self.integrator = make_integrator(integrator, column, tolerances)
+        self.t = 0.0
+        self.y = initial_state(column, charge)
+        self._t = [np.array([0.0])]
+        self._y = [self.y[None, :].copy()]
+        self._u: list[np.ndarray] = []
+        self.stop_time: float | None = None
+        self.stop_reason: str | None = None
+
+    @property
+    def stopped(self) -> bool:
+        return self.stop_reason is not None
+
+    def advance(self, t_next: float, u: np.ndarray, output_interval: float) -> np.ndarray:
+        """Integrate to ``t_next`` with inputs ``u``, recording every ``output_interval`` [min].
+
+        Returns the state at ``t_next``.  Raises :class:`BatchStopped` at a stop event and
+        re-raises :class:`IntegrationError` (with time and state) if the solver fails.
+        """
+        if self.stopped:
+            raise BatchStopped(self.stop_reason)
+        if not t_next > self.t:
+            raise ValueError(f"t_next = {t_next} must be after the current time {self.t}")
+        n = max(1, int(np.ceil((t_next - self.t) / output_interval - 1e-9)))
+        t_out = np.linspace(self.t, t_next, n + 1)[1:]
+        seg = self.integrator.segment(self.t, self.y, u, t_out)
+        u_rows = np.repeat(np.asarray(u, dtype=float)[None, :], len(seg.t), axis=0)
+        if not self._u:  # the inputs in force at t = 0 are the first segment's
+            self._u.append(np.asarray(u, dtype=float)[None, :].copy())
+        self._t.append(seg.t)
+        self._y.append(seg.y)
+        self._u.append(u_rows)
+        self.t = float(seg.t[-1])
+        self.y = seg.y[-1].copy()
+        if seg.stop is not None:
+            self.stop_time = self.t
+            self.stop_reason = STOP_REASONS[seg.stop]
+            raise BatchStopped(f"batch stopped at t = {self.t:.3f} min: {self.stop_reason}")
+        return self.y
+
+    def result(self, meta: dict | None = None) -> SimulationResult:
+        """Everything recorded so far as a :class:`SimulationResult`."""
+        t = np.concatenate(self._t)
+        y = np.vstack(self._y)
+        u = np.vstack(self._u) if self._u else np.zeros((len(t), 6))
+        table = algebraic_table(self.column, t, y, u)
+        return SimulationResult(self.column, self.charge, table, y, self.stop_time,
+                                self.stop_reason, dict(meta or {}))
+
+
+def startup_inputs(column: Column, operation: Operation) -> np.ndarray:
+    """Inputs of the conventional total-reflux startup (R = V_NT, D = 0)."""
+    return make_inputs(heat_input=operation.heat_input, pressure=column.pressure,
+                       efficiency=column.murphree_efficiency, production=False)
+
+
+def simulate_startup(column: Column = Column(), charge: Charge = Charge(),
+                     operation: Operation = Operation(), *, t_end: float | None = None,
+                     output_interval: float = 1.0, integrator: str = "cvode",
+                     tolerances: Tolerances = Tolerances()) -> SimulationResult:
+    """Total-reflux startup from the charge at its bubble point to ``t_end`` (default t_p).
+
+    A stop event ends the run early; the result then says why (``stop_reason``).
+    """
+    t_end = operation.production_start if t_end is None else t_end
+    if not t_end > 0:
+        raise ValueError(f"t_end = {t_end} min must be positive")
+    plant = Plant(column, charge, integrator=integrator, tolerances=tolerances)
+    try:
+        plant.advance(t_end, startup_inputs(column, operation), output_interval)
+    except BatchStopped:
+        pass
+    except IntegrationError as err:
+        plant.stop_time, plant.stop_reason = err.t, str(err)
+    return plant.result({"integrator": integrator, "rtol": tolerances.rtol, "atol": tolerances.atol})

@@ -1,0 +1,177 @@
+"""Stiff integrators for the column: SUNDIALS CVODE with the compiled kernel (fast path) and
+:func:`scipy.integrate.solve_ivp` BDF with the numpy model (reference path).
+
+Both follow one contract (:class:`Integrator`): the inputs ``u`` are held constant over a
+segment; :meth:`~Integrator.segment` integrates from ``(t0, y0)`` through the output times and
+stops early at a stop event (a tray dries out, the still runs dry).  The integrator is always
+re-initialised at the start of a segment (phase switches, input changes), which keeps the
+multistep history from straddling a discontinuity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from ..column.config import Column
+from ..column.layout import pack_parameters
+
+STOP_REASONS = ("a tray dried out", "the still ran dry")
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Integration accuracy: relative tolerance [-] and absolute tolerance [mol]."""
+
+    rtol: float = 1e-6
+    atol: float = 1e-6
+
+    def __post_init__(self) -> None:
+        for name in ("rtol", "atol"):
+            v = getattr(self, name)
+            if not (isinstance(v, float) and 1e-14 <= v <= 1e-2):
+                raise ValueError(f"Tolerances.{name} = {v!r} is outside the allowed range [1e-14, 1e-2]")
+
+
+@dataclass
+class SegmentResult:
+    """Output of one segment: times ``t`` [min], states ``y`` (rows are times), and the stop.
+
+    ``stop`` is ``None`` if the segment reached its last output time, otherwise the index into
+    :data:`STOP_REASONS`; the last row of ``t``/``y`` is then the state at the event.
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    stop: int | None = None
+
+
+class IntegrationError(RuntimeError):
+    """The solver failed; ``t`` and ``y`` are the last good time and state."""
+
+    def __init__(self, message: str, t: float, y: np.ndarray):
+        super().__init__(message)
+        self.t = t
+        self.y = y
+
+
+class Integrator(Protocol):
+    """What the simulation loop needs from an integrator."""
+
+    def segment(self, t0: float, y0: np.ndarray, u: np.ndarray, t_out: np.ndarray) -> SegmentResult:
+        """Integrate with inputs ``u`` from ``(t0, y0)`` through ``t_out`` (increasing, > t0)."""
+        ...
+
+
+def _numba_callbacks():
+    """Python callables for CVODE around the compiled kernels (imported lazily)."""
+    from ..column import kernel
+
+    krhs, kjac, kev = kernel.rhs, kernel.jacobian, kernel.stop_events
+
+    def rhsfn(t, y, yp, ud):
+        krhs(y, ud[0], ud[1], yp)
+
+    def jacfn(t, y, yp, JJ, ud):
+        kjac(y, ud[0], ud[1], yp, JJ)
+
+    def eventsfn(t, y, g, ud):
+        kev(y, ud[1], g)
+
+    eventsfn.terminal = [True, True]
+    eventsfn.direction = [-1, -1]
+    return rhsfn, jacfn, eventsfn
+
+
+class CvodeIntegrator:
+    """SUNDIALS CVODE (BDF, dense direct solver) with the compiled right-hand side and Jacobian."""
+
+    name = "cvode"
+
+    def __init__(self, column: Column, tolerances: Tolerances = Tolerances(), max_step: float = 0.0):
+        from sksundae.cvode import CVODE
+
+        self.params = pack_parameters(column)
+        self.u = np.zeros(6)
+        rhsfn, jacfn, eventsfn = _numba_callbacks()
+        self._solver = CVODE(rhsfn, userdata=(self.u, self.params), method="BDF",
+                             rtol=tolerances.rtol, atol=tolerances.atol, jacfn=jacfn,
+                             eventsfn=eventsfn, num_events=2, max_num_steps=50_000,
+                             max_step=max_step)
+
+    def segment(self, t0, y0, u, t_out) -> SegmentResult:
+        self.u[:] = u
+        tspan = np.concatenate(([t0], np.asarray(t_out, dtype=float)))
+        sol = self._solver.solve(tspan, np.asarray(y0, dtype=float))
+        if not sol.success:
+            tl = float(sol.t[-1]) if len(sol.t) else t0
+            yl = np.array(sol.y[-1]) if len(sol.t) else np.array(y0)
+            raise IntegrationError(f"CVODE failed at t = {tl:.4f} min: {sol.message}", tl, yl)
+        t = np.asarray(sol.t, dtype=float)
+        y = np.asarray(sol.y, dtype=float)
+        stop = None
+        if sol.i_events is not None and len(sol.t_events):
+            stop = int(np.flatnonzero(sol.i_events[-1])[0])
+            # CVODE reports the event state separately; make it the last output row
+            keep = t < sol.t_events[-1]
+            t = np.append(t[keep], sol.t_events[-1])
+            y = np.vstack([y[keep], sol.y_events[-1]])
+        return SegmentResult(t=t[1:] if t[0] == t0 else t, y=y[1:] if t[0] == t0 else y, stop=stop)
+
+
+class ScipyIntegrator:
+    """:func:`scipy.integrate.solve_ivp` (BDF, finite-difference Jacobian) on the numpy model."""
+
+    name = "scipy"
+
+    def __init__(self, column: Column, tolerances: Tolerances = Tolerances(), max_step: float = np.inf):
+        from ..column.model import ReferenceModel
+
+        self.column = column
+        self.model = ReferenceModel(column)
+        self.tol = tolerances
+        self.max_step = max_step if max_step > 0 else np.inf
+
+    def segment(self, t0, y0, u, t_out) -> SegmentResult:
+        from scipy.integrate import solve_ivp
+
+        col = self.column
+        u = np.array(u, dtype=float)
+        t_out = np.asarray(t_out, dtype=float)
+
+        def tray_dry(t, y, u):
+            return np.min(y[1:col.n_trays + 1]) - col.tray_dry_holdup
+
+        def still_dry(t, y, u):
+            return y[0] - col.still_dry_holdup
+
+        for ev in (tray_dry, still_dry):
+            ev.terminal, ev.direction = True, -1
+        sol = solve_ivp(self.model, (t0, t_out[-1]), np.asarray(y0, dtype=float), method="BDF",
+                        t_eval=t_out, args=(u,), rtol=self.tol.rtol, atol=self.tol.atol,
+                        events=(tray_dry, still_dry), max_step=self.max_step)
+        if sol.status == -1:
+            tl = float(sol.t[-1]) if sol.t.size else t0
+            yl = sol.y[:, -1] if sol.t.size else np.array(y0)
+            raise IntegrationError(f"solve_ivp failed at t = {tl:.4f} min: {sol.message}", tl, yl)
+        t, y = sol.t, sol.y.T
+        stop = None
+        if sol.status == 1:
+            stop = next(i for i, te in enumerate(sol.t_events) if te.size)
+            t = np.append(t, sol.t_events[stop][-1])
+            y = np.vstack([y, sol.y_events[stop][-1]])
+        return SegmentResult(t=t, y=y, stop=stop)
+
+
+INTEGRATORS = {"cvode": CvodeIntegrator, "scipy": ScipyIntegrator}
+
+
+def make_integrator(name: str, column: Column, tolerances: Tolerances = Tolerances()) -> Integrator:
+    """The integrator called ``name`` (``"cvode"`` fast path, ``"scipy"`` reference path)."""
+    try:
+        cls = INTEGRATORS[name]
+    except KeyError:
+        raise ValueError(f"integrator = {name!r} is not one of {sorted(INTEGRATORS)}") from None
+    return cls(column, tolerances)

@@ -1,0 +1,185 @@
+"""Compiled (numba) thermodynamic kernels: the inner loop of the simulator.
+
+Same equations as :mod:`batchstill.thermo.vle` (tested against it), written as scalar loops
+over stages on a packed parameter vector (:meth:`batchstill.thermo.mixture.Mixture.packed`,
+indices ``I*``).  Units: T [K], P [Pa], enthalpies [kJ/mol], molar volumes [m3/mol].
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .mixture import (IA1, IA2, IB1, IB2, IC1, IC2, ICP1, ICP2, IH1, IH2, IR12, IR21, ITB1,
+                      ITB2, ITC1, ITC2, ITREF, IV1, IV2, IW12, IW21, T0_C)
+
+_JIT = dict(cache=True, fastmath=False, nogil=True)
+
+BUBBLE_TOL = 1e-10  # relative Newton step on T (quadratic convergence: error ~1e-16 K)
+BUBBLE_MAX_ITER = 30
+
+
+@nb.njit(**_JIT)
+def _ln_gammas(x, T, p):
+    x1 = x
+    x2 = 1.0 - x
+    l12 = p[IR21] * math.exp(-p[IW12] / T)
+    l21 = p[IR12] * math.exp(-p[IW21] / T)
+    s1 = x1 + l12 * x2
+    s2 = x2 + l21 * x1
+    d = l12 / s1 - l21 / s2
+    lg1 = -math.log(s1) + x2 * d
+    lg2 = -math.log(s2) - x1 * d
+    dd_dx = -l12 * (1.0 - l12) / (s1 * s1) + l21 * (l21 - 1.0) / (s2 * s2)
+    lg1_x = -(1.0 - l12) / s1 - d + x2 * dd_dx
+    lg2_x = -(l21 - 1.0) / s2 - d - x1 * dd_dx
+    dl12 = l12 * p[IW12] / (T * T)
+    dl21 = l21 * p[IW21] / (T * T)
+    lg1_t = (-x2 / s1 + x1 * x2 / (s1 * s1)) * dl12 - (x2 * x2 / (s2 * s2)) * dl21
+    lg2_t = -(x1 * x1 / (s1 * s1)) * dl12 + (-x1 / s2 + x1 * x2 / (s2 * s2)) * dl21
+    return lg1, lg2, lg1_x, lg2_x, lg1_t, lg2_t
+
+
+@nb.njit(**_JIT)
+def bubble_point_1(x, P, p):
+    """Bubble point of one liquid: ``(T, y, K1, dT_dx, dy_dx, dT_dP)``.
+
+    ``x`` is clipped to [0, 1].  Newton on ``ln(sum x_i gamma_i P_i^s) - ln P`` from the
+    mole-fraction average of the pure boiling points.
+    """
+    if x < 0.0:
+        x = 0.0
+    elif x > 1.0:
+        x = 1.0
+    lnp_kpa = math.log(P / 1000.0)
+    tb1 = p[IB1] / (p[IA1] - lnp_kpa) - p[IC1] + T0_C
+    tb2 = p[IB2] / (p[IA2] - lnp_kpa) - p[IC2] + T0_C
+    T = x * tb1 + (1.0 - x) * tb2
+    lnP = math.log(P)
+    for _ in range(BUBBLE_MAX_ITER):
+        lg1, lg2, lg1_x, lg2_x, lg1_t, lg2_t = _ln_gammas(x, T, p)
+        tc1 = T - T0_C + p[IC1]
+        tc2 = T - T0_C + p[IC2]
+        p1 = 1000.0 * math.exp(p[IA1] - p[IB1] / tc1)
+        p2 = 1000.0 * math.exp(p[IA2] - p[IB2] / tc2)
+        dlp1 = p[IB1] / (tc1 * tc1)
+        dlp2 = p[IB2] / (tc2 * tc2)
+        a1 = x * math.exp(lg1) * p1
+        a2 = (1.0 - x) * math.exp(lg2) * p2
+        s = a1 + a2
+        gt = (a1 * (lg1_t + dlp1) + a2 * (lg2_t + dlp2)) / s
+        step = (math.log(s) - lnP) / gt
+        T -= step
+        if abs(step) < BUBBLE_TOL * T:
+            break
+    lg1, lg2, lg1_x, lg2_x, lg1_t, lg2_t = _ln_gammas(x, T, p)
+    tc1 = T - T0_C + p[IC1]
+    tc2 = T - T0_C + p[IC2]
+    g1p1 = math.exp(lg1 + p[IA1] - p[IB1] / tc1) * 1000.0
+    g2p2 = math.exp(lg2 + p[IA2] - p[IB2] / tc2) * 1000.0
+    dlp1 = p[IB1] / (tc1 * tc1)
+    dlp2 = p[IB2] / (tc2 * tc2)
+    s = x * g1p1 + (1.0 - x) * g2p2
+    gt = (x * g1p1 * (lg1_t + dlp1) + (1.0 - x) * g2p2 * (lg2_t + dlp2)) / s
+    gx = (g1p1 * (1.0 + x * lg1_x) - g2p2 * (1.0 - (1.0 - x) * lg2_x)) / s
+    dT_dx = -gx / gt
+    K1 = g1p1 / s
+    y = x * K1
+    dy_dx = K1 * (1.0 + x * (lg1_x + (lg1_t + dlp1) * dT_dx))
+    dT_dP = 1.0 / (P * gt)
+    return T, y, K1, dT_dx, dy_dx, dT_dP
+
+
+@nb.njit(**_JIT)
+def bubble_points(x, P, p, T_out, y_out, K_out):
+    """Bubble points of every stage (vectorised loop); fills ``T_out``, ``y_out``, ``K_out``."""
+    for k in range(x.shape[0]):
+        T, y, K1, _, _, _ = bubble_point_1(x[k], P, p)
+        T_out[k] = T
+        y_out[k] = y
+        K_out[k] = K1
+
+
+@nb.njit(**_JIT)
+def bubble_points_with_derivatives(x, P, p):
+    """Array version returning ``(T, y, K1, dT_dx, dy_dx, dT_dP)`` arrays."""
+    n = x.shape[0]
+    out = np.empty((6, n))
+    for k in range(n):
+        r = bubble_point_1(x[k], P, p)
+        for j in range(6):
+            out[j, k] = r[j]
+    return out
+
+
+@nb.njit(**_JIT)
+def heat_of_vaporization_1(T, p, which):
+    """Watson correlation for component ``which`` (0 light, 1 heavy) [kJ/mol]."""
+    if which == 0:
+        h, tb, tc = p[IH1], p[ITB1], p[ITC1]
+    else:
+        h, tb, tc = p[IH2], p[ITB2], p[ITC2]
+    tr = (tc - T) / (tc - tb)
+    if tr < 0.0:
+        tr = 0.0
+    return h * tr**0.38
+
+
+@nb.njit(**_JIT)
+def liquid_enthalpy_1(x, T, p):
+    """``h = (x Cp1 + (1 - x) Cp2)(T - T_ref)`` [kJ/mol]."""
+    return (x * p[ICP1] + (1.0 - x) * p[ICP2]) * (T - p[ITREF])
+
+
+@nb.njit(**_JIT)
+def vapor_enthalpy_1(y, T, p):
+    """``H = sum y_i [Cp_i (T - T_ref) + dHvap_i(T)]`` [kJ/mol]."""
+    dt = T - p[ITREF]
+    h1 = p[ICP1] * dt + heat_of_vaporization_1(T, p, 0)
+    h2 = p[ICP2] * dt + heat_of_vaporization_1(T, p, 1)
+    return y * h1 + (1.0 - y) * h2
+
+
+@nb.njit(**_JIT)
+def liquid_molar_volume_1(x, p):
+    """Ideal-mixing liquid molar volume [m3/mol]."""
+    return x * p[IV1] + (1.0 - x) * p[IV2]
+
+
+@nb.njit(**_JIT)
+def composition_from_temperature_1(T, P, p, x_top):
+    """Sensor inversion on the lower branch: ``x`` in [0, x_top] with ``T_bubble(x, P) = T``.
+
+    ``T_bubble`` decreases monotonically on [0, x_top] (``x_top`` the azeotrope, or 1 without
+    one).  A temperature at or above the heavy component's boiling point gives 0; at or below
+    ``T_bubble(x_top)`` gives ``x_top`` (the flat top is clamped).  Safeguarded Newton
+    (bisection fallback) to ``|dT| < 1e-10`` K.
+    """
+    T_lo = bubble_point_1(0.0, P, p)[0]  # hottest
+    if T >= T_lo:
+        return 0.0
+    T_hi = bubble_point_1(x_top, P, p)[0]  # coldest
+    if T <= T_hi:
+        return x_top
+    a = 0.0
+    b = x_top
+    # initial guess by linear interpolation between the ends
+    x = (T_lo - T) / (T_lo - T_hi) * x_top
+    for _ in range(100):
+        Tx, _, _, dT_dx, _, _ = bubble_point_1(x, P, p)
+        f = Tx - T
+        if abs(f) < 1e-10:
+            return x
+        if f > 0.0:
+            a = x  # too hot: more light component needed
+        else:
+            b = x
+        xn = x - f / dT_dx if dT_dx < 0.0 else 0.5 * (a + b)
+        if not (a < xn < b):
+            xn = 0.5 * (a + b)
+        x = xn
+        if b - a < 1e-14:
+            return x
+    return x

@@ -1,0 +1,209 @@
+"""Pure-component and binary-mixture data.
+
+A mixture is data, not code: every number used by the thermodynamic kernels lives in a frozen
+:class:`Component` or :class:`WilsonParameters` with its unit and source.  Another binary system
+is added by writing another :class:`Mixture`; no kernel changes.
+
+Conventions
+-----------
+Component 1 is the light (more volatile) component, component 2 the heavy one; ``x`` and ``y``
+are always mole fractions of component 1.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: Gas constant [cal/(mol K)] (Wilson energies are in cal/mol, as in ChemSep and Gmehling).
+R_CAL = 1.98720425864083
+#: Gas constant [J/(mol K)].
+R_J = 8.314462618
+#: 0 degC [K].
+T0_C = 273.15
+#: One standard atmosphere [Pa].
+P_ATM = 101325.0
+#: One mmHg [Pa].
+MMHG = 101325.0 / 760.0
+
+
+def _check(name: str, value: float, low: float, high: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and low < value < high):
+        raise ValueError(f"{name} = {value!r} is outside the allowed range ({low}, {high})")
+
+
+@dataclass(frozen=True)
+class Component:
+    """Pure-component constants.
+
+    Parameters
+    ----------
+    name : str
+        Component name.
+    antoine_a, antoine_b, antoine_c : float
+        Antoine constants of ``ln(P/kPa) = A - B / (T/degC + C)`` [-, K, K].
+    molar_volume : float
+        Liquid molar volume [cm3/mol] (Wilson volumes and tray hydraulics).
+    cp_liquid : float
+        Liquid heat capacity [J/(mol K)], taken constant.
+    dh_vap_nbp : float
+        Enthalpy of vaporisation at the normal boiling point [kJ/mol].
+    t_boil : float
+        Normal boiling point [K] (reference of the Watson correlation).
+    t_crit : float
+        Critical temperature [K].
+    sources : dict
+        Citation of every constant, keyed by field name.
+    """
+
+    name: str
+    antoine_a: float
+    antoine_b: float
+    antoine_c: float
+    molar_volume: float
+    cp_liquid: float
+    dh_vap_nbp: float
+    t_boil: float
+    t_crit: float
+    sources: dict = field(default_factory=dict, compare=False, hash=False)
+
+    def __post_init__(self) -> None:
+        _check(f"{self.name}.antoine_b", self.antoine_b, 0.0, 1e5)
+        _check(f"{self.name}.molar_volume", self.molar_volume, 0.0, 1e4)
+        _check(f"{self.name}.cp_liquid", self.cp_liquid, 0.0, 1e4)
+        _check(f"{self.name}.dh_vap_nbp", self.dh_vap_nbp, 0.0, 1e3)
+        _check(f"{self.name}.t_boil", self.t_boil, 0.0, 5000.0)
+        _check(f"{self.name}.t_crit", self.t_crit, self.t_boil, 1e4)
+
+
+@dataclass(frozen=True)
+class WilsonParameters:
+    """Wilson interaction energies.
+
+    ``Lambda12 = (V2/V1) exp(-a12 / (R T))`` and ``Lambda21 = (V1/V2) exp(-a21 / (R T))``.
+
+    Parameters
+    ----------
+    a12, a21 : float
+        Interaction energies ``lambda12 - lambda11`` and ``lambda21 - lambda22`` [cal/mol].
+    volume_ratio : float or None
+        ``V2/V1`` [-]; ``None`` takes it from the components' molar volumes.
+    source : str
+        Where the parameters come from.
+    """
+
+    a12: float
+    a21: float
+    volume_ratio: float | None = None
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        _check("wilson.a12", self.a12, -1e5, 1e5)
+        _check("wilson.a21", self.a21, -1e5, 1e5)
+        if self.volume_ratio is not None:
+            _check("wilson.volume_ratio", self.volume_ratio, 0.0, 1e3)
+
+
+# Indices of the packed parameter vector used by the compiled kernels (see Mixture.packed).
+IA1, IB1, IC1, IA2, IB2, IC2 = 0, 1, 2, 3, 4, 5
+IR21, IR12, IW12, IW21 = 6, 7, 8, 9  # V2/V1, V1/V2, a12/R, a21/R  [-, -, K, K]
+IV1, IV2 = 10, 11  # molar volumes [m3/mol]
+ICP1, ICP2 = 12, 13  # Cp_L [kJ/(mol K)]
+IH1, IH2, ITB1, ITB2, ITC1, ITC2 = 14, 15, 16, 17, 18, 19  # dHvap [kJ/mol], Tb, Tc [K]
+ITREF = 20  # enthalpy reference temperature [K]
+N_MIX_PARAMS = 21
+
+#: Enthalpy reference temperature [K]: liquid at 25 degC has zero enthalpy.
+T_REF = 298.15
+
+
+@dataclass(frozen=True)
+class Mixture:
+    """A binary mixture: two components and their Wilson parameters."""
+
+    light: Component
+    heavy: Component
+    wilson: WilsonParameters
+
+    @property
+    def volume_ratio(self) -> float:
+        """``V2/V1`` used in the Wilson equation [-]."""
+        if self.wilson.volume_ratio is not None:
+            return self.wilson.volume_ratio
+        return self.heavy.molar_volume / self.light.molar_volume
+
+    def with_wilson(self, wilson: WilsonParameters) -> "Mixture":
+        """The same components with other Wilson parameters."""
+        return Mixture(self.light, self.heavy, wilson)
+
+    def packed(self) -> np.ndarray:
+        """Constants packed in one float array for the compiled kernels (indices ``I*``)."""
+        p = np.zeros(N_MIX_PARAMS)
+        c1, c2 = self.light, self.heavy
+        p[IA1], p[IB1], p[IC1] = c1.antoine_a, c1.antoine_b, c1.antoine_c
+        p[IA2], p[IB2], p[IC2] = c2.antoine_a, c2.antoine_b, c2.antoine_c
+        r21 = self.volume_ratio
+        p[IR21], p[IR12] = r21, 1.0 / r21
+        p[IW12], p[IW21] = self.wilson.a12 / R_CAL, self.wilson.a21 / R_CAL
+        p[IV1], p[IV2] = c1.molar_volume * 1e-6, c2.molar_volume * 1e-6
+        p[ICP1], p[ICP2] = c1.cp_liquid * 1e-3, c2.cp_liquid * 1e-3
+        p[IH1], p[IH2] = c1.dh_vap_nbp, c2.dh_vap_nbp
+        p[ITB1], p[ITB2] = c1.t_boil, c2.t_boil
+        p[ITC1], p[ITC2] = c1.t_crit, c2.t_crit
+        p[ITREF] = T_REF
+        return p
+
+
+# --------------------------------------------------------------------------------------------
+# Ethanol / water
+# --------------------------------------------------------------------------------------------
+_SVA = ("Smith, Van Ness & Abbott, Introduction to Chemical Engineering Thermodynamics, "
+        "7th ed., Table B.2")
+_CRC = "CRC Handbook of Chemistry and Physics, 95th ed. (2014)"
+
+ETHANOL = Component(
+    name="ethanol",
+    antoine_a=16.8958, antoine_b=3795.17, antoine_c=230.918,
+    molar_volume=58.68, cp_liquid=112.3, dh_vap_nbp=38.56, t_boil=351.44, t_crit=513.9,
+    sources={"antoine": _SVA, "molar_volume": "Gmehling et al., DECHEMA VLE Data Collection "
+             "(Wilson volumes, 25 degC)", "cp_liquid": _CRC + ", 298 K",
+             "dh_vap_nbp": _CRC, "t_boil": _CRC, "t_crit": _CRC},
+)
+
+WATER = Component(
+    name="water",
+    antoine_a=16.3872, antoine_b=3885.70, antoine_c=230.170,
+    molar_volume=18.07, cp_liquid=75.3, dh_vap_nbp=40.65, t_boil=373.12, t_crit=647.1,
+    sources={"antoine": _SVA, "molar_volume": "Gmehling et al., DECHEMA VLE Data Collection "
+             "(Wilson volumes, 25 degC)", "cp_liquid": _CRC + ", 298 K",
+             "dh_vap_nbp": _CRC, "t_boil": _CRC, "t_crit": _CRC},
+)
+
+#: ChemSep Wilson set as shipped with the ``thermo`` package (azeotrope near x = 0.875).
+WILSON_CHEMSEP = WilsonParameters(
+    a12=382.30, a21=955.45, volume_ratio=0.30822,
+    source="ChemSep binary interaction data (as shipped with the thermo package)",
+)
+
+#: Wilson set fitted by :func:`batchstill.thermo.fit.fit_wilson` to the Perry (1963) 1 atm table
+#: (``data/ethanol_water_vle_1atm_perry.csv``), least squares on bubble T [K] and y (scales 1 K
+#: and 0.01), Wilson volumes from the components.  Re-fitted and compared in the tests.
+WILSON_FITTED = WilsonParameters(
+    a12=384.3645, a21=928.5202, volume_ratio=None,
+    source="fitted to Perry's Chemical Engineers' Handbook (1963) p. 13-5, 1 atm",
+)
+
+ETHANOL_WATER = Mixture(ETHANOL, WATER, WILSON_FITTED)
+ETHANOL_WATER_CHEMSEP = Mixture(ETHANOL, WATER, WILSON_CHEMSEP)
+
+WILSON_SETS = {"fitted": ETHANOL_WATER, "chemsep": ETHANOL_WATER_CHEMSEP}
+
+
+def ethanol_water(wilson: str = "fitted") -> Mixture:
+    """The ethanol/water mixture with the named Wilson set (``"fitted"`` or ``"chemsep"``)."""
+    try:
+        return WILSON_SETS[wilson]
+    except KeyError:
+        raise ValueError(f"wilson = {wilson!r} is not one of {sorted(WILSON_SETS)}") from None
