@@ -1,0 +1,209 @@
+"""The ``batchstill`` command line: a thin layer over the library.
+
+Every bad input ends with one line ``error: ...`` on stderr and exit status 2 (no traceback).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Simulate, estimate and control batch distillation columns "
+                       "(reproduction of Jana 2007, ISA Trans. 46:49-57).")
+
+
+class UserError(Exception):
+    """A bad input, reported as one line."""
+
+
+def _fail(message: str, code: int = 2):
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(code)
+
+
+class Fmt(str, Enum):
+    json = "json"
+    csv = "csv"
+    table = "table"
+
+
+class WilsonSet(str, Enum):
+    fitted = "fitted"
+    chemsep = "chemsep"
+
+
+class IntegratorName(str, Enum):
+    cvode = "cvode"
+    scipy = "scipy"
+
+
+@app.command("list")
+def list_scenarios():
+    """List the scenarios with a one-line description."""
+    from .scenarios import SCENARIOS
+
+    for s in SCENARIOS.values():
+        typer.echo(f"{s.id:<8} {s.figure:<8} {s.title}")
+
+
+@app.command()
+def run(scenario: str = typer.Argument(..., help="scenario id (see `batchstill list`)"),
+        out: Path = typer.Option(Path("out"), "--out", help="output directory"),
+        integrator: IntegratorName = typer.Option(IntegratorName.cvode, help="cvode (fast) or scipy (reference)"),
+        rtol: float = typer.Option(1e-6, help="relative integration tolerance [-], 1e-14..1e-2"),
+        atol: float = typer.Option(1e-6, help="absolute integration tolerance [mol], 1e-14..1e-2")):
+    """Run one scenario and write its time series, metrics and figure into OUT."""
+    from .scenarios import get_scenario
+    from .scenarios.runner import run_scenario
+    from .simulation.integrators import Tolerances
+
+    scn = get_scenario(scenario)
+    outcome = run_scenario(scn, integrator=integrator.value, tolerances=Tolerances(rtol, atol))
+    paths = outcome.write(out)
+    for p in paths:
+        typer.echo(str(p))
+    if outcome.message:
+        typer.echo(f"warning: {outcome.message} (everything up to then is written)", err=True)
+        raise typer.Exit(1)
+
+
+def _parse_x(text: str) -> list[float]:
+    try:
+        xs = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise UserError(f"--x {text!r}: expected comma-separated numbers such as 0.1,0.2,0.3") from None
+    if not xs:
+        raise UserError("--x: no composition given")
+    for v in xs:
+        if not 0.0 <= v <= 1.0:
+            raise UserError(f"--x: composition {v} is outside the allowed range [0, 1]")
+    return xs
+
+
+@app.command()
+def vle(x: str = typer.Option("0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1", "--x",
+                              help="liquid mole fractions of ethanol, comma-separated, each in [0, 1]"),
+        pressure: float = typer.Option(101325.0, "--pressure", help="pressure [Pa], 1e3..1e7"),
+        fmt: Fmt = typer.Option(Fmt.table, "--format", help="json, csv or table"),
+        wilson: WilsonSet = typer.Option(WilsonSet.fitted, "--wilson", help="Wilson parameter set"),
+        plot: Optional[Path] = typer.Option(None, "--plot", help="also draw the T-x-y diagram into this PNG")):
+    """Bubble temperature [K] and vapour composition for each liquid composition."""
+    from .thermo.mixture import ethanol_water
+    from .thermo.vle import bubble_point
+
+    xs = _parse_x(x)
+    if not 1e3 <= pressure <= 1e7:
+        raise UserError(f"--pressure {pressure} Pa is outside the allowed range [1000, 1e7] Pa")
+    mix = ethanol_water(wilson.value)
+    bp = bubble_point(mix, xs, pressure)
+    rows = [{"x": xi, "T_K": float(t), "y": float(yi)} for xi, t, yi in zip(xs, bp.T, bp.y)]
+    if fmt is Fmt.json:
+        typer.echo(json.dumps(rows))
+    elif fmt is Fmt.csv:
+        typer.echo("x,T_K,y")
+        for r in rows:
+            typer.echo(f"{r['x']:.6g},{r['T_K']:.6f},{r['y']:.6f}")
+    else:
+        typer.echo(f"{'x':>8} {'T_K':>10} {'T_C':>8} {'y':>8}")
+        for r in rows:
+            typer.echo(f"{r['x']:8.4f} {r['T_K']:10.4f} {r['T_K'] - 273.15:8.3f} {r['y']:8.4f}")
+    if plot is not None:
+        from .io import save_figure
+        from .plots import txy_figure
+        from .thermo.fit import perry_ethanol_water
+
+        data = perry_ethanol_water() if abs(pressure - 101325.0) < 1.0 else None
+        save_figure(plot, txy_figure(mix, pressure, data, label=f"(Wilson {wilson.value})"))
+        typer.echo(f"wrote {plot}", err=True)
+
+
+@app.command("fit-wilson")
+def fit_wilson_cmd(data: Path = typer.Argument(..., help="CSV with columns T_C (or T_K), x, y"),
+                   pressure: float = typer.Option(101325.0, "--pressure", help="pressure of the data [Pa]"),
+                   start: WilsonSet = typer.Option(WilsonSet.fitted, "--start", help="starting parameter set (its volume ratio is kept)"),
+                   as_json: bool = typer.Option(False, "--json", help="print JSON")):
+    """Fit Wilson a12, a21 [cal/mol] to isobaric VLE data (least squares on bubble T and y)."""
+    from .thermo.fit import fit_statistics, fit_wilson, read_vle_csv
+    from .thermo.mixture import ethanol_water
+
+    if not 1e3 <= pressure <= 1e7:
+        raise UserError(f"--pressure {pressure} Pa is outside the allowed range [1000, 1e7] Pa")
+    d = read_vle_csv(data, P=pressure)
+    mix = ethanol_water(start.value)
+    before = fit_statistics(mix, d)
+    params, stats = fit_wilson(mix, d)
+    result = {"a12_cal_mol": params.a12, "a21_cal_mol": params.a21,
+              "volume_ratio": mix.volume_ratio, "statistics": stats.as_dict(),
+              "start": {"set": start.value, "a12_cal_mol": mix.wilson.a12, "a21_cal_mol": mix.wilson.a21,
+                        "statistics": before.as_dict()}}
+    if as_json:
+        typer.echo(json.dumps(result, indent=2))
+        return
+    typer.echo(f"data: {data} ({stats.n_points} points at {pressure:.0f} Pa)")
+    typer.echo(f"Wilson a12 = {params.a12:.4f} cal/mol, a21 = {params.a21:.4f} cal/mol, V2/V1 = {mix.volume_ratio:.5f}")
+    for label, s in (("fitted", stats), (f"start ({start.value})", before)):
+        az = "none" if s.azeotrope_x is None else f"x = {s.azeotrope_x:.4f} at {s.azeotrope_T - 273.15:.2f} degC"
+        typer.echo(f"{label:>16}: mean|dT| = {s.mean_abs_dT:.3f} K, max|dT| = {s.max_abs_dT:.3f} K, "
+                   f"mean|dy| = {s.mean_abs_dy:.4f}, max|dy| = {s.max_abs_dy:.4f}, azeotrope {az}")
+
+
+@app.command()
+def bench(as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+          repeat: int = typer.Option(5, min=1, max=100, help="repetitions (best is reported)")):
+    """Time the fast and the reference paths (figures and ratios)."""
+    from .bench import run_benchmarks
+
+    res = run_benchmarks(repeat)
+    if as_json:
+        typer.echo(json.dumps(res))
+    else:
+        for k, v in res.items():
+            typer.echo(f"{k:>28}: {v}")
+
+
+@app.command()
+def reproduce(out: Path = typer.Option(Path("reproduction"), "--out", help="output directory"),
+              integrator: IntegratorName = typer.Option(IntegratorName.cvode, help="cvode (fast) or scipy (reference)")):
+    """Run every scenario into OUT/<id>/ and write OUT/report.md and OUT/report.html."""
+    from .report import reproduce_all
+
+    report = reproduce_all(out, integrator=integrator.value, progress=True)
+    typer.echo(f"wrote {report['markdown']} and {report['html']}")
+    if report["failed"]:
+        typer.echo(f"warning: {len(report['failed'])} scenario(s) ended early: {', '.join(report['failed'])}", err=True)
+        raise typer.Exit(1)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: run the app, turning bad input into a one-line error and exit status 2."""
+    try:
+        app(args=argv, standalone_mode=False)
+    except typer.Exit as e:
+        return e.exit_code
+    except (UserError, ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as e:
+        typer.echo(f"error: {e}", err=True)
+        return 2
+    except KeyboardInterrupt:
+        typer.echo("error: interrupted", err=True)
+        return 130
+    except Exception as e:
+        # click's usage errors (unknown command, bad option value) carry format_message/exit_code
+        if hasattr(e, "format_message") and getattr(e, "exit_code", None) == 2:
+            msg = " ".join(e.format_message().split())
+            typer.echo(f"error: {msg}", err=True)
+            return 2
+        if type(e).__name__ == "Abort":
+            typer.echo("error: aborted", err=True)
+            return 1
+        raise
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

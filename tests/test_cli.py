@@ -1,0 +1,117 @@
+"""The command line: outputs, schema, and one-line errors for bad input."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from batchstill.cli import main
+
+
+def run_cli(*args):
+    """Run the installed entry point in a subprocess (what a user runs)."""
+    return subprocess.run([sys.executable, "-m", "batchstill.cli", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_list_names_fig2(capsys):
+    assert main(["list"]) == 0
+    assert "fig2" in capsys.readouterr().out
+
+
+def test_vle_json_has_the_documented_keys(capsys):
+    assert main(["vle", "--x", "0.1,0.2,0.3", "--pressure", "101325", "--format", "json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["x"] for r in rows] == [0.1, 0.2, 0.3]
+    assert set(rows[0]) == {"x", "T_K", "y"}
+    # Perry: x = 0.0966 at 86.7 degC, x = 0.2337 at 82.7 degC
+    assert 355 < rows[0]["T_K"] < 362
+    assert rows[0]["y"] < rows[1]["y"] < rows[2]["y"]
+
+
+def test_vle_csv_and_chemsep(capsys):
+    assert main(["vle", "--x", "0.5", "--format", "csv", "--wilson", "chemsep"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out[0] == "x,T_K,y"
+    assert len(out) == 2
+
+
+def test_vle_plot_writes_png(tmp_path):
+    f = tmp_path / "txy.png"
+    assert main(["vle", "--plot", str(f)]) == 0
+    assert f.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_fit_wilson_on_the_shipped_table(capsys):
+    from importlib import resources
+
+    path = resources.files("batchstill.thermo") / "data" / "ethanol_water_vle_1atm_perry.csv"
+    assert main(["fit-wilson", str(path), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["a12_cal_mol"] == pytest.approx(384.36, abs=0.1)
+    assert res["statistics"]["mean_abs_dT"] < 0.3
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["run", "fig99"], "unknown scenario 'fig99'"),
+    (["vle", "--x", "0.1,1.5"], "outside the allowed range [0, 1]"),
+    (["vle", "--x", "a,b"], "comma-separated numbers"),
+    (["vle", "--pressure", "-5"], "--pressure"),
+    (["vle", "--format", "xml"], "xml"),
+    (["vle", "--wilson", "nrtl"], "nrtl"),
+    (["fit-wilson", "/nonexistent.csv"], "does not exist"),
+    (["run", "fig2", "--rtol", "5"], "Tolerances.rtol"),
+    (["frobnicate"], "frobnicate"),
+])
+def test_bad_input_gives_one_line_error_and_exit_2(args, needle):
+    r = run_cli(*args)
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr
+    lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stderr
+    assert lines[0].startswith("error:")
+    assert needle in lines[0]
+
+
+def test_malformed_data_file_is_rejected(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("this is not,a vle file\n1,2\n")
+    r = run_cli("fit-wilson", str(bad))
+    assert r.returncode == 2
+    assert r.stderr.startswith("error:") and "header" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_run_fig2_writes_the_documented_schema(tmp_path):
+    out = tmp_path / "fig2"
+    assert main(["run", "fig2", "--out", str(out)]) == 0
+    ts = pd.read_csv(out / "timeseries.csv")
+    m = json.loads((out / "metrics.json").read_text())
+    assert (out / "fig2.png").read_bytes()[:4] == b"\x89PNG"
+    cols = ["t_min", "R", "D", "Q_R", "V_NT", "y_NT", "Vy", "k_B", "receiver_mol", "receiver_x"]
+    cols += [f"{q}_{k}" for k in range(16) for q in ("m", "x", "T")]
+    assert set(cols) <= set(ts.columns)
+    assert np.max(np.diff(ts["t_min"])) <= 1.0 + 1e-9
+    s = m["startup"]
+    assert s["x_D_end"] == pytest.approx(0.87, abs=0.01)
+    assert 110 <= s["steady_state_min"] <= 160
+    assert s["Vy_at_tp"] == pytest.approx(118.12, rel=0.15)
+    assert s["kB_at_tp"] == pytest.approx(2.395, rel=0.15)
+    assert m["conservation"]["total_rel_error"] <= 1e-8
+    assert m["conservation"]["ethanol_rel_error"] <= 1e-8
+    # conservation recomputed independently from the CSV columns
+    total = sum(ts[f"m_{k}"] for k in range(16)) + ts["receiver_mol"]
+    eth = sum(ts[f"m_{k}"] * ts[f"x_{k}"] for k in range(16)) + ts["receiver_mol"] * ts["receiver_x"]
+    assert np.max(np.abs(total / 10000 - 1)) <= 1e-6
+    assert np.max(np.abs(eth / 3000 - 1)) <= 1e-6
+    assert m["meta"]["versions"]["numpy"] == np.__version__
+
+
+def test_bench_json_keys(capsys):
+    assert main(["bench", "--json", "--repeat", "1"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    for k in ("startup_ms", "startup_reference_ms", "bubble_point_us_per_stage"):
+        assert res[k] > 0
