@@ -22,7 +22,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..thermo.kernels import (bubble_point_1, liquid_enthalpy_1, liquid_molar_volume_1,
+from ..thermo.kernels import (bubble_T_y, liquid_enthalpy_1, liquid_molar_volume_1,
                               vapor_enthalpy_1)
 from .layout import (I_H, I_HV, I_L, I_T, I_V, I_X, I_Y, I_YSTAR, N_INTERNAL_ROWS, P_AREA, P_CW,
                      P_HW, P_LW, P_MDBAND, P_MDMIN, P_NT, P_STILLDRY, P_TRAYDRY, S_D, S_DRUM_LIMIT,
@@ -47,7 +47,7 @@ def stage_properties(y, u, p, out, scal, k):
     elif x > 1.0:
         x = 1.0
     out[I_X, k] = x
-    T, ys, K1, _, _, _ = bubble_point_1(x, u[U_P], p)
+    T, ys, K1 = bubble_T_y(x, u[U_P], p)
     out[I_T, k] = T
     out[I_YSTAR, k] = ys
     out[I_H, k] = liquid_enthalpy_1(x, T, p)
@@ -223,3 +223,15 @@ def stop_events(y, p, g):
             lowest = y[n]
     g[0] = lowest - p[P_TRAYDRY]
     g[1] = y[0] - p[P_STILLDRY]
+
+
+@nb.njit(**_JIT)
+def internals_rows(Y, U, p):
+    """:func:`internals` for every row of ``Y`` (states) and ``U`` (inputs), for outputs."""
+    n = Y.shape[0]
+    ns = int(p[P_NT]) + 2
+    out = np.empty((n, N_INTERNAL_ROWS, ns))
+    scal = np.empty((n, 4))
+    for i in range(n):
+        internals(Y[i], U[i], p, out[i], scal[i])
+    return out, scal

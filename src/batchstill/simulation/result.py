@@ -9,7 +9,7 @@ import pandas as pd
 
 from ..column import kernel
 from ..column.config import Charge, Column
-from ..column.layout import (I_L, I_T, I_V, I_X, I_Y, N_INTERNAL_ROWS, S_D, S_DRUM_LIMIT, S_KB,
+from ..column.layout import (I_L, I_T, I_V, I_X, I_Y, S_D, S_DRUM_LIMIT, S_KB,
                              S_R, U_EFF, U_P, U_QR, pack_parameters)
 
 
@@ -24,19 +24,12 @@ def algebraic_table(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray)
     p = pack_parameters(column)
     ns, nt = column.n_stages, column.n_trays
     n = len(t)
-    out = np.empty((N_INTERNAL_ROWS, ns))
-    scal = np.empty(4)
-    X = np.empty((n, ns))
-    T = np.empty((n, ns))
-    cols = {k: np.empty(n) for k in ("R", "D", "V_NT", "y_NT", "V_B", "L_1", "k_B", "drum_limit")}
-    for i in range(n):
-        kernel.internals(y[i], u[i], p, out, scal)
-        X[i] = out[I_X]
-        T[i] = out[I_T]
-        cols["R"][i], cols["D"][i] = scal[S_R], scal[S_D]
-        cols["V_NT"][i], cols["y_NT"][i] = out[I_V, nt], out[I_Y, nt]
-        cols["V_B"][i], cols["L_1"][i] = out[I_V, 0], out[I_L, 1]
-        cols["k_B"][i], cols["drum_limit"][i] = scal[S_KB], scal[S_DRUM_LIMIT]
+    out, scal = kernel.internals_rows(np.ascontiguousarray(y, dtype=float),
+                                      np.ascontiguousarray(u, dtype=float), p)
+    X, T = out[:, I_X, :], out[:, I_T, :]
+    cols = {"R": scal[:, S_R], "D": scal[:, S_D], "V_NT": out[:, I_V, nt], "y_NT": out[:, I_Y, nt],
+            "V_B": out[:, I_V, 0], "L_1": out[:, I_L, 1], "k_B": scal[:, S_KB],
+            "drum_limit": scal[:, S_DRUM_LIMIT]}
     data = {"t_min": np.asarray(t, dtype=float)}
     for k in range(ns):
         data[f"m_{k}"] = y[:, k]

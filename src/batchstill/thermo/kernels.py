@@ -17,7 +17,7 @@ from .mixture import (IA1, IA2, IB1, IB2, IC1, IC2, ICP1, ICP2, IH1, IH2, IR12, 
 
 _JIT = dict(cache=True, fastmath=False, nogil=True)
 
-BUBBLE_TOL = 1e-10  # relative Newton step on T (quadratic convergence: error ~1e-16 K)
+BUBBLE_TOL = 1e-10  # accept T when the Newton step is below this times T (error ~1e-8 K or less)
 BUBBLE_MAX_ITER = 30
 
 
@@ -93,10 +93,56 @@ def bubble_point_1(x, P, p):
 
 
 @nb.njit(**_JIT)
+def bubble_T_y(x, P, p):
+    """Lean bubble point for the right-hand side: ``(T, y, K1)`` without derivatives.
+
+    Same Newton iteration as :func:`bubble_point_1`, but it accepts the iterate whose Newton
+    step is below ``BUBBLE_TOL * T`` (so T is within ~1e-8 K) and returns the vapour
+    composition computed at that iterate, saving the final re-evaluation.
+    """
+    if x < 0.0:
+        x = 0.0
+    elif x > 1.0:
+        x = 1.0
+    lnp_kpa = math.log(P / 1000.0)
+    T = x * (p[IB1] / (p[IA1] - lnp_kpa) - p[IC1] + T0_C) + (1.0 - x) * (
+        p[IB2] / (p[IA2] - lnp_kpa) - p[IC2] + T0_C)
+    lnP = math.log(P)
+    x2 = 1.0 - x
+    ep1 = 0.0
+    s = 1.0
+    for _ in range(BUBBLE_MAX_ITER):
+        inv_t = 1.0 / T
+        l12 = p[IR21] * math.exp(-p[IW12] * inv_t)
+        l21 = p[IR12] * math.exp(-p[IW21] * inv_t)
+        s1 = x + l12 * x2
+        s2 = x2 + l21 * x
+        d = l12 / s1 - l21 / s2
+        dl12 = l12 * p[IW12] * inv_t * inv_t
+        dl21 = l21 * p[IW21] * inv_t * inv_t
+        lg1_t = (-x2 / s1 + x * x2 / (s1 * s1)) * dl12 - (x2 * x2 / (s2 * s2)) * dl21
+        lg2_t = -(x * x / (s1 * s1)) * dl12 + (-x / s2 + x * x2 / (s2 * s2)) * dl21
+        tc1 = T - T0_C + p[IC1]
+        tc2 = T - T0_C + p[IC2]
+        ep1 = 1000.0 * math.exp(x2 * d - math.log(s1) + p[IA1] - p[IB1] / tc1)  # gamma1 P1s
+        ep2 = 1000.0 * math.exp(-x * d - math.log(s2) + p[IA2] - p[IB2] / tc2)  # gamma2 P2s
+        a1 = x * ep1
+        a2 = x2 * ep2
+        s = a1 + a2
+        gt = (a1 * (lg1_t + p[IB1] / (tc1 * tc1)) + a2 * (lg2_t + p[IB2] / (tc2 * tc2))) / s
+        step = (math.log(s) - lnP) / gt
+        if abs(step) < BUBBLE_TOL * T:
+            break
+        T -= step
+    K1 = ep1 / s
+    return T, x * K1, K1
+
+
+@nb.njit(**_JIT)
 def bubble_points(x, P, p, T_out, y_out, K_out):
     """Bubble points of every stage (vectorised loop); fills ``T_out``, ``y_out``, ``K_out``."""
     for k in range(x.shape[0]):
-        T, y, K1, _, _, _ = bubble_point_1(x[k], P, p)
+        T, y, K1 = bubble_T_y(x[k], P, p)
         T_out[k] = T
         y_out[k] = y
         K_out[k] = K1

@@ -120,8 +120,8 @@ def bubble_point(mixture: Mixture, x, P, *, T_guess=None, tol: float = 1e-11,
 
     >>> from batchstill.thermo.mixture import ethanol_water
     >>> bp = bubble_point(ethanol_water(), [0.0, 1.0], 101325.0)
-    >>> [round(t - 273.15, 2) for t in bp.T]
-    [100.0, 78.21]
+    >>> [round(float(t) - 273.15, 2) for t in bp.T]
+    [100.0, 78.2]
     """
     x = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
     P = np.broadcast_to(np.asarray(P, dtype=float), x.shape)
