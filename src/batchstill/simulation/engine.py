@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..column.config import Charge, Column, Operation
-from ..column.layout import make_inputs
+from ..column.layout import make_inputs, pack_parameters
 from ..column.startup import initial_state
 from .integrators import STOP_REASONS, IntegrationError, Tolerances, make_integrator
 from .result import SimulationResult, algebraic_table
@@ -31,6 +31,7 @@ class Plant:
         self.column = column
         self.charge = charge
         self.integrator = make_integrator(integrator, column, tolerances)
+        self._params = pack_parameters(column)
         self.t = 0.0
         self.y = initial_state(column, charge)
         self._t = [np.array([0.0])]
@@ -69,6 +70,19 @@ class Plant:
             self.stop_reason = STOP_REASONS[seg.stop]
             raise BatchStopped(f"batch stopped at t = {self.t:.3f} min: {self.stop_reason}")
         return self.y
+
+    def last_flows(self) -> tuple[float, float]:
+        """Reflux and distillate flows [mol/min] actually delivered at the current time (after
+        the drum limit; R = V_NT and D = 0 at total reflux): what the flow meters read."""
+        from ..column import kernel
+        from ..column.layout import N_INTERNAL_ROWS, S_D, S_R
+
+        if not self._u:
+            raise RuntimeError("no segment has run yet")
+        out = np.empty((N_INTERNAL_ROWS, self.column.n_stages))
+        scal = np.empty(4)
+        kernel.internals(self.y, self._u[-1][-1], self._params, out, scal)
+        return float(scal[S_R]), float(scal[S_D])
 
     def result(self, meta: dict | None = None) -> SimulationResult:
         """Everything recorded so far as a :class:`SimulationResult`."""

@@ -103,7 +103,9 @@ class CvodeIntegrator:
 
     def segment(self, t0, y0, u, t_out) -> SegmentResult:
         self.u[:] = u
-        tspan = np.concatenate(([t0], np.asarray(t_out, dtype=float)))
+        t_out = np.asarray(t_out, dtype=float)
+        single = len(t_out) == 1  # CVODE.solve returns every internal step for a 2-point span
+        tspan = np.concatenate(([t0, 0.5 * (t0 + t_out[0])] if single else [t0], t_out))
         sol = self._solver.solve(tspan, np.asarray(y0, dtype=float))
         if not sol.success:
             tl = float(sol.t[-1]) if len(sol.t) else t0
@@ -118,7 +120,10 @@ class CvodeIntegrator:
             keep = t < sol.t_events[-1]
             t = np.append(t[keep], sol.t_events[-1])
             y = np.vstack([y[keep], sol.y_events[-1]])
-        return SegmentResult(t=t[1:] if t[0] == t0 else t, y=y[1:] if t[0] == t0 else y, stop=stop)
+        keep = t > t0
+        if single:
+            keep &= t != tspan[1]
+        return SegmentResult(t=t[keep], y=y[keep], stop=stop)
 
 
 class ScipyIntegrator:

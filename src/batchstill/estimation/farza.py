@@ -1,0 +1,193 @@
+"""The high-gain adaptive observer of Farza, Busawon & Hammouri (1998), paper eqs. 5-9.
+
+For systems of the form (paper eqs. 1, 5, 6)::
+
+    dx/dt     = f(y, u, d) theta + g1(u, y, d),      y = x  (all x measured)
+    dtheta/dt = g2(u, y, d) + eps
+
+with ``x, theta`` in R^n and ``f`` an invertible n x n matrix, the observer (eq. 7) is::
+
+    dx^/dt     = f(y) theta^ + g1 - 2 alpha (x^ - y)
+    dtheta^/dt = g2 - alpha^2 f(y)^-1 (x^ - y)
+
+i.e. the gain ``Gamma^-1 S^-1 C^T = [2 alpha I; alpha^2 f^-1]`` (eq. 9) where ``S`` solves the
+Lyapunov equation ``alpha S + B^T S + S B - C^T C = 0`` (eq. 8).  For eps = 0 the error
+decays exponentially: each channel obeys ``e'' + 2 alpha e' + alpha^2 e = 0``.
+
+The paper tunes the two entries of the gain separately (``alpha1 .. alpha4``); this class
+accepts a per-channel ``alpha`` (x correction, ``2 alpha``) and ``alpha_theta`` (theta
+correction, ``alpha_theta^2``), both defaulting to a single ``alpha``.
+
+Integration: the observer is stiff at high gains (explicit Euler at 0.1 min is unstable at the
+paper's alpha = 200 /min).  Over a sample the observer is linear in (x^, theta^); with the
+matrix frozen and the forcing held (zero-order hold) or linear in time between two
+measurements (first-order hold), :meth:`step` integrates it *exactly* by the matrix
+exponential: unconditionally stable for any gain and any sample time.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+from scipy.linalg import expm, solve_continuous_lyapunov
+
+
+def lyapunov_S(alpha: float, n: int = 1) -> np.ndarray:
+    """Solution ``S`` of ``alpha S + B^T S + S B - C^T C = 0`` (paper eq. 8), 2n x 2n.
+
+    Closed form: ``S = [[I/alpha, -I/alpha^2], [-I/alpha^2, 2 I/alpha^3]]``.
+    """
+    if not alpha > 0:
+        raise ValueError(f"alpha = {alpha!r} must be positive [1/min]")
+    I = np.eye(n)
+    Z = np.zeros((n, n))
+    B = np.block([[Z, I], [Z, Z]])
+    C = np.hstack([I, Z])
+    # alpha S + B^T S + S B = C^T C  <=>  (B^T + alpha/2 I) S + S (B + alpha/2 I) = C^T C
+    A = B.T + 0.5 * alpha * np.eye(2 * n)
+    return solve_continuous_lyapunov(A, C.T @ C)
+
+
+def affine_flow(A: np.ndarray, b: np.ndarray, z0: np.ndarray, h: float,
+                b_end: np.ndarray | None = None) -> np.ndarray:
+    """Exact solution at ``h`` of ``z' = A z + b(t)`` from ``z0``, A constant and ``b`` constant
+    (``b_end`` None) or varying linearly from ``b`` at 0 to ``b_end`` at ``h``.
+
+    2 x 2 systems use the closed-form exponential (eigenvalues real, double or complex); larger
+    ones the matrix exponential of the augmented system ``[z, 1, t]``.
+    """
+    n = len(z0)
+    slope = np.zeros(n) if b_end is None else (np.asarray(b_end, dtype=float) - b) / h
+    if n == 2:
+        out = _affine_flow_2(A, b, slope, z0, h)
+        if out is not None:
+            return out
+    M = np.zeros((n + 2, n + 2))
+    M[:n, :n] = A * h
+    M[:n, n] = b * h
+    M[:n, n + 1] = slope * h
+    M[n + 1, n] = h  # d t / d s = h on s in [0, 1]
+    E = expm(M)
+    return E[:n, :n] @ z0 + E[:n, n]
+
+
+def _affine_flow_2(A, b, slope, z0, h):
+    """Closed form for 2 x 2 ``A``; None when ``A`` is singular (caller falls back)."""
+    a11, a12, a21, a22 = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
+    tau = 0.5 * (a11 + a22)
+    det = a11 * a22 - a12 * a21
+    scale = max(abs(a11), abs(a12 * a21) ** 0.5, abs(a22), 1e-300)
+    if abs(det) < 1e-12 * scale * scale:
+        return None
+    disc = tau * tau - det
+    # Phi(h) = exp(A h) = c I + s (A - tau I), with exponentials that cannot overflow for a
+    # stable A (both (tau +- d) h are then negative)
+    if disc > 1e-14 * scale * scale:
+        d = math.sqrt(disc)
+        ep, em = math.exp((tau + d) * h), math.exp((tau - d) * h)
+        c, s = 0.5 * (ep + em), 0.5 * (ep - em) / d
+    elif disc < -1e-14 * scale * scale:
+        w = math.sqrt(-disc)
+        et = math.exp(tau * h)
+        c, s = et * math.cos(w * h), et * math.sin(w * h) / w
+    else:
+        et = math.exp(tau * h)
+        c, s = et, et * h
+    P = np.array([[c + s * (a11 - tau), s * a12], [s * a21, c + s * (a22 - tau)]])
+    # particular solution p(t) = c0 + c1 t: A c1 = -slope, A c0 = c1 - b
+    c1 = -np.linalg.solve(A, slope)
+    c0 = np.linalg.solve(A, c1 - b)
+    return c0 + c1 * h + P @ (z0 - c0)
+
+
+class FarzaObserver:
+    """Adaptive observer for ``x' = f(y,u,d) theta + g1(u,y,d)``, ``theta' = g2(u,y,d)``.
+
+    Parameters
+    ----------
+    n : int
+        Dimension of x and of theta.
+    f : callable ``(y, u, d) -> (n, n) array``
+        The matrix multiplying theta; must be invertible along the trajectory.
+    g1 : callable ``(y, u, d) -> (n,) array``
+        The known part of dx/dt.
+    g2 : callable ``(y, u, d) -> (n,) array`` or None
+        The known part of dtheta/dt (zero if None, as in the paper).
+    alpha : float or (n,) array
+        Gain of the x correction ``2 alpha (x^ - y)`` [1/time].
+    alpha_theta : float or (n,) array or None
+        Gain of the theta correction ``alpha_theta^2 f^-1 (x^ - y)``; ``None`` = ``alpha``
+        (the single-parameter observer of eq. 9).
+    """
+
+    def __init__(self, n: int, f: Callable, g1: Callable, g2: Callable | None = None, *,
+                 alpha, alpha_theta=None):
+        if not (isinstance(n, int) and n >= 1):
+            raise ValueError(f"n = {n!r} must be a positive integer")
+        self.n = n
+        self.f, self.g1, self.g2 = f, g1, g2
+        self.alpha = self._gain("alpha", alpha)
+        self.alpha_theta = self.alpha.copy() if alpha_theta is None else self._gain("alpha_theta", alpha_theta)
+
+    def _gain(self, name, value):
+        a = np.broadcast_to(np.asarray(value, dtype=float), (self.n,)).copy()
+        if not np.all(np.isfinite(a) & (a > 0)):
+            raise ValueError(f"{name} = {value!r} must be positive [1/min]")
+        return a
+
+    def _terms(self, y, u, d):
+        F = np.atleast_2d(np.asarray(self.f(y, u, d), dtype=float))
+        g1 = np.atleast_1d(np.asarray(self.g1(y, u, d), dtype=float))
+        g2 = np.zeros(self.n) if self.g2 is None else np.atleast_1d(np.asarray(self.g2(y, u, d), dtype=float))
+        return F, g1, g2
+
+    def gain(self, y, u=None, d=None) -> np.ndarray:
+        """The observer gain ``[2 alpha I; alpha_theta^2 f(y)^-1]`` (2n x n), paper eq. 9."""
+        F = np.atleast_2d(np.asarray(self.f(y, u, d), dtype=float))
+        return np.vstack([np.diag(2.0 * self.alpha), np.diag(self.alpha_theta**2) @ np.linalg.inv(F)])
+
+    def linear_system(self, y, u=None, d=None):
+        """``(A, b)`` of the observer ``z^' = A z^ + b`` with ``y, u, d`` held."""
+        y = np.atleast_1d(np.asarray(y, dtype=float))
+        F, g1, g2 = self._terms(y, u, d)
+        return self._assemble(F, self.gain(y, u, d), g1, g2, y)
+
+    def _assemble(self, F, K, g1, g2, y):
+        n = self.n
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = F
+        A[:, :n] -= K
+        return A, np.concatenate([g1, g2]) + K @ y
+
+    def rhs(self, z, y, u=None, d=None) -> np.ndarray:
+        """``dz^/dt`` of the observer (eq. 7) at ``z^ = [x^, theta^]``."""
+        A, b = self.linear_system(y, u, d)
+        return A @ np.asarray(z, dtype=float) + b
+
+    def step(self, z, y, u=None, d=None, h: float = 0.1, end=None) -> np.ndarray:
+        """``z^`` after ``h``: exact, stable for any gain and any ``h``.
+
+        With ``end`` None the data ``y, u, d`` are held over the step (zero-order hold).  With
+        ``end = (y1, u1, d1)``, the data at the end of the step, the observer's forcing moves
+        linearly from its value at the start to its value at the end (first-order hold; ``f``
+        and the gain taken at their mean): a high-gain observer then follows a measured signal
+        that changes within the step instead of relaxing towards the held value.
+        """
+        if not h > 0:
+            raise ValueError(f"h = {h!r} must be positive")
+        z = np.asarray(z, dtype=float)
+        if end is None:
+            A, b = self.linear_system(y, u, d)
+            return affine_flow(A, b, z, h)
+        # f and the gain frozen at their mean over the step (one gain in A and in b, so that the
+        # large terms of K (x^ - y) cancel exactly); y and g1, g2 linear between the two ends
+        y0 = np.atleast_1d(np.asarray(y, dtype=float))
+        y1 = np.atleast_1d(np.asarray(end[0], dtype=float))
+        F0, g10, g20 = self._terms(y0, u, d)
+        F1, g11, g21 = self._terms(y1, end[1], end[2])
+        K = 0.5 * (self.gain(y0, u, d) + self.gain(y1, end[1], end[2]))
+        A, b0 = self._assemble(0.5 * (F0 + F1), K, g10, g20, y0)
+        b1 = np.concatenate([g11, g21]) + K @ y1
+        return affine_flow(A, b0, z, h, b_end=b1)

@@ -1,0 +1,141 @@
+"""The production phase: sampled-data loop of sensors, estimator, controllers and plant.
+
+At every sample ``t_k = t_p + k dt`` (paper section 5: controllers and estimator switched on at
+t_p)::
+
+    measurement = sensors.read(plant)                 # temperatures -> sensor model; metered R, D
+    estimate = estimator.update(measurement)          # observer from t_(k-1) to t_k
+    D = level.update(measurement)                     # drum level PI (paper eq. 27)
+    R = controller.update(measurement', estimate)     # GMC, PI, a user's, or fixed (open loop);
+                                                      # measurement' carries the new D
+    plant.advance(t_k + dt, inputs)                   # re-initialised at every sample
+
+Disturbances (heat input, efficiency, pressure) take effect at their own times: the plant
+segment is split there, the controllers still act only at the samples.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ..column.config import Operation
+from ..column.layout import make_inputs
+from ..control.base import Controller
+from ..control.pi import PIController
+from ..estimation.base import Estimator
+from ..signals import Estimate
+from .engine import BatchStopped, Plant
+from .integrators import IntegrationError
+from .schedule import Schedule, value_at
+from .sensors import Sensors
+
+SAMPLE_COLUMNS = ("x_D_sp", "x_D_meas", "x_B_meas", "x_1_meas", "T_D_meas_K", "T_B_meas_K", "T_1_meas_K",
+                  "Vy_hat", "kB_hat", "x_D_hat", "x_B_hat", "estimate_valid")
+
+
+@dataclass
+class ProductionOutcome:
+    """A production run: the plant (with every recorded row), the per-sample records and how
+    it ended."""
+
+    plant: Plant
+    samples: pd.DataFrame
+    message: str | None = None
+    controller_fallbacks: int = 0
+    meta: dict = field(default_factory=dict)
+
+    def timeseries(self) -> pd.DataFrame:
+        """Plant rows with the sample columns joined on time (NaN before production)."""
+        ts = self.plant.result().timeseries
+        if len(self.samples) == 0:
+            for c in SAMPLE_COLUMNS:
+                ts[c] = np.nan
+            return ts
+        s = self.samples.set_index("t_min")
+        key = ts["t_min"].round(9)
+        s.index = s.index.round(9)
+        s = s[~s.index.duplicated(keep="last")]
+        for c in SAMPLE_COLUMNS:
+            ts[c] = key.map(s[c]).to_numpy(dtype=float)
+        return ts
+
+
+def _grid(t_p: float, t_end: float, dt: float) -> np.ndarray:
+    n = int(round((t_end - t_p) / dt))
+    if not math.isclose(t_p + n * dt, t_end, rel_tol=0, abs_tol=1e-9):
+        raise ValueError(f"production from {t_p} to {t_end} min is not a whole number of samples of {dt} min")
+    return t_p + dt * np.arange(n + 1)
+
+
+def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_end: float,
+                   dt: float, level: PIController, controller: Controller | None = None,
+                   estimator: Estimator | None = None, open_loop_reflux: float | None = None
+                   ) -> ProductionOutcome:
+    """Run production from the plant's current time (t_p) to ``t_end`` with samples ``dt``.
+
+    ``controller`` None means open loop: R held at ``open_loop_reflux``.  The estimator (if
+    any) runs in both cases; its output goes to the controller.
+    """
+    col = plant.column
+    t_p = plant.t
+    grid = _grid(t_p, t_end, dt)
+    changes = [t for t in schedule.change_times() if t_p < t < t_end]
+    sensors = Sensors(col, schedule.noise)
+
+    def inputs_at(t, R, D):
+        return make_inputs(heat_input=value_at(schedule.heat_input, t, operation.heat_input),
+                           pressure=value_at(schedule.pressure, t, col.pressure),
+                           efficiency=value_at(schedule.efficiency, t, col.murphree_efficiency),
+                           reflux=R, distillate=D, production=True)
+
+    def read(t):
+        q_true = value_at(schedule.heat_input, t, operation.heat_input)
+        return sensors.read(t, plant.y, value_at(schedule.pressure, t, col.pressure),
+                            q_true if schedule.heat_input_told else operation.heat_input)
+
+    rows = []
+
+    def record(meas, sp, est: Estimate | None):
+        rows.append((meas.t, sp, meas.x_D, meas.x_B, meas.x_1, meas.T_D, meas.T_B, meas.T_1,
+                     *((est.Vy, est.k_B, est.x_D, est.x_B, float(est.valid)) if est is not None
+                       else (np.nan,) * 5)))
+
+    R0 = open_loop_reflux if controller is None else None
+    R_prev, D_prev = plant.last_flows()
+    message = None
+    for k in range(len(grid)):
+        t0 = grid[k]
+        sp = value_at(schedule.setpoint, t0, math.nan)
+        meas = read(t0).with_flows(R_prev, D_prev)
+        if k == 0:
+            est = estimator.start(meas) if estimator is not None else None
+            level.start(meas, est, meas.m_D, operation.distillate_flow)
+            level_sp = meas.m_D
+            if controller is not None:
+                controller.start(meas, est, sp, open_loop_reflux if open_loop_reflux is not None else 0.0)
+        elif estimator is not None:
+            est = estimator.update(meas)
+        record(meas, sp, est)
+        if k == len(grid) - 1:
+            break
+        D = level.update(meas, est, level_sp, dt)
+        R = R0 if controller is None else controller.update(meas.with_flows(R_prev, D), est, sp, dt)
+        t1 = grid[k + 1]
+        try:
+            t = t0
+            for tc in [c for c in changes if t0 < c < t1] + [t1]:
+                plant.advance(tc, inputs_at(t, R, D), tc - t)
+                t = tc
+        except (BatchStopped, IntegrationError) as err:
+            if isinstance(err, IntegrationError):
+                plant.stop_time, plant.stop_reason = err.t, str(err)
+            message = str(err)
+            break
+        R_prev, D_prev = plant.last_flows()
+    samples = pd.DataFrame(rows, columns=("t_min",) + SAMPLE_COLUMNS)
+    fallbacks = getattr(controller, "fallbacks", 0) if controller is not None else 0
+    return ProductionOutcome(plant, samples, message, fallbacks)

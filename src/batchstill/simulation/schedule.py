@@ -1,0 +1,104 @@
+"""Declared changes over time: set points, disturbances, noise.
+
+A :class:`Schedule` is data: each signal is a tuple of ``(time [min], value)`` steps that take
+effect at their time and hold until the next one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+Steps = tuple[tuple[float, float], ...]
+
+
+def _check_steps(name: str, steps: Steps, low: float, high: float, *, low_open=False) -> None:
+    last = -math.inf
+    for i, item in enumerate(steps):
+        if not (isinstance(item, (tuple, list)) and len(item) == 2):
+            raise ValueError(f"Schedule.{name}[{i}] = {item!r} must be a (time, value) pair")
+        t, v = item
+        if not (isinstance(t, (int, float)) and math.isfinite(t) and t >= 0):
+            raise ValueError(f"Schedule.{name}[{i}]: time {t!r} must be a non-negative number [min]")
+        if t <= last:
+            raise ValueError(f"Schedule.{name}[{i}]: times must increase ({t} after {last})")
+        ok = isinstance(v, (int, float)) and math.isfinite(v) and (v > low if low_open else v >= low) and v <= high
+        if not ok:
+            lb = "(" if low_open else "["
+            raise ValueError(f"Schedule.{name}[{i}]: value {v!r} is outside the allowed range {lb}{low}, {high}]")
+        last = t
+
+
+def value_at(steps: Steps, t: float, default: float) -> float:
+    """The value in force at ``t``: the last step at or before ``t``, else ``default``."""
+    v = default
+    for ts, vs in steps:
+        if ts <= t + 1e-9:
+            v = vs
+        else:
+            break
+    return v
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Additive Gaussian measurement noise on the temperatures, seeded.
+
+    Standard deviations [K] of the drum, still and tray-1 temperature sensors.  The paper's
+    "amp T_D = +-0.05" is read as a standard deviation of 0.05 K (docs/deviations.md).
+    """
+
+    T_D: float = 0.0
+    T_B: float = 0.0
+    T_1: float = 0.0
+    seed: int = 2007
+
+    def __post_init__(self) -> None:
+        for name in ("T_D", "T_B", "T_1"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 <= v <= 10.0):
+                raise ValueError(f"Noise.{name} = {v!r} K is outside the allowed range [0, 10]")
+        if not (isinstance(self.seed, int) and self.seed >= 0):
+            raise ValueError(f"Noise.seed = {self.seed!r} must be a non-negative integer")
+
+    @property
+    def active(self) -> bool:
+        return self.T_D > 0 or self.T_B > 0 or self.T_1 > 0
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Set points and disturbances during production.
+
+    Attributes
+    ----------
+    setpoint : steps of x_Dsp [-]
+    heat_input : steps of Q_R [kJ/min] (unmeasured unless ``heat_input_told``)
+    efficiency : steps of the trays' Murphree efficiency [-]
+    pressure : steps of the column pressure [Pa] (the sensor model keeps the nominal one)
+    heat_input_told : bool
+        Whether the estimator is told the actual heat input.
+    noise : Noise
+    """
+
+    setpoint: Steps = ()
+    heat_input: Steps = ()
+    efficiency: Steps = ()
+    pressure: Steps = ()
+    heat_input_told: bool = False
+    noise: Noise = field(default_factory=Noise)
+
+    def __post_init__(self) -> None:
+        _check_steps("setpoint", self.setpoint, 0.0, 1.0, low_open=True)
+        _check_steps("heat_input", self.heat_input, 0.0, 1e8)
+        _check_steps("efficiency", self.efficiency, 0.0, 1.0, low_open=True)
+        _check_steps("pressure", self.pressure, 1000.0, 1e7)
+
+    def change_times(self) -> list[float]:
+        """Every time at which a plant input changes (set points excluded)."""
+        return sorted({t for steps in (self.heat_input, self.efficiency, self.pressure) for t, _ in steps})
+
+    def last_change(self) -> float | None:
+        """The last disturbance or set-point change, or None."""
+        times = [t for steps in (self.setpoint, self.heat_input, self.efficiency, self.pressure) for t, _ in steps]
+        return max(times) if times else None
