@@ -39,7 +39,7 @@ def test_kernel_matches_numpy_reference(column, rng, production):
         y = _random_state(column, rng)
         u = _inputs(production, rng)
         f = np.empty_like(y)
-        kernel.rhs(y, u, p, f)
+        kernel.rhs(0.0, y, u, p, f)
         assert np.allclose(f, ref(0.0, y, u), rtol=1e-9, atol=1e-9)
 
 
@@ -49,7 +49,7 @@ def test_balances_telescope_to_zero(column, rng):
     for production in (False, True):
         y = _random_state(column, rng)
         f = np.empty_like(y)
-        kernel.rhs(y, _inputs(production, rng), p, f)
+        kernel.rhs(0.0, y, _inputs(production, rng), p, f)
         assert abs(f[:ns].sum() + f[2 * ns]) < 1e-10
         assert abs(f[ns:2 * ns].sum() + f[2 * ns + 1]) < 1e-10
 
@@ -59,9 +59,9 @@ def test_jacobian_matches_central_differences(column, rng):
     y = _random_state(column, rng)
     u = _inputs(True, rng)
     f0 = np.empty_like(y)
-    kernel.rhs(y, u, p, f0)
+    kernel.rhs(0.0, y, u, p, f0)
     J = np.empty((y.size, y.size))
-    kernel.jacobian(y, u, p, f0, J)
+    kernel.jacobian(0.0, y, u, p, f0, J)
     ref = ReferenceModel(column)
     Jc = np.zeros_like(J)
     for j in range(y.size):
@@ -79,11 +79,11 @@ def test_total_reflux_keeps_drum_holdup_and_returns_all_condensate(column, rng):
     u = _inputs(False, rng)
     out = np.empty((8, column.n_stages))
     scal = np.empty(4)
-    kernel.internals(y, u, p, out, scal)
+    kernel.internals(0.0, y, u, p, out, scal)
     assert scal[0] == pytest.approx(out[I_V, column.n_trays], rel=1e-12)  # R = V_NT
     assert scal[1] == 0.0
     f = np.empty_like(y)
-    kernel.rhs(y, u, p, f)
+    kernel.rhs(0.0, y, u, p, f)
     assert abs(f[column.drum]) < 1e-10
     assert f[2 * column.n_stages] == 0.0
 
@@ -99,7 +99,7 @@ def test_francis_weir_no_flow_below_weir_and_grows_above(column):
     for m in (5.0, 45.0, 55.0, 70.0):  # the weir holds ~41 mol of x = 0.3
         y[3] = m
         y[ns + 3] = 0.3 * m
-        kernel.internals(y, u, p, out, scal)
+        kernel.internals(0.0, y, u, p, out, scal)
         flows.append(out[I_L, 3])
     assert flows[0] == 0.0
     assert 0 < flows[1] < flows[2] < flows[3]

@@ -26,7 +26,8 @@ from ..thermo.kernels import (bubble_T_y, liquid_enthalpy_1, liquid_molar_volume
                               vapor_enthalpy_1)
 from .layout import (I_H, I_HV, I_L, I_T, I_V, I_X, I_Y, I_YSTAR, N_INTERNAL_ROWS, P_AREA, P_CW,
                      P_HW, P_LW, P_MDBAND, P_MDMIN, P_NT, P_STILLDRY, P_TRAYDRY, S_D, S_DRUM_LIMIT,
-                     S_KB, S_R, U_D, U_EFF, U_MODE, U_P, U_QR, U_R)
+                     S_KB, S_R, U_D, U_D_END, U_EFF, U_MODE, U_P, U_QR, U_R,
+                     U_R_END, U_T0, U_T1)
 
 _JIT = dict(cache=True, nogil=True)
 
@@ -56,7 +57,20 @@ def stage_properties(y, u, p, out, scal, k):
 
 
 @nb.njit(**_JIT)
-def internals(y, u, p, out, scal):
+def demanded_flows(t, u):
+    """Reflux and distillate demanded at ``t`` (linear ramp between U_T0 and U_T1, held outside)."""
+    w = 0.0
+    if u[U_T1] > u[U_T0]:
+        w = (t - u[U_T0]) / (u[U_T1] - u[U_T0])
+        if w < 0.0:
+            w = 0.0
+        elif w > 1.0:
+            w = 1.0
+    return u[U_R] + w * (u[U_R_END] - u[U_R]), u[U_D] + w * (u[U_D_END] - u[U_D])
+
+
+@nb.njit(**_JIT)
+def internals(t, y, u, p, out, scal):
     """Algebraic variables of the column at state ``y`` and inputs ``u``.
 
     Fills ``out[row, stage]`` (rows ``I_X, I_T, I_YSTAR, I_Y, I_L, I_V, I_H, I_HV``: x, T [K],
@@ -66,11 +80,11 @@ def internals(y, u, p, out, scal):
     """
     for k in range(int(p[P_NT]) + 2):
         stage_properties(y, u, p, out, scal, k)
-    flows(y, u, p, out, scal)
+    flows(t, y, u, p, out, scal)
 
 
 @nb.njit(**_JIT)
-def flows(y, u, p, out, scal):
+def flows(t, y, u, p, out, scal):
     """Vapour compositions, enthalpies and flows from the stage properties already in ``out``."""
     nt = int(p[P_NT])
     drum = nt + 1
@@ -110,8 +124,11 @@ def flows(y, u, p, out, scal):
         R = a / (1.0 - b)
         D = 0.0
     else:
-        R = u[U_R] if u[U_R] > 0.0 else 0.0
-        D = u[U_D] if u[U_D] > 0.0 else 0.0
+        R, D = demanded_flows(t, u)
+        if R < 0.0:
+            R = 0.0
+        if D < 0.0:
+            D = 0.0
         outflow = R + D
         vnt = a + b * R
         if outflow > vnt and outflow > 0.0:
@@ -166,17 +183,17 @@ def rhs_from_internals(y, p, out, scal, dydt):
 
 
 @nb.njit(**_JIT)
-def rhs(y, u, p, dydt):
-    """``dy/dt`` [mol/min] of the column at state ``y`` and inputs ``u``."""
+def rhs(t, y, u, p, dydt):
+    """``dy/dt`` [mol/min] of the column at time ``t``, state ``y`` and inputs ``u``."""
     nt = int(p[P_NT])
     out = np.empty((N_INTERNAL_ROWS, nt + 2))
     scal = np.empty(4)
-    internals(y, u, p, out, scal)
+    internals(t, y, u, p, out, scal)
     rhs_from_internals(y, p, out, scal, dydt)
 
 
 @nb.njit(**_JIT)
-def jacobian(y, u, p, f0, J):
+def jacobian(t, y, u, p, f0, J):
     """Forward-difference Jacobian ``J[i, j] = d f_i / d y_j`` around ``y`` (``f0 = f(y)``).
 
     Perturbing stage k's holdups changes only stage k's bubble point, so the stage properties
@@ -189,7 +206,7 @@ def jacobian(y, u, p, f0, J):
     ns = nt + 2
     base = np.empty((N_INTERNAL_ROWS, ns))
     scal0 = np.empty(4)
-    internals(y, u, p, base, scal0)
+    internals(t, y, u, p, base, scal0)
     out = np.empty((N_INTERNAL_ROWS, ns))
     scal = np.empty(4)
     yp = y.copy()
@@ -206,7 +223,7 @@ def jacobian(y, u, p, f0, J):
         out[:, :] = base
         scal[:] = scal0
         stage_properties(yp, u, p, out, scal, k)
-        flows(yp, u, p, out, scal)
+        flows(t, yp, u, p, out, scal)
         rhs_from_internals(yp, p, out, scal, f1)
         for i in range(n):
             J[i, j] = (f1[i] - f0[i]) / hj
@@ -226,12 +243,12 @@ def stop_events(y, p, g):
 
 
 @nb.njit(**_JIT)
-def internals_rows(Y, U, p):
-    """:func:`internals` for every row of ``Y`` (states) and ``U`` (inputs), for outputs."""
+def internals_rows(T, Y, U, p):
+    """:func:`internals` for every row of ``T`` (times), ``Y`` (states), ``U`` (inputs)."""
     n = Y.shape[0]
     ns = int(p[P_NT]) + 2
     out = np.empty((n, N_INTERNAL_ROWS, ns))
     scal = np.empty((n, 4))
     for i in range(n):
-        internals(Y[i], U[i], p, out[i], scal[i])
+        internals(T[i], Y[i], U[i], p, out[i], scal[i])
     return out, scal

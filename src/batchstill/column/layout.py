@@ -10,14 +10,19 @@ State (``n_stages = n_trays + 2``, stage 0 still, 1..n_trays trays, n_trays + 1 
 Holdups and component holdups (not mole fractions) are the states so that the integrator keeps
 total and component moles exactly (linear invariants of the right-hand side).
 
-Inputs ``u`` (piecewise constant between samples)::
+Inputs ``u`` over one segment::
 
-    u[U_QR]    heat input to the still          [kJ/min]
-    u[U_P]     column pressure                  [Pa]
-    u[U_EFF]   Murphree efficiency of the trays [-]
-    u[U_R]     reflux flow demanded             [mol/min]   (production)
-    u[U_D]     distillate flow demanded         [mol/min]   (production)
-    u[U_MODE]  0 total reflux (R = V_NT, D = 0), 1 production
+    u[U_QR]     heat input to the still          [kJ/min]
+    u[U_P]      column pressure                  [Pa]
+    u[U_EFF]    Murphree efficiency of the trays [-]
+    u[U_R]      reflux flow demanded at U_T0     [mol/min]   (production)
+    u[U_D]      distillate flow demanded at U_T0 [mol/min]   (production)
+    u[U_MODE]   0 total reflux (R = V_NT, D = 0), 1 production
+    u[U_R_END]  reflux flow demanded at U_T1     [mol/min]
+    u[U_D_END]  distillate flow demanded at U_T1 [mol/min]
+    u[U_T0], u[U_T1]  ramp times [min]: the demanded flows move linearly from their start to
+                their end values between U_T0 and U_T1 (a valve stroking over the sample) and
+                hold outside; U_T1 <= U_T0 means constant flows (zero-order hold)
 """
 
 from __future__ import annotations
@@ -27,8 +32,8 @@ import numpy as np
 from ..thermo.mixture import N_MIX_PARAMS
 from .config import Column
 
-U_QR, U_P, U_EFF, U_R, U_D, U_MODE = range(6)
-N_INPUTS = 6
+U_QR, U_P, U_EFF, U_R, U_D, U_MODE, U_R_END, U_D_END, U_T0, U_T1 = range(10)
+N_INPUTS = 10
 MODE_TOTAL_REFLUX = 0.0
 MODE_PRODUCTION = 1.0
 
@@ -72,10 +77,22 @@ def n_states(column: Column) -> int:
 
 
 def make_inputs(*, heat_input: float, pressure: float, efficiency: float, reflux: float = 0.0,
-                distillate: float = 0.0, production: bool = False) -> np.ndarray:
-    """An input vector ``u`` (see the module docstring)."""
+                distillate: float = 0.0, production: bool = False, reflux_end: float | None = None,
+                distillate_end: float | None = None, ramp: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """An input vector ``u`` (see the module docstring); without ``*_end`` the flows are held."""
     u = np.zeros(N_INPUTS)
     u[U_QR], u[U_P], u[U_EFF] = heat_input, pressure, efficiency
     u[U_R], u[U_D] = reflux, distillate
+    u[U_R_END] = reflux if reflux_end is None else reflux_end
+    u[U_D_END] = distillate if distillate_end is None else distillate_end
+    u[U_T0], u[U_T1] = ramp
     u[U_MODE] = MODE_PRODUCTION if production else MODE_TOTAL_REFLUX
     return u
+
+
+def demanded_flows(t: float, u: np.ndarray) -> tuple[float, float]:
+    """Reflux and distillate demanded at time ``t`` by inputs ``u`` [mol/min] (before limits)."""
+    w = 0.0
+    if u[U_T1] > u[U_T0]:
+        w = min(max((t - u[U_T0]) / (u[U_T1] - u[U_T0]), 0.0), 1.0)
+    return u[U_R] + w * (u[U_R_END] - u[U_R]), u[U_D] + w * (u[U_D_END] - u[U_D])

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..thermo import vle
 from .config import Column
-from .layout import MODE_PRODUCTION, U_D, U_EFF, U_MODE, U_P, U_QR, U_R
+from .layout import MODE_PRODUCTION, U_EFF, U_MODE, U_P, U_QR, demanded_flows
 
 
 class ReferenceModel:
@@ -24,8 +24,8 @@ class ReferenceModel:
         self._cw = g.weir_coefficient * g.weir_length * 60.0
         self._area = g.active_area
 
-    def flows(self, y: np.ndarray, u: np.ndarray) -> dict:
-        """Compositions, temperatures and flows at state ``y`` and inputs ``u``."""
+    def flows(self, t: float, y: np.ndarray, u: np.ndarray) -> dict:
+        """Compositions, temperatures and flows at time ``t``, state ``y`` and inputs ``u``."""
         col, mix = self.column, self.mixture
         nt, ns = col.n_trays, col.n_stages
         m = np.maximum(y[:ns], 1e-9)
@@ -53,7 +53,7 @@ class ReferenceModel:
         if u[U_MODE] != MODE_PRODUCTION:
             R, D = a / (1.0 - b), 0.0
         else:
-            R, D = max(u[U_R], 0.0), max(u[U_D], 0.0)
+            R, D = (max(v, 0.0) for v in demanded_flows(t, u))
             out, vnt = R + D, a + b * R
             w = min(max((y[nt + 1] - col.drum_min_holdup) / col.drum_limit_band, 0.0), 1.0)
             if out > vnt and w < 1.0:
@@ -65,7 +65,7 @@ class ReferenceModel:
 
     def __call__(self, t: float, y: np.ndarray, u: np.ndarray) -> np.ndarray:
         nt, ns = self.column.n_trays, self.column.n_stages
-        f = self.flows(y, u)
+        f = self.flows(t, y, u)
         x, yv, L, V, R, D = f["x"], f["y"], f["L"], f["V"], f["R"], f["D"]
         Lin = np.append(L[2:nt + 1], R)  # liquid entering trays 1..NT
         xin = np.append(x[2:nt + 1], x[nt + 1])

@@ -75,31 +75,43 @@ def affine_flow(A: np.ndarray, b: np.ndarray, z0: np.ndarray, h: float,
 
 def _affine_flow_2(A, b, slope, z0, h):
     """Closed form for 2 x 2 ``A``; None when ``A`` is singular (caller falls back)."""
-    a11, a12, a21, a22 = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
+    out = _flow2(A[0, 0], A[0, 1], A[1, 0], A[1, 1], b[0], b[1], slope[0], slope[1], z0[0], z0[1], h)
+    return None if out is None else np.array(out)
+
+
+def _flow2(a11, a12, a21, a22, b1, b2, s1, s2, z1, z2, h):
+    """``z(h)`` of ``z' = A z + b + s t`` for 2 x 2 ``A``, in plain floats; None if singular.
+
+    ``exp(A h) = c I + s (A - tau I)`` (tau = tr A / 2, disc = tau^2 - det A) written with
+    exponentials that cannot overflow for a stable ``A``; the particular solution is
+    ``p(t) = c0 + c1 t`` with ``A c1 = -s`` and ``A c0 = c1 - b``.
+    """
     tau = 0.5 * (a11 + a22)
     det = a11 * a22 - a12 * a21
     scale = max(abs(a11), abs(a12 * a21) ** 0.5, abs(a22), 1e-300)
     if abs(det) < 1e-12 * scale * scale:
         return None
     disc = tau * tau - det
-    # Phi(h) = exp(A h) = c I + s (A - tau I), with exponentials that cannot overflow for a
-    # stable A (both (tau +- d) h are then negative)
     if disc > 1e-14 * scale * scale:
         d = math.sqrt(disc)
         ep, em = math.exp((tau + d) * h), math.exp((tau - d) * h)
-        c, s = 0.5 * (ep + em), 0.5 * (ep - em) / d
+        c, sh = 0.5 * (ep + em), 0.5 * (ep - em) / d
     elif disc < -1e-14 * scale * scale:
         w = math.sqrt(-disc)
         et = math.exp(tau * h)
-        c, s = et * math.cos(w * h), et * math.sin(w * h) / w
+        c, sh = et * math.cos(w * h), et * math.sin(w * h) / w
     else:
         et = math.exp(tau * h)
-        c, s = et, et * h
-    P = np.array([[c + s * (a11 - tau), s * a12], [s * a21, c + s * (a22 - tau)]])
-    # particular solution p(t) = c0 + c1 t: A c1 = -slope, A c0 = c1 - b
-    c1 = -np.linalg.solve(A, slope)
-    c0 = np.linalg.solve(A, c1 - b)
-    return c0 + c1 * h + P @ (z0 - c0)
+        c, sh = et, et * h
+    p11, p12, p21, p22 = c + sh * (a11 - tau), sh * a12, sh * a21, c + sh * (a22 - tau)
+    # A^-1 v = [a22 v1 - a12 v2, -a21 v1 + a11 v2] / det
+    c11 = -(a22 * s1 - a12 * s2) / det
+    c12 = -(-a21 * s1 + a11 * s2) / det
+    r1, r2 = c11 - b1, c12 - b2
+    c01 = (a22 * r1 - a12 * r2) / det
+    c02 = (-a21 * r1 + a11 * r2) / det
+    e1, e2 = z1 - c01, z2 - c02
+    return (c01 + c11 * h + p11 * e1 + p12 * e2, c02 + c12 * h + p21 * e1 + p22 * e2)
 
 
 class FarzaObserver:
@@ -161,6 +173,30 @@ class FarzaObserver:
         A[:, :n] -= K
         return A, np.concatenate([g1, g2]) + K @ y
 
+    def _scalar_terms(self, y, u, d):
+        f = float(np.ravel(self.f(y, u, d))[0])
+        g1 = float(np.ravel(self.g1(y, u, d))[0])
+        g2 = 0.0 if self.g2 is None else float(np.ravel(self.g2(y, u, d))[0])
+        return f, g1, g2
+
+    def _step_scalar(self, z, y, u, d, h, end):
+        """:meth:`step` for n = 1 in plain floats (same equations; the closed loop's hot path)."""
+        ax, at = 2.0 * float(self.alpha[0]), float(self.alpha_theta[0]) ** 2
+        y0 = float(np.ravel(y)[0])
+        f0, g10, g20 = self._scalar_terms(y, u, d)
+        if end is None:
+            f, k2, y1, g11, g21 = f0, at / f0, y0, g10, g20
+        else:
+            y1 = float(np.ravel(end[0])[0])
+            f1, g11, g21 = self._scalar_terms(*end)
+            f, k2 = 0.5 * (f0 + f1), 0.5 * (at / f0 + at / f1)
+        # A = [[-ax, f], [-k2, 0]], b = [g1 + ax y, g2 + k2 y]
+        b10, b20 = g10 + ax * y0, g20 + k2 * y0
+        b11, b21 = g11 + ax * y1, g21 + k2 * y1
+        out = _flow2(-ax, f, -k2, 0.0, b10, b20, (b11 - b10) / h, (b21 - b20) / h,
+                     float(z[0]), float(z[1]), h)
+        return None if out is None else np.array(out)
+
     def rhs(self, z, y, u=None, d=None) -> np.ndarray:
         """``dz^/dt`` of the observer (eq. 7) at ``z^ = [x^, theta^]``."""
         A, b = self.linear_system(y, u, d)
@@ -177,6 +213,10 @@ class FarzaObserver:
         """
         if not h > 0:
             raise ValueError(f"h = {h!r} must be positive")
+        if self.n == 1:
+            out = self._step_scalar(z, y, u, d, h, end)
+            if out is not None:
+                return out
         z = np.asarray(z, dtype=float)
         if end is None:
             A, b = self.linear_system(y, u, d)

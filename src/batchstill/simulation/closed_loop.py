@@ -8,7 +8,15 @@ t_p)::
     D = level.update(measurement)                     # drum level PI (paper eq. 27)
     R = controller.update(measurement', estimate)     # GMC, PI, a user's, or fixed (open loop);
                                                       # measurement' carries the new D
-    plant.advance(t_k + dt, inputs)                   # re-initialised at every sample
+    plant.advance(t_k + dt, inputs)
+
+Actuation: ``"ramp"`` (default) moves each demanded flow linearly from its previous value to
+the new one over the sample (a valve or pump stroking over the sample time), so the inputs are
+continuous and the integrator carries its history from sample to sample; ``"hold"`` applies
+the new value at once and holds it (zero-order hold), re-initialising the integrator at every
+sample.  Both converge to the continuous-time controller as ``dt`` -> 0; "hold" is about four
+times slower (every jump excites the fast tray hydraulics).  The switch to production at t_p is
+always a jump.
 
 Disturbances (heat input, efficiency, pressure) take effect at their own times: the plant
 segment is split there, the controllers still act only at the samples.
@@ -71,26 +79,32 @@ def _grid(t_p: float, t_end: float, dt: float) -> np.ndarray:
     return t_p + dt * np.arange(n + 1)
 
 
+ACTUATIONS = ("ramp", "hold")
+
+
 def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_end: float,
                    dt: float, level: PIController, controller: Controller | None = None,
-                   estimator: Estimator | None = None, open_loop_reflux: float | None = None
-                   ) -> ProductionOutcome:
+                   estimator: Estimator | None = None, open_loop_reflux: float | None = None,
+                   actuation: str = "ramp") -> ProductionOutcome:
     """Run production from the plant's current time (t_p) to ``t_end`` with samples ``dt``.
 
     ``controller`` None means open loop: R held at ``open_loop_reflux``.  The estimator (if
     any) runs in both cases; its output goes to the controller.
     """
+    if actuation not in ACTUATIONS:
+        raise ValueError(f"actuation = {actuation!r} is not one of {ACTUATIONS}")
     col = plant.column
     t_p = plant.t
     grid = _grid(t_p, t_end, dt)
     changes = [t for t in schedule.change_times() if t_p < t < t_end]
     sensors = Sensors(col, schedule.noise)
 
-    def inputs_at(t, R, D):
+    def inputs_at(t, start, end, ramp):
         return make_inputs(heat_input=value_at(schedule.heat_input, t, operation.heat_input),
                            pressure=value_at(schedule.pressure, t, col.pressure),
                            efficiency=value_at(schedule.efficiency, t, col.murphree_efficiency),
-                           reflux=R, distillate=D, production=True)
+                           reflux=start[0], distillate=start[1], reflux_end=end[0],
+                           distillate_end=end[1], ramp=ramp, production=True)
 
     def read(t):
         q_true = value_at(schedule.heat_input, t, operation.heat_input)
@@ -106,6 +120,7 @@ def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_
 
     R0 = open_loop_reflux if controller is None else None
     R_prev, D_prev = plant.last_flows()
+    demand = None  # flows demanded at the end of the previous sample
     message = None
     for k in range(len(grid)):
         t0 = grid[k]
@@ -125,11 +140,14 @@ def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_
         D = level.update(meas, est, level_sp, dt)
         R = R0 if controller is None else controller.update(meas.with_flows(R_prev, D), est, sp, dt)
         t1 = grid[k + 1]
+        ramped = actuation == "ramp" and demand is not None
+        start = demand if ramped else (R, D)
+        demand = (R, D)
         try:
-            t = t0
+            t, continuous = t0, ramped
             for tc in [c for c in changes if t0 < c < t1] + [t1]:
-                plant.advance(tc, inputs_at(t, R, D), tc - t)
-                t = tc
+                plant.advance(tc, inputs_at(t, start, (R, D), (t0, t1)), tc - t, continuous=continuous)
+                t, continuous = tc, False  # a disturbance is a jump: restart after it
         except (BatchStopped, IntegrationError) as err:
             if isinstance(err, IntegrationError):
                 plant.stop_time, plant.stop_reason = err.t, str(err)

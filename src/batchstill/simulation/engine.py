@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..column.config import Charge, Column, Operation
-from ..column.layout import make_inputs, pack_parameters
+from ..column.layout import N_INPUTS, make_inputs, pack_parameters
 from ..column.startup import initial_state
 from .integrators import STOP_REASONS, IntegrationError, Tolerances, make_integrator
 from .result import SimulationResult, algebraic_table
@@ -44,10 +44,12 @@ class Plant:
     def stopped(self) -> bool:
         return self.stop_reason is not None
 
-    def advance(self, t_next: float, u: np.ndarray, output_interval: float) -> np.ndarray:
+    def advance(self, t_next: float, u: np.ndarray, output_interval: float, *,
+                continuous: bool = False) -> np.ndarray:
         """Integrate to ``t_next`` with inputs ``u``, recording every ``output_interval`` [min].
 
-        Returns the state at ``t_next``.  Raises :class:`BatchStopped` at a stop event and
+        ``continuous``: ``u`` joins the previous inputs without a jump (the integrator may carry
+        its history on).  Returns the state at ``t_next``.  Raises :class:`BatchStopped` at a stop event and
         re-raises :class:`IntegrationError` (with time and state) if the solver fails.
         """
         if self.stopped:
@@ -56,7 +58,7 @@ class Plant:
             raise ValueError(f"t_next = {t_next} must be after the current time {self.t}")
         n = max(1, int(np.ceil((t_next - self.t) / output_interval - 1e-9)))
         t_out = np.linspace(self.t, t_next, n + 1)[1:]
-        seg = self.integrator.segment(self.t, self.y, u, t_out)
+        seg = self.integrator.segment(self.t, self.y, u, t_out, continuous=continuous)
         u_rows = np.repeat(np.asarray(u, dtype=float)[None, :], len(seg.t), axis=0)
         if not self._u:  # the inputs in force at t = 0 are the first segment's
             self._u.append(np.asarray(u, dtype=float)[None, :].copy())
@@ -81,14 +83,14 @@ class Plant:
             raise RuntimeError("no segment has run yet")
         out = np.empty((N_INTERNAL_ROWS, self.column.n_stages))
         scal = np.empty(4)
-        kernel.internals(self.y, self._u[-1][-1], self._params, out, scal)
+        kernel.internals(self.t, self.y, self._u[-1][-1], self._params, out, scal)
         return float(scal[S_R]), float(scal[S_D])
 
     def result(self, meta: dict | None = None) -> SimulationResult:
         """Everything recorded so far as a :class:`SimulationResult`."""
         t = np.concatenate(self._t)
         y = np.vstack(self._y)
-        u = np.vstack(self._u) if self._u else np.zeros((len(t), 6))
+        u = np.vstack(self._u) if self._u else np.zeros((len(t), N_INPUTS))
         table = algebraic_table(self.column, t, y, u)
         return SimulationResult(self.column, self.charge, table, y, self.stop_time,
                                 self.stop_reason, dict(meta or {}))

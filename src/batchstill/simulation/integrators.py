@@ -16,7 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from ..column.config import Column
-from ..column.layout import pack_parameters
+from ..column.layout import N_INPUTS, pack_parameters
 
 STOP_REASONS = ("a tray dried out", "the still ran dry")
 
@@ -60,8 +60,14 @@ class IntegrationError(RuntimeError):
 class Integrator(Protocol):
     """What the simulation loop needs from an integrator."""
 
-    def segment(self, t0: float, y0: np.ndarray, u: np.ndarray, t_out: np.ndarray) -> SegmentResult:
-        """Integrate with inputs ``u`` from ``(t0, y0)`` through ``t_out`` (increasing, > t0)."""
+    def segment(self, t0: float, y0: np.ndarray, u: np.ndarray, t_out: np.ndarray, *,
+                continuous: bool = False) -> SegmentResult:
+        """Integrate with inputs ``u`` from ``(t0, y0)`` through ``t_out`` (increasing, > t0).
+
+        ``continuous`` promises that ``u`` joins the previous segment's inputs without a jump
+        (a ramp that starts where the last one ended) and that ``(t0, y0)`` is where the last
+        segment ended; an integrator may then carry its history on instead of restarting.
+        """
         ...
 
 
@@ -72,10 +78,10 @@ def _numba_callbacks():
     krhs, kjac, kev = kernel.rhs, kernel.jacobian, kernel.stop_events
 
     def rhsfn(t, y, yp, ud):
-        krhs(y, ud[0], ud[1], yp)
+        krhs(t, y, ud[0], ud[1], yp)
 
     def jacfn(t, y, yp, JJ, ud):
-        kjac(y, ud[0], ud[1], yp, JJ)
+        kjac(t, y, ud[0], ud[1], yp, JJ)
 
     def eventsfn(t, y, g, ud):
         kev(y, ud[1], g)
@@ -86,7 +92,10 @@ def _numba_callbacks():
 
 
 class CvodeIntegrator:
-    """SUNDIALS CVODE (BDF, dense direct solver) with the compiled right-hand side and Jacobian."""
+    """SUNDIALS CVODE (BDF, dense direct solver) with the compiled right-hand side and Jacobian.
+
+    Re-initialised (``CVodeReInit``) at every segment unless the segment is ``continuous``.
+    """
 
     name = "cvode"
 
@@ -94,36 +103,38 @@ class CvodeIntegrator:
         from sksundae.cvode import CVODE
 
         self.params = pack_parameters(column)
-        self.u = np.zeros(6)
+        self.u = np.zeros(N_INPUTS)
         rhsfn, jacfn, eventsfn = _numba_callbacks()
         self._solver = CVODE(rhsfn, userdata=(self.u, self.params), method="BDF",
                              rtol=tolerances.rtol, atol=tolerances.atol, jacfn=jacfn,
                              eventsfn=eventsfn, num_events=2, max_num_steps=50_000,
                              max_step=max_step)
+        self._t_last: float | None = None
+        self.restarts = 0
 
-    def segment(self, t0, y0, u, t_out) -> SegmentResult:
-        self.u[:] = u
+    def segment(self, t0, y0, u, t_out, *, continuous=False) -> SegmentResult:
         t_out = np.asarray(t_out, dtype=float)
-        single = len(t_out) == 1  # CVODE.solve returns every internal step for a 2-point span
-        tspan = np.concatenate(([t0, 0.5 * (t0 + t_out[0])] if single else [t0], t_out))
-        sol = self._solver.solve(tspan, np.asarray(y0, dtype=float))
-        if not sol.success:
-            tl = float(sol.t[-1]) if len(sol.t) else t0
-            yl = np.array(sol.y[-1]) if len(sol.t) else np.array(y0)
-            raise IntegrationError(f"CVODE failed at t = {tl:.4f} min: {sol.message}", tl, yl)
-        t = np.asarray(sol.t, dtype=float)
-        y = np.asarray(sol.y, dtype=float)
+        self.u[:] = u
+        if not (continuous and self._t_last == t0):
+            self._solver.init_step(t0, np.asarray(y0, dtype=float))
+            self.restarts += 1
+        ts, ys = [], []
         stop = None
-        if sol.i_events is not None and len(sol.t_events):
-            stop = int(np.flatnonzero(sol.i_events[-1])[0])
-            # CVODE reports the event state separately; make it the last output row
-            keep = t < sol.t_events[-1]
-            t = np.append(t[keep], sol.t_events[-1])
-            y = np.vstack([y[keep], sol.y_events[-1]])
-        keep = t > t0
-        if single:
-            keep &= t != tspan[1]
-        return SegmentResult(t=t[keep], y=y[keep], stop=stop)
+        t_end = float(t_out[-1])
+        for t in t_out:
+            r = self._solver.step(float(t), tstop=t_end)
+            if not r.success:
+                self._t_last = None
+                tl = ts[-1] if ts else t0
+                yl = ys[-1] if ys else np.array(y0)
+                raise IntegrationError(f"CVODE failed after t = {tl:.4f} min: {r.message}", tl, yl)
+            ts.append(float(r.t))
+            ys.append(np.array(r.y, dtype=float).ravel())
+            if r.status == 2:  # a stop event
+                stop = int(np.flatnonzero(r.i_events[-1])[0])
+                break
+        self._t_last = None if stop is not None else ts[-1]
+        return SegmentResult(t=np.array(ts), y=np.vstack(ys), stop=stop)
 
 
 class ScipyIntegrator:
@@ -139,7 +150,7 @@ class ScipyIntegrator:
         self.tol = tolerances
         self.max_step = max_step if max_step > 0 else np.inf
 
-    def segment(self, t0, y0, u, t_out) -> SegmentResult:
+    def segment(self, t0, y0, u, t_out, *, continuous=False) -> SegmentResult:
         from scipy.integrate import solve_ivp
 
         col = self.column

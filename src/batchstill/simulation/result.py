@@ -24,7 +24,8 @@ def algebraic_table(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray)
     p = pack_parameters(column)
     ns, nt = column.n_stages, column.n_trays
     n = len(t)
-    out, scal = kernel.internals_rows(np.ascontiguousarray(y, dtype=float),
+    u = np.asarray(u, dtype=float)
+    out, scal = kernel.internals_rows(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(y, dtype=float),
                                       np.ascontiguousarray(u, dtype=float), p)
     X, T = out[:, I_X, :], out[:, I_T, :]
     cols = {"R": scal[:, S_R], "D": scal[:, S_D], "V_NT": out[:, I_V, nt], "y_NT": out[:, I_Y, nt],
