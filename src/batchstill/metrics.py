@@ -52,3 +52,119 @@ def startup_metrics(t, x_D, x_B, *, t_p: float, x_D_inf: float, Vy_at_tp: float,
         "Vy_at_tp": float(Vy_at_tp),
         "kB_at_tp": float(kB_at_tp),
     }
+
+
+def _trapz(y, t) -> float:
+    y = np.asarray(y, dtype=float)
+    t = np.asarray(t, dtype=float)
+    if len(t) < 2:
+        return 0.0
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def ise(t, error) -> float:
+    """Integral of the squared error [min] (trapezoid)."""
+    return _trapz(np.square(error), t)
+
+
+def iae(t, error) -> float:
+    """Integral of the absolute error [min] (trapezoid)."""
+    return _trapz(np.abs(error), t)
+
+
+def total_variation(u) -> float:
+    """Sum of |u_k - u_(k-1)| over the samples [unit of u]."""
+    u = np.asarray(u, dtype=float)
+    u = u[np.isfinite(u)]
+    return float(np.sum(np.abs(np.diff(u)))) if u.size > 1 else 0.0
+
+
+def time_at_bounds(u, dt: float, low: float, high: float, tol: float = 1e-6) -> float:
+    """Time [min] the sampled command ``u`` spends at either bound (each sample counts dt)."""
+    u = np.asarray(u, dtype=float)
+    u = u[np.isfinite(u)]
+    return float(np.sum((u >= high - tol) | (u <= low + tol)) * dt)
+
+
+def setpoint_settling(t, x, sp, band: float = STEADY_STATE_BAND) -> list[dict]:
+    """Per set-point step: the time [min after the step] after which |x - sp| <= band holds
+    until the next step (None if never)."""
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    sp = np.asarray(sp, dtype=float)
+    starts = [0] + [i for i in range(1, len(sp)) if sp[i] != sp[i - 1]]
+    out = []
+    for j, i0 in enumerate(starts):
+        i1 = starts[j + 1] if j + 1 < len(starts) else len(sp)
+        ts = settling_time(t[i0:i1], x[i0:i1], sp[i0], band)
+        out.append({"t_step_min": float(t[i0]), "setpoint": float(sp[i0]),
+                    "settling_min": None if ts is None else ts - float(t[i0])})
+    return out
+
+
+def estimate_settling(t, est, true, *, t_ref: float, rel_band: float = 0.05) -> float | None:
+    """Minutes after ``t_ref`` from which ``|est - true| <= rel_band |true|`` holds to the end."""
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(est, dtype=float)
+    tr = np.asarray(true, dtype=float)
+    keep = (t >= t_ref - 1e-9) & np.isfinite(e)
+    t, e, tr = t[keep], e[keep], tr[keep]
+    if t.size == 0:
+        return None
+    outside = np.abs(e - tr) > rel_band * np.abs(tr)
+    if outside[-1]:
+        return None
+    if not outside.any():
+        return 0.0
+    return float(t[np.flatnonzero(outside)[-1] + 1] - t_ref)
+
+
+def estimator_metrics(t, Vy_hat, Vy, kB_hat, kB, *, t_p: float, change_times: list[float]) -> dict:
+    """RMSE of the two estimates over production, settling (5 %) after the last change (or t_p)
+    and after every change, and the largest relative error."""
+    t = np.asarray(t, dtype=float)
+    out = {}
+    refs = [t_p] + [c for c in change_times if c > t_p]
+    for name, e, tr in (("Vy", Vy_hat, Vy), ("kB", kB_hat, kB)):
+        e = np.asarray(e, dtype=float)
+        tr = np.asarray(tr, dtype=float)
+        ok = np.isfinite(e)
+        out[f"{name}_rmse"] = float(np.sqrt(np.mean((e[ok] - tr[ok]) ** 2))) if ok.any() else None
+        out[f"{name}_max_rel_error"] = float(np.max(np.abs(e[ok] - tr[ok]) / np.abs(tr[ok]))) if ok.any() else None
+        out[f"{name}_settle_min"] = estimate_settling(t, e, tr, t_ref=refs[-1])
+        per = []
+        for j, r in enumerate(refs):
+            end = refs[j + 1] if j + 1 < len(refs) else t[-1] + 1.0
+            win = t < end
+            per.append({"t_ref_min": r, "settle_min": estimate_settling(t[win], e[win], tr[win], t_ref=r)})
+        out[f"{name}_settle_after_each"] = per
+    return out
+
+
+def run_metrics(ts, *, drum: int, t_p: float, dt: float, reflux_bounds: tuple[float, float],
+                m_D_ref: float) -> dict:
+    """Control metrics of one production run from its time series (rows with t >= t_p).
+
+    Errors use the *true* distillate composition ``x_15`` against ``x_D_sp``.
+    """
+    pr = ts[ts["t_min"] >= t_p - 1e-9]
+    t = pr["t_min"].to_numpy()
+    x = pr[f"x_{drum}"].to_numpy()
+    sp = pr["x_D_sp"].to_numpy()
+    err = sp - x
+    m_D = pr[f"m_{drum}"].to_numpy()
+    cmd = pr["R_cmd"].to_numpy()
+    return {
+        "ise": ise(t, err),
+        "iae": iae(t, err),
+        "max_abs_error": float(np.nanmax(np.abs(err))),
+        "setpoint_settling": setpoint_settling(t, x, sp),
+        "reflux_total_variation": total_variation(cmd),
+        "time_at_reflux_bound_min": time_at_bounds(cmd, dt, *reflux_bounds),
+        "reflux_min": float(np.nanmin(cmd)), "reflux_max": float(np.nanmax(cmd)),
+        "drum_holdup_range_pct": float((m_D.max() - m_D.min()) / m_D_ref * 100.0),
+        "drum_at_minimum_min": float(np.sum(pr["drum_limit"].to_numpy()[1:] < 1.0) * dt),
+        "distillate_mol": float(pr["receiver_mol"].iloc[-1]),
+        "distillate_purity": float(pr["receiver_x"].iloc[-1]),
+        "x_D_end": float(x[-1]),
+    }

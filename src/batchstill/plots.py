@@ -67,3 +67,76 @@ def txy_figure(mixture, P: float, data=None, *, label: str = ""):
     ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def _mark_changes(ax, schedule):
+    if schedule is None:
+        return
+    for steps in (schedule.heat_input, schedule.efficiency, schedule.pressure):
+        for t, _ in steps:
+            ax.axvline(t, color="0.6", ls=":", lw=0.8)
+
+
+def estimator_figure(ts, *, drum: int, t_p: float, title: str, schedule=None):
+    """Paper Figs. 3-7: estimated against true V_NT·y_NT and k_B, and x_D, x_B (production)."""
+    pr = ts[ts["t_min"] >= t_p - 1e-9]
+    t = pr["t_min"].to_numpy()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    ax = axes[0, 0]
+    ax.plot(t, pr["Vy"], color="k", label="true")
+    ax.plot(t, pr["Vy_hat"], color="C3", ls="--", label="ASE estimate")
+    ax.set_ylabel(r"$V_{NT}\,y_{NT}$ [mol/min]")
+    ax = axes[0, 1]
+    ax.plot(t, pr["k_B"], color="k", label="true")
+    ax.plot(t, pr["kB_hat"], color="C3", ls="--", label="ASE estimate")
+    ax.set_ylabel(r"$k_B$ [-]")
+    ax = axes[1, 0]
+    ax.plot(t, pr[f"x_{drum}"], color="C0", label="true $x_D$")
+    ax.plot(t, pr["x_D_meas"], color="C0", ls=":", lw=0.8, label="sensor model")
+    ax.set_ylabel("$x_D$ [mol frac ethanol]")
+    ax = axes[1, 1]
+    ax.plot(t, pr["x_0"], color="C1", label="true $x_B$")
+    ax.plot(t, pr["x_B_meas"], color="C1", ls=":", lw=0.8, label="sensor model")
+    ax.set_ylabel("$x_B$ [mol frac ethanol]")
+    for a in axes.flat:
+        _mark_changes(a, schedule)
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    for a in axes[1]:
+        a.set_xlabel("time [min]")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+_RUN_STYLE = {"gmc_ase": ("C3", "-", "GMC-ASE"), "pi": ("C0", "--", "PI"), "open_loop": ("0.4", ":", "open loop")}
+
+
+def comparison_figure(series: dict, *, drum: int, t_p: float, title: str, reflux_max: float):
+    """Paper Figs. 8-11: x_D and R of each controller; also the drum holdup and the distillate."""
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    first = True
+    for i, (name, ts) in enumerate(series.items()):
+        color, ls, label = _RUN_STYLE.get(name, (f"C{i + 4}", "-.", name))
+        pr = ts[ts["t_min"] >= t_p - 1e-9]
+        t = pr["t_min"].to_numpy()
+        if first:
+            axes[0, 0].step(t, pr["x_D_sp"], where="post", color="k", lw=0.8, label="set point")
+            first = False
+        axes[0, 0].plot(t, pr[f"x_{drum}"], color=color, ls=ls, label=label)
+        axes[0, 1].plot(t, pr["R_cmd"], color=color, ls=ls, label=label, lw=0.9)
+        axes[1, 0].plot(t, pr[f"m_{drum}"], color=color, ls=ls, label=label)
+        axes[1, 1].plot(t, pr["D"], color=color, ls=ls, label=label)
+    axes[0, 1].axhline(reflux_max, color="0.5", lw=0.8, ls=":")
+    axes[0, 0].set_ylabel("$x_D$ [mol frac ethanol]")
+    axes[0, 1].set_ylabel("reflux command R [mol/min]")
+    axes[1, 0].set_ylabel("drum holdup $m_D$ [mol]")
+    axes[1, 1].set_ylabel("distillate D [mol/min]")
+    for a in axes.flat:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    for a in axes[1]:
+        a.set_xlabel("time [min]")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig

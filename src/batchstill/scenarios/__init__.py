@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
-from .base import Scenario
+from .base import CONTROLLERS, ControlSettings, Scenario
+from .control_figs import FIG8, FIG9, FIG10, FIG11
+from .estimator_figs import FIG3, FIG4, FIG5, FIG6, FIG7
 from .fig2 import SCENARIO as FIG2
 
-SCENARIOS: dict[str, Scenario] = {s.id: s for s in (FIG2,)}
+SCENARIOS: dict[str, Scenario] = {s.id: s for s in (FIG2, FIG3, FIG4, FIG5, FIG6, FIG7, FIG8, FIG9, FIG10, FIG11)}
 
 
 def get_scenario(scenario_id: str) -> Scenario:
@@ -17,4 +19,4 @@ def get_scenario(scenario_id: str) -> Scenario:
                          f"{', '.join(SCENARIOS)}") from None
 
 
-__all__ = ["SCENARIOS", "Scenario", "get_scenario"]
+__all__ = ["CONTROLLERS", "ControlSettings", "SCENARIOS", "Scenario", "get_scenario"]

@@ -2,13 +2,74 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
 from ..column.config import Charge, Column, Operation
+from ..estimation.ase import ASETuning
+from ..simulation.closed_loop import ACTUATIONS
+from ..simulation.schedule import Schedule
+from ..thermo.sensor import SensorModel
 
-ScenarioKind = Literal["startup"]
-KINDS = ("startup",)
+ScenarioKind = Literal["startup", "estimator", "control"]
+KINDS = ("startup", "estimator", "control")
+
+
+def _positive(name: str, v, high: float = 1e9) -> None:
+    if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and 0 < v <= high):
+        raise ValueError(f"{name} = {v!r} is outside the allowed range (0, {high}]")
+
+
+@dataclass(frozen=True)
+class ControlSettings:
+    """Tuning of the paper's controllers (section 4).
+
+    Parameters
+    ----------
+    gmc_K1 : float
+        GMC proportional tuning [1/min] (paper: 5.0).
+    gmc_K2 : float
+        GMC integral tuning [1/min^2] (paper: 0.0005).
+    pi_gain : float
+        |K_c| of the composition PI [mol/min per mole fraction] (paper: 9997.5).
+    pi_integral_time : float
+        tau_i [min] (paper: 0.992).
+    level : {"paper", "retuned"}
+        Drum level PI: the paper's K_cD = 1e-6 mol/min per mol, tau_D = 10 000 min, or our
+        retuned K_cD = ``level_gain``, tau_D = ``level_integral_time`` (docs/deviations.md).
+    level_gain, level_integral_time : float
+        The retuned level PI [mol/min per mol, min].
+    distillate_max : float
+        Upper bound of the distillate flow [mol/min].
+    """
+
+    gmc_K1: float = 5.0
+    gmc_K2: float = 0.0005
+    pi_gain: float = 9997.5
+    pi_integral_time: float = 0.992
+    level: Literal["paper", "retuned"] = "paper"
+    level_gain: float = 0.5
+    level_integral_time: float = 20.0
+    distillate_max: float = 225.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.gmc_K1) and self.gmc_K1 >= 0):
+            raise ValueError(f"ControlSettings.gmc_K1 = {self.gmc_K1!r} must be non-negative [1/min]")
+        if not (math.isfinite(self.gmc_K2) and self.gmc_K2 >= 0):
+            raise ValueError(f"ControlSettings.gmc_K2 = {self.gmc_K2!r} must be non-negative [1/min^2]")
+        _positive("ControlSettings.pi_gain", self.pi_gain, 1e8)
+        _positive("ControlSettings.pi_integral_time", self.pi_integral_time, 1e6)
+        if self.level not in ("paper", "retuned"):
+            raise ValueError(f"ControlSettings.level = {self.level!r} is not one of ('paper', 'retuned')")
+        _positive("ControlSettings.level_gain", self.level_gain, 1e6)
+        _positive("ControlSettings.level_integral_time", self.level_integral_time, 1e7)
+        _positive("ControlSettings.distillate_max", self.distillate_max, 1e6)
+
+    @property
+    def level_pi(self) -> tuple[float, float]:
+        """(K_cD [mol/min per mol], tau_D [min]) in force."""
+        return (1e-6, 10_000.0) if self.level == "paper" else (self.level_gain, self.level_integral_time)
 
 
 @dataclass(frozen=True)
@@ -24,14 +85,32 @@ class Scenario:
     title : str
         One-line description.
     kind : str
-        ``"startup"``: total reflux from the charge to ``operation.production_start``.
+        ``"startup"``: total reflux from the charge to ``operation.production_start``;
+        ``"estimator"``: startup, then production in open loop (R held at V_NT(t_p) - D_s,
+        level controller on) with the ASE running; ``"control"``: startup, then production
+        with each of ``controllers`` on identical conditions.
     column, charge, operation
         Configuration (paper Table 1 and our calibration by default).
     output_interval : float
         Time between output rows in the startup [min].
     asymptote_horizon : float
-        For ``startup``: total-reflux time at which x_D is taken as its asymptote, for the
-        steady-state criterion [min].
+        For ``startup``: total-reflux time at which x_D is taken as its asymptote [min].
+    t_end : float
+        End of production [min].
+    control_interval : float
+        Sample time of estimator and controllers, and output interval in production [min].
+    schedule : Schedule
+        Set points, disturbances and noise during production.
+    estimator_initial : (float, float) or None
+        Initial (V_NT·y_NT [mol/min], k_B [-]) estimates; None starts at the true values.
+    ase : ASETuning
+        Estimator gains.
+    controllers : tuple of str
+        Runs to make: ``"gmc_ase"``, ``"pi"`` (``control``) or ``"open_loop"`` (``estimator``).
+    control : ControlSettings
+        Controller tunings and the level-controller choice.
+    actuation : {"ramp", "hold"}
+        How a new flow demand is applied over the sample (see simulation.closed_loop).
     """
 
     id: str
@@ -43,6 +122,14 @@ class Scenario:
     operation: Operation = field(default_factory=Operation)
     output_interval: float = 1.0
     asymptote_horizon: float = 700.0
+    t_end: float = 185.0
+    control_interval: float = 0.1
+    schedule: Schedule = field(default_factory=Schedule)
+    estimator_initial: tuple[float, float] | None = None
+    ase: ASETuning = field(default_factory=ASETuning)
+    controllers: tuple[str, ...] = ()
+    control: ControlSettings = field(default_factory=ControlSettings)
+    actuation: str = "ramp"
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -53,3 +140,36 @@ class Scenario:
             raise ValueError(f"Scenario.asymptote_horizon = {self.asymptote_horizon!r} min must exceed "
                              f"operation.production_start = {self.operation.production_start} min")
         self.charge.check_fits(self.column)
+        if self.actuation not in ACTUATIONS:
+            raise ValueError(f"Scenario.actuation = {self.actuation!r} is not one of {ACTUATIONS}")
+        if self.kind == "startup":
+            return
+        t_p = self.operation.production_start
+        if not (isinstance(self.control_interval, (int, float)) and 0.001 <= self.control_interval <= 1.0):
+            raise ValueError(f"Scenario.control_interval = {self.control_interval!r} min is outside [0.001, 1]")
+        if not (isinstance(self.t_end, (int, float)) and math.isfinite(self.t_end) and self.t_end > t_p):
+            raise ValueError(f"Scenario.t_end = {self.t_end!r} min must be after production_start = {t_p} min")
+        n = (self.t_end - t_p) / self.control_interval
+        if abs(n - round(n)) > 1e-6:
+            raise ValueError(f"Scenario.t_end - production_start = {self.t_end - t_p} min is not a whole "
+                             f"number of control intervals of {self.control_interval} min")
+        allowed = ("open_loop",) if self.kind == "estimator" else CONTROLLERS
+        if not self.controllers:
+            raise ValueError(f"Scenario.controllers is empty; choose from {allowed}")
+        for c in self.controllers:
+            if c not in allowed:
+                raise ValueError(f"unknown controller {c!r} for a {self.kind} scenario; allowed: {allowed}")
+        if self.estimator_initial is not None:
+            if len(self.estimator_initial) != 2:
+                raise ValueError("Scenario.estimator_initial must be (V_NT·y_NT [mol/min], k_B [-])")
+            _positive("Scenario.estimator_initial[0] (V_NT·y_NT)", self.estimator_initial[0], 1e6)
+            _positive("Scenario.estimator_initial[1] (k_B)", self.estimator_initial[1], 1e3)
+        x_top = SensorModel(self.column.mixture, self.column.pressure).x_top
+        for t, sp in self.schedule.setpoint:
+            if not sp < x_top:
+                raise ValueError(f"Schedule.setpoint x_Dsp = {sp} at t = {t} min is infeasible: it must lie "
+                                 f"below the azeotrope x = {x_top:.4f} (the column cannot distil past it)")
+
+
+#: Controllers a ``control`` scenario may compare.
+CONTROLLERS = ("gmc_ase", "pi")

@@ -52,11 +52,17 @@ class ScenarioOutcome:
 
 
 def run_scenario(scenario: Scenario, *, integrator: str = "cvode",
-                 tolerances: Tolerances = Tolerances(), figures: bool = True) -> ScenarioOutcome:
-    """Run ``scenario`` and return its outcome (nothing is written)."""
+                 tolerances: Tolerances = Tolerances(), figures: bool = True,
+                 controllers: dict | None = None) -> ScenarioOutcome:
+    """Run ``scenario`` and return its outcome (nothing is written).
+
+    ``controllers`` adds or replaces runs of a production scenario: a mapping from run name to
+    a factory ``f(context) -> (controller or None, estimator or None)`` (see
+    :class:`RunContext`), for plugging in a user's controller or estimator.
+    """
     if scenario.kind == "startup":
         return _run_startup(scenario, integrator, tolerances, figures)
-    raise ValueError(f"scenario kind {scenario.kind!r} has no runner")  # guarded by Scenario
+    return _run_production(scenario, integrator, tolerances, figures, controllers or {})
 
 
 def _meta(scenario: Scenario, integrator: str, tolerances: Tolerances) -> dict:
@@ -109,3 +115,120 @@ def _run_startup(scn: Scenario, integrator: str, tol: Tolerances, figures: bool)
         figs[f"{scn.id}.png"] = startup_figure(ts, n_stages=col.n_stages, t_p=t_p, steady_state_min=ss,
                                                title=f"{scn.figure} (Jana 2007): {scn.title}")
     return ScenarioOutcome(scn, {"timeseries.csv": ts}, metrics, figs, message)
+
+
+@dataclass(frozen=True)
+class RunContext:
+    """What a controller/estimator factory gets: the scenario and the state at t_p.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    reflux_bias : float
+        V_NT(t_p) - D_s [mol/min]: the open-loop reflux and the PI bias.
+    true_Vy, true_kB : float
+        True V_NT·y_NT [mol/min] and k_B at t_p (for "estimates start at the true values").
+    Vy0, kB0 : float
+        The initial estimates the scenario declares (the true values if it declares none).
+    """
+
+    scenario: Scenario
+    reflux_bias: float
+    true_Vy: float
+    true_kB: float
+    Vy0: float
+    kB0: float
+
+    def ase(self):
+        """The paper's ASE with the scenario's gains and initial estimates."""
+        from ..estimation.ase import AdaptiveStateEstimator
+
+        return AdaptiveStateEstimator(self.scenario.column.mixture, Vy0=self.Vy0, kB0=self.kB0,
+                                      tuning=self.scenario.ase)
+
+
+def builtin_run(name: str, ctx: RunContext):
+    """``(controller, estimator)`` of a built-in run name."""
+    from ..control import GMCController, OutputLimits, PIController
+
+    c = ctx.scenario.control
+    lim = OutputLimits(0.0, ctx.scenario.operation.reflux_max)
+    if name == "open_loop":
+        return None, ctx.ase()
+    if name == "gmc_ase":
+        return GMCController(K1=c.gmc_K1, K2=c.gmc_K2, limits=lim), ctx.ase()
+    if name == "pi":
+        # physically correct direction: more reflux when the distillate is too lean
+        return PIController(gain=c.pi_gain, integral_time=c.pi_integral_time, limits=lim, direction=1), None
+    raise ValueError(f"unknown controller {name!r}; built-in runs are open_loop, gmc_ase, pi")
+
+
+def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bool,
+                    extra: dict) -> ScenarioOutcome:
+    from ..control import OutputLimits, level_controller
+    from ..metrics import estimator_metrics, run_metrics
+    from ..simulation.closed_loop import run_production
+
+    col, op = scn.column, scn.operation
+    t_p = op.production_start
+    base = Plant(col, scn.charge, integrator=integrator, tolerances=tol)
+    metrics = {"meta": _meta(scn, integrator, tol), "runs": {}}
+    metrics["meta"]["schedule"] = describe(scn.schedule)
+    metrics["meta"]["control_interval_min"] = scn.control_interval
+    metrics["meta"]["actuation"] = scn.actuation
+    try:
+        base.advance(t_p, startup_inputs(col, op), scn.output_interval)
+    except (BatchStopped, IntegrationError) as err:
+        metrics.update(completed=False, message=f"startup: {err}")
+        return ScenarioOutcome(scn, {}, metrics, {}, metrics["message"])
+    start = base.result().timeseries.iloc[-1]
+    R_s = float(start["V_NT"]) - op.distillate_flow
+    Vy0, kB0 = scn.estimator_initial or (float(start["Vy"]), float(start["k_B"]))
+    ctx = RunContext(scn, R_s, float(start["Vy"]), float(start["k_B"]), Vy0, kB0)
+    metrics["meta"]["at_t_p"] = {"reflux_bias": R_s, "true_Vy": ctx.true_Vy, "true_kB": ctx.true_kB,
+                                 "Vy0": Vy0, "kB0": kB0}
+    names = list(scn.controllers) + [n for n in extra if n not in scn.controllers]
+    K_cD, tau_D = scn.control.level_pi
+    series, messages = {}, []
+    for name in names:
+        controller, estimator = extra[name](ctx) if name in extra else builtin_run(name, ctx)
+        level = level_controller(gain=K_cD, integral_time=tau_D,
+                                 limits=OutputLimits(0.0, scn.control.distillate_max))
+        plant = base.clone()
+        out = run_production(plant, operation=op, schedule=scn.schedule, t_end=scn.t_end,
+                             dt=scn.control_interval, level=level, controller=controller,
+                             estimator=estimator, open_loop_reflux=R_s, actuation=scn.actuation)
+        ts = out.timeseries()
+        series[name] = ts
+        run = {"completed": out.message is None, "message": out.message,
+               "controller_fallbacks": out.controller_fallbacks}
+        run.update(run_metrics(ts, drum=col.drum, t_p=t_p, dt=scn.control_interval,
+                               reflux_bounds=(0.0, op.reflux_max), m_D_ref=col.drum_holdup))
+        c = plant.result().conservation()
+        run["conservation_total_rel_error"] = c["total_rel_error"]
+        run["conservation_ethanol_rel_error"] = c["ethanol_rel_error"]
+        if estimator is not None:
+            pr = ts[ts["t_min"] >= t_p - 1e-9]
+            run["estimator"] = estimator_metrics(
+                pr["t_min"], pr["Vy_hat"], pr["Vy"], pr["kB_hat"], pr["k_B"], t_p=t_p,
+                change_times=[t for t, _ in scn.schedule.heat_input + scn.schedule.efficiency
+                              + scn.schedule.pressure + scn.schedule.setpoint[1:]])
+        metrics["runs"][name] = run
+        if out.message:
+            messages.append(f"{name}: {out.message}")
+    metrics["completed"] = not messages
+    metrics["message"] = "; ".join(messages) or None
+    files = ({"timeseries.csv": series[names[0]]} if scn.kind == "estimator" and len(names) == 1
+             else {f"timeseries_{n}.csv": series[n] for n in names})
+    figs = {}
+    if figures:
+        from ..plots import comparison_figure, estimator_figure
+
+        title = f"{scn.figure} (Jana 2007): {scn.title}"
+        if scn.kind == "estimator":
+            figs[f"{scn.id}.png"] = estimator_figure(series[names[0]], drum=col.drum, t_p=t_p, title=title,
+                                                     schedule=scn.schedule)
+        else:
+            figs[f"{scn.id}.png"] = comparison_figure(series, drum=col.drum, t_p=t_p, title=title,
+                                                      reflux_max=op.reflux_max)
+    return ScenarioOutcome(scn, files, metrics, figs, metrics["message"])

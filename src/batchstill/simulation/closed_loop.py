@@ -42,7 +42,7 @@ from .schedule import Schedule, value_at
 from .sensors import Sensors
 
 SAMPLE_COLUMNS = ("x_D_sp", "x_D_meas", "x_B_meas", "x_1_meas", "T_D_meas_K", "T_B_meas_K", "T_1_meas_K",
-                  "Vy_hat", "kB_hat", "x_D_hat", "x_B_hat", "estimate_valid")
+                  "Vy_hat", "kB_hat", "x_D_hat", "x_B_hat", "estimate_valid", "R_cmd", "D_cmd")
 
 
 @dataclass
@@ -113,10 +113,10 @@ def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_
 
     rows = []
 
-    def record(meas, sp, est: Estimate | None):
+    def record(meas, sp, est: Estimate | None, cmd=(math.nan, math.nan)):
         rows.append((meas.t, sp, meas.x_D, meas.x_B, meas.x_1, meas.T_D, meas.T_B, meas.T_1,
                      *((est.Vy, est.k_B, est.x_D, est.x_B, float(est.valid)) if est is not None
-                       else (np.nan,) * 5)))
+                       else (np.nan,) * 5), *cmd))
 
     R0 = open_loop_reflux if controller is None else None
     R_prev, D_prev = plant.last_flows()
@@ -134,11 +134,12 @@ def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_
                 controller.start(meas, est, sp, open_loop_reflux if open_loop_reflux is not None else 0.0)
         elif estimator is not None:
             est = estimator.update(meas)
-        record(meas, sp, est)
         if k == len(grid) - 1:
+            record(meas, sp, est)
             break
         D = level.update(meas, est, level_sp, dt)
         R = R0 if controller is None else controller.update(meas.with_flows(R_prev, D), est, sp, dt)
+        record(meas, sp, est, (R, D))
         t1 = grid[k + 1]
         ramped = actuation == "ramp" and demand is not None
         start = demand if ramped else (R, D)

@@ -31,6 +31,7 @@ class Plant:
         self.column = column
         self.charge = charge
         self.integrator = make_integrator(integrator, column, tolerances)
+        self._integrator_name, self._tolerances = integrator, tolerances
         self._params = pack_parameters(column)
         self.t = 0.0
         self.y = initial_state(column, charge)
@@ -72,6 +73,19 @@ class Plant:
             self.stop_reason = STOP_REASONS[seg.stop]
             raise BatchStopped(f"batch stopped at t = {self.t:.3f} min: {self.stop_reason}")
         return self.y
+
+    def clone(self) -> "Plant":
+        """An independent copy (own integrator) at the same time and state, with the same record;
+        used to run several controllers from one startup on identical conditions."""
+        other = Plant.__new__(Plant)
+        other.column, other.charge = self.column, self.charge
+        other.integrator = make_integrator(self._integrator_name, self.column, self._tolerances)
+        other._integrator_name, other._tolerances = self._integrator_name, self._tolerances
+        other._params = self._params
+        other.t, other.y = self.t, self.y.copy()
+        other._t, other._y, other._u = list(self._t), list(self._y), list(self._u)
+        other.stop_time, other.stop_reason = self.stop_time, self.stop_reason
+        return other
 
     def last_flows(self) -> tuple[float, float]:
         """Reflux and distillate flows [mol/min] actually delivered at the current time (after
