@@ -62,14 +62,34 @@ def _trapz(y, t) -> float:
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
 
 
-def ise(t, error) -> float:
-    """Integral of the squared error [min] (trapezoid)."""
-    return _trapz(np.square(error), t)
+def _interval_errors(t, x, sp):
+    """Errors at both ends of each sample interval with the set point in force on it.
+
+    The set point is piecewise constant, changing at sample times; on ``[t_k, t_k+1]`` it is
+    ``sp_k``.  Taking ``sp_(k+1)`` at the right end (a plain trapezoid on ``sp - x``) would
+    smear each set-point step over one interval, an O(dt) error in ISE that is several per
+    cent at dt = 0.1 min.
+    """
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    sp = np.asarray(sp, dtype=float)
+    return t, sp[:-1] - x[:-1], sp[:-1] - x[1:]
 
 
-def iae(t, error) -> float:
-    """Integral of the absolute error [min] (trapezoid)."""
-    return _trapz(np.abs(error), t)
+def ise(t, x, sp) -> float:
+    """Integral of the squared error ``(sp - x)^2`` [min] (trapezoid, steps of sp respected).
+
+    >>> round(ise([0, 1, 2], [0.0, 0.0, 0.0], [1.0, 2.0, 2.0]), 6)
+    5.0
+    """
+    t, a, b = _interval_errors(t, x, sp)
+    return float(np.sum(0.5 * (a**2 + b**2) * np.diff(t)))
+
+
+def iae(t, x, sp) -> float:
+    """Integral of the absolute error ``|sp - x|`` [min] (trapezoid, steps of sp respected)."""
+    t, a, b = _interval_errors(t, x, sp)
+    return float(np.sum(0.5 * (np.abs(a) + np.abs(b)) * np.diff(t)))
 
 
 def total_variation(u) -> float:
@@ -130,7 +150,10 @@ def estimator_metrics(t, Vy_hat, Vy, kB_hat, kB, *, t_p: float, change_times: li
         tr = np.asarray(tr, dtype=float)
         ok = np.isfinite(e)
         out[f"{name}_rmse"] = float(np.sqrt(np.mean((e[ok] - tr[ok]) ** 2))) if ok.any() else None
-        out[f"{name}_max_rel_error"] = float(np.max(np.abs(e[ok] - tr[ok]) / np.abs(tr[ok]))) if ok.any() else None
+        rel = np.abs(e - tr) / np.abs(tr)
+        out[f"{name}_max_rel_error"] = float(np.max(rel[ok])) if ok.any() else None
+        late = ok & (t >= t_p + 1.0 - 1e-9)
+        out[f"{name}_max_rel_error_after_1min"] = float(np.max(rel[late])) if late.any() else None
         out[f"{name}_settle_min"] = estimate_settling(t, e, tr, t_ref=refs[-1])
         per = []
         for j, r in enumerate(refs):
@@ -155,8 +178,8 @@ def run_metrics(ts, *, drum: int, t_p: float, dt: float, reflux_bounds: tuple[fl
     m_D = pr[f"m_{drum}"].to_numpy()
     cmd = pr["R_cmd"].to_numpy()
     return {
-        "ise": ise(t, err),
-        "iae": iae(t, err),
+        "ise": ise(t, x, sp),
+        "iae": iae(t, x, sp),
         "max_abs_error": float(np.nanmax(np.abs(err))),
         "setpoint_settling": setpoint_settling(t, x, sp),
         "reflux_total_variation": total_variation(cmd),
