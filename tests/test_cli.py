@@ -111,7 +111,7 @@ def test_run_fig2_writes_the_documented_schema(tmp_path):
 
 
 def test_bench_json_keys(capsys):
-    assert main(["bench", "--json", "--repeat", "1"]) == 0
+    assert main(["bench", "--json", "--repeat", "1", "--quick"]) == 0
     res = json.loads(capsys.readouterr().out)
     for k in ("startup_ms", "startup_reference_ms", "bubble_point_us_per_stage"):
         assert res[k] > 0

@@ -33,10 +33,37 @@ def bubble_point_us_per_stage(n_stages: int = 16, calls: int = 20000) -> float:
     return (time.perf_counter() - t0) / calls / n_stages * 1e6
 
 
-def run_benchmarks(repeat: int = 5) -> dict:
+def closed_loop_ms(repeat: int = 5) -> float:
+    """One fig8 GMC-ASE batch (startup and production, metrics, no figure) [ms], best of
+    ``repeat`` after warm-up."""
+    from dataclasses import replace
+
+    from .scenarios import get_scenario
+    from .scenarios.runner import run_scenario
+
+    scn = replace(get_scenario("fig8"), controllers=("gmc_ase",))
+    run_scenario(scn, figures=False)
+    return _best_of(lambda: run_scenario(scn, figures=False), repeat) * 1e3
+
+
+def reproduce_s(repeat: int = 1) -> float:
+    """``reproduce_all`` (every scenario and the sensitivity runs, figures, files, report) [s],
+    warm, into a temporary directory."""
+    import tempfile
+
+    from .report import reproduce_all
+
+    def once():
+        with tempfile.TemporaryDirectory() as d:
+            reproduce_all(d)
+
+    return _best_of(once, repeat)
+
+
+def run_benchmarks(repeat: int = 5, *, full: bool = True) -> dict:
     """``startup_ms`` (fast path, 0 -> t_p, best of ``repeat`` after warm-up),
-    ``startup_reference_ms`` (numpy + solve_ivp, same run), their ratio, and
-    ``bubble_point_us_per_stage``."""
+    ``startup_reference_ms`` (numpy + solve_ivp, same run), their ratio,
+    ``bubble_point_us_per_stage``, and with ``full`` ``closed_loop_ms`` and ``reproduce_s``."""
     col, ch, op = Column(), Charge(), Operation()
 
     def fast():
@@ -48,10 +75,15 @@ def run_benchmarks(repeat: int = 5) -> dict:
     fast()  # warm-up (compilation / cache load)
     startup = _best_of(fast, repeat) * 1e3
     reference = _best_of(ref, max(1, repeat // 2)) * 1e3
-    return {
+    out = {
         "startup_ms": round(startup, 3),
         "startup_reference_ms": round(reference, 3),
         "reference_over_fast": round(reference / startup, 2),
         "bubble_point_us_per_stage": round(bubble_point_us_per_stage(), 4),
         "repeat": repeat,
     }
+    if full:
+        out["closed_loop_ms"] = round(closed_loop_ms(repeat), 3)
+        reproduce_s(1)  # warm-up: first figures and file writes
+        out["reproduce_s"] = round(reproduce_s(1), 3)
+    return out

@@ -155,16 +155,41 @@ def fit_wilson_cmd(data: Path = typer.Argument(..., help="CSV with columns T_C (
 
 @app.command()
 def bench(as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
-          repeat: int = typer.Option(5, min=1, max=100, help="repetitions (best is reported)")):
-    """Time the fast and the reference paths (figures and ratios)."""
+          repeat: int = typer.Option(5, min=1, max=100, help="repetitions (best is reported)"),
+          quick: bool = typer.Option(False, "--quick", help="only the startup and bubble-point figures")):
+    """Time the fast and the reference paths, a closed-loop batch and the whole reproduction."""
     from .bench import run_benchmarks
 
-    res = run_benchmarks(repeat)
+    res = run_benchmarks(repeat, full=not quick)
     if as_json:
         typer.echo(json.dumps(res))
     else:
         for k, v in res.items():
             typer.echo(f"{k:>28}: {v}")
+
+
+@app.command("tune-pi")
+def tune_pi_cmd(scenario: str = typer.Argument(..., help="a control scenario: fig8, fig9, fig10 or fig11"),
+                max_evals: int = typer.Option(60, "--max-evals", min=3, max=10000, help="simulations at most"),
+                as_json: bool = typer.Option(False, "--json", help="print JSON")):
+    """Find the ISE-optimal PI settings on SCENARIO and report them beside the paper's."""
+    from rich.progress import Progress
+
+    from .scenarios import get_scenario
+    from .tuning import tune_pi
+
+    scn = get_scenario(scenario)
+    with Progress(transient=True) as prog:
+        task = prog.add_task(f"tuning PI on {scenario}", total=max_evals)
+        res = tune_pi(scn, max_evals=max_evals, progress=lambda n, total: prog.update(task, completed=n))
+    if as_json:
+        res.pop("history")
+        typer.echo(json.dumps(res, indent=2))
+        return
+    p, o = res["paper"], res["optimal"]
+    typer.echo(f"PI tuning on {scenario} ({res['evaluations']} simulations, ISE on the true x_D):")
+    typer.echo(f"  paper:   |Kc| = {p['gain']:10.2f} mol/min, tau_i = {p['integral_time_min']:8.4f} min, ISE = {p['ise']:.6g}")
+    typer.echo(f"  optimal: |Kc| = {o['gain']:10.2f} mol/min, tau_i = {o['integral_time_min']:8.4f} min, ISE = {o['ise']:.6g}")
 
 
 @app.command()

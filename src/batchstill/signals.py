@@ -1,16 +1,15 @@
 """The data that flows between the plant, the estimators and the controllers.
 
-Plain frozen records, so that any estimator or controller (the paper's, an EKF, an NMPC, an RL
+Plain immutable records (named tuples: cheap in the closed loop's hot path), so that any estimator or controller (the paper's, an EKF, an NMPC, an RL
 policy) sees exactly the same thing: what the plant's instruments say, never its true state.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 
-@dataclass(frozen=True)
-class Measurement:
+class Measurement(NamedTuple):
     """What the instruments report at time ``t`` (paper section 4.1.2).
 
     Compositions are not measured: ``x_D``, ``x_B`` and ``x_1`` come from the measured
@@ -53,13 +52,10 @@ over the sample interval that ends at ``t``.
 
     def with_flows(self, R: float, D: float) -> "Measurement":
         """The same reading with other flows."""
-        from dataclasses import replace
-
-        return replace(self, R=R, D=D)
+        return self._replace(R=R, D=D)
 
 
-@dataclass(frozen=True)
-class Estimate:
+class Estimate(NamedTuple):
     """An estimator's output at time ``t``.
 
     ``Vy`` is the component vapour flow leaving the top tray V_NT·y_NT [mol/min], ``k_B`` the

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from ..signals import Estimate, Measurement
@@ -53,16 +54,21 @@ class ASETuning:
                 raise ValueError(f"ASETuning.{name} = {v!r} is outside the allowed range (0, 1e5] 1/min")
 
 
-def still_flows(mixture: Mixture, packed: np.ndarray, m: Measurement) -> tuple[float, float]:
-    """``(V_B, L_1)`` [mol/min] from the still energy balance at the heat input ``m.Q_R``."""
-    P = m.pressure
-    x_B = min(max(m.x_B, 0.0), 1.0)
+@nb.njit(cache=True)
+def _still_flows(x_B, x_1, T_B, T_1, D, Q_R, P, packed):
+    x_B = min(max(x_B, 0.0), 1.0)
     y_B = bubble_T_y(x_B, P, packed)[1]
-    h_B = liquid_enthalpy_1(x_B, m.T_B, packed)
-    h_1 = liquid_enthalpy_1(min(max(m.x_1, 0.0), 1.0), m.T_1, packed)
-    H_B = vapor_enthalpy_1(y_B, m.T_B, packed)
-    V_B = (m.Q_R - m.D * (h_1 - h_B)) / (H_B - h_1)
-    return V_B, V_B - m.D
+    h_B = liquid_enthalpy_1(x_B, T_B, packed)
+    h_1 = liquid_enthalpy_1(min(max(x_1, 0.0), 1.0), T_1, packed)
+    H_B = vapor_enthalpy_1(y_B, T_B, packed)
+    V_B = (Q_R - D * (h_1 - h_B)) / (H_B - h_1)
+    return V_B, V_B - D
+
+
+def still_flows(mixture: Mixture, packed: np.ndarray, m: Measurement) -> tuple[float, float]:
+    """``(V_B, L_1)`` [mol/min] from the still energy balance at the heat input ``m.Q_R``
+    (``mixture`` packed as ``packed``), the vapour in equilibrium with the measured x_B."""
+    return _still_flows(m.x_B, m.x_1, m.T_B, m.T_1, m.D, m.Q_R, m.pressure, packed)
 
 
 class AdaptiveStateEstimator:
@@ -88,13 +94,14 @@ class AdaptiveStateEstimator:
         self._packed = mixture.packed()
         self.tuning = tuning
         self.Vy0, self.kB0 = float(Vy0), float(kB0)
+        # y = the measured composition, u = the Measurement, d = (V_B, L_1) from still_flows
         self.top = FarzaObserver(
-            1, f=lambda y, m, d: [[1.0 / m.m_D]],
-            g1=lambda y, m, d: [-(m.R + m.D) * m.x_D / m.m_D],
+            1, f=lambda y, m, d: 1.0 / m.m_D,
+            g1=lambda y, m, d: -(m.R + m.D) * m.x_D / m.m_D,
             alpha=tuning.alpha1, alpha_theta=tuning.alpha2)
         self.bottom = FarzaObserver(
-            1, f=lambda y, m, d: [[-d[0] * m.x_B / m.m_B]],
-            g1=lambda y, m, d: [(d[1] * (m.x_1 - m.x_B) + d[0] * m.x_B) / m.m_B],
+            1, f=lambda y, m, d: -d[0] * m.x_B / m.m_B,
+            g1=lambda y, m, d: (d[1] * (m.x_1 - m.x_B) + d[0] * m.x_B) / m.m_B,
             alpha=tuning.alpha3, alpha_theta=tuning.alpha4)
         self.z_top = np.zeros(2)
         self.z_bottom = np.zeros(2)
@@ -102,10 +109,9 @@ class AdaptiveStateEstimator:
         self._prev: Measurement | None = None
 
     def _estimate(self) -> Estimate:
-        zt, zb = self.z_top, self.z_bottom
-        ok = bool(np.all(np.isfinite(zt)) and np.all(np.isfinite(zb)))
-        return Estimate(t=self.t, Vy=float(zt[1]), k_B=float(zb[1]), x_D=float(zt[0]),
-                        x_B=float(zb[0]), valid=ok)
+        (xd, vy), (xb, kb) = self.z_top.tolist(), self.z_bottom.tolist()
+        ok = all(map(math.isfinite, (xd, vy, xb, kb)))
+        return Estimate(self.t, vy, kb, xd, xb, ok)
 
     @property
     def estimate(self) -> Estimate:
@@ -134,6 +140,6 @@ class AdaptiveStateEstimator:
             return Estimate(est.t, est.Vy, est.k_B, est.x_D, est.x_B, valid=False)
         d0 = still_flows(self.mixture, self._packed, m0)
         d1 = still_flows(self.mixture, self._packed, m1)
-        self.z_top = self.top.step(self.z_top, [m0.x_D], m0, None, h, end=([m1.x_D], m1, None))
-        self.z_bottom = self.bottom.step(self.z_bottom, [m0.x_B], m0, d0, h, end=([m1.x_B], m1, d1))
+        self.z_top = self.top.step(self.z_top, m0.x_D, m0, None, h, end=(m1.x_D, m1, None))
+        self.z_bottom = self.bottom.step(self.z_bottom, m0.x_B, m0, d0, h, end=(m1.x_B, m1, d1))
         return self._estimate()

@@ -114,6 +114,15 @@ def _flow2(a11, a12, a21, a22, b1, b2, s1, s2, z1, z2, h):
     return (c01 + c11 * h + p11 * e1 + p12 * e2, c02 + c12 * h + p21 * e1 + p22 * e2)
 
 
+def _scalar(v) -> float:
+    """The single entry of a 1-element (possibly nested) sequence or array, or a number."""
+    if type(v) is float:
+        return v
+    while isinstance(v, (list, tuple)):
+        v = v[0]
+    return float(v) if not isinstance(v, np.ndarray) else float(v.ravel()[0])
+
+
 class FarzaObserver:
     """Adaptive observer for ``x' = f(y,u,d) theta + g1(u,y,d)``, ``theta' = g2(u,y,d)``.
 
@@ -174,20 +183,18 @@ class FarzaObserver:
         return A, np.concatenate([g1, g2]) + K @ y
 
     def _scalar_terms(self, y, u, d):
-        f = float(np.ravel(self.f(y, u, d))[0])
-        g1 = float(np.ravel(self.g1(y, u, d))[0])
-        g2 = 0.0 if self.g2 is None else float(np.ravel(self.g2(y, u, d))[0])
-        return f, g1, g2
+        return (_scalar(self.f(y, u, d)), _scalar(self.g1(y, u, d)),
+                0.0 if self.g2 is None else _scalar(self.g2(y, u, d)))
 
     def _step_scalar(self, z, y, u, d, h, end):
         """:meth:`step` for n = 1 in plain floats (same equations; the closed loop's hot path)."""
         ax, at = 2.0 * float(self.alpha[0]), float(self.alpha_theta[0]) ** 2
-        y0 = float(np.ravel(y)[0])
+        y0 = _scalar(y)
         f0, g10, g20 = self._scalar_terms(y, u, d)
         if end is None:
             f, k2, y1, g11, g21 = f0, at / f0, y0, g10, g20
         else:
-            y1 = float(np.ravel(end[0])[0])
+            y1 = _scalar(end[0])
             f1, g11, g21 = self._scalar_terms(*end)
             f, k2 = 0.5 * (f0 + f1), 0.5 * (at / f0 + at / f1)
         # A = [[-ax, f], [-k2, 0]], b = [g1 + ax y, g2 + k2 y]

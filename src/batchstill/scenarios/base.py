@@ -123,7 +123,7 @@ class Scenario:
     output_interval: float = 1.0
     asymptote_horizon: float = 700.0
     t_end: float = 185.0
-    control_interval: float = 0.1
+    control_interval: float = 0.05
     schedule: Schedule = field(default_factory=Schedule)
     estimator_initial: tuple[float, float] | None = None
     ase: ASETuning = field(default_factory=ASETuning)

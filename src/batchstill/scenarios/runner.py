@@ -204,7 +204,7 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
                "controller_fallbacks": out.controller_fallbacks}
         run.update(run_metrics(ts, drum=col.drum, t_p=t_p, dt=scn.control_interval,
                                reflux_bounds=(0.0, op.reflux_max), m_D_ref=col.drum_holdup))
-        c = plant.result().conservation()
+        c = plant.conservation()
         run["conservation_total_rel_error"] = c["total_rel_error"]
         run["conservation_ethanol_rel_error"] = c["ethanol_rel_error"]
         if estimator is not None:

@@ -16,7 +16,7 @@ from ..column.config import Charge, Column, Operation
 from ..column.layout import N_INPUTS, make_inputs, pack_parameters
 from ..column.startup import initial_state
 from .integrators import STOP_REASONS, IntegrationError, Tolerances, make_integrator
-from .result import SimulationResult, algebraic_table
+from .result import SimulationResult, algebraic_table, conservation_errors
 
 
 class BatchStopped(Exception):
@@ -58,11 +58,12 @@ class Plant:
         if not t_next > self.t:
             raise ValueError(f"t_next = {t_next} must be after the current time {self.t}")
         n = max(1, int(np.ceil((t_next - self.t) / output_interval - 1e-9)))
-        t_out = np.linspace(self.t, t_next, n + 1)[1:]
+        t_out = np.linspace(self.t, t_next, n + 1)[1:] if n > 1 else np.array([t_next])
         seg = self.integrator.segment(self.t, self.y, u, t_out, continuous=continuous)
-        u_rows = np.repeat(np.asarray(u, dtype=float)[None, :], len(seg.t), axis=0)
+        u_row = np.array(u, dtype=float)[None, :]
+        u_rows = u_row if len(seg.t) == 1 else np.repeat(u_row, len(seg.t), axis=0)
         if not self._u:  # the inputs in force at t = 0 are the first segment's
-            self._u.append(np.asarray(u, dtype=float)[None, :].copy())
+            self._u.append(u_row)
         self._t.append(seg.t)
         self._y.append(seg.y)
         self._u.append(u_rows)
@@ -99,6 +100,10 @@ class Plant:
         scal = np.empty(4)
         kernel.internals(self.t, self.y, self._u[-1][-1], self._params, out, scal)
         return float(scal[S_R]), float(scal[S_D])
+
+    def conservation(self) -> dict:
+        """Relative drift of total and ethanol moles over everything recorded (no table built)."""
+        return conservation_errors(self.column, self.charge, np.vstack(self._y))
 
     def result(self, meta: dict | None = None) -> SimulationResult:
         """Everything recorded so far as a :class:`SimulationResult`."""

@@ -134,7 +134,7 @@ class CvodeIntegrator:
                 stop = int(np.flatnonzero(r.i_events[-1])[0])
                 break
         self._t_last = None if stop is not None else ts[-1]
-        return SegmentResult(t=np.array(ts), y=np.vstack(ys), stop=stop)
+        return SegmentResult(t=np.array(ts), y=ys[0][None, :] if len(ys) == 1 else np.vstack(ys), stop=stop)
 
 
 class ScipyIntegrator:

@@ -45,13 +45,16 @@ class Noise:
     """Additive Gaussian measurement noise on the temperatures, seeded.
 
     Standard deviations [K] of the drum, still and tray-1 temperature sensors.  The paper's
-    "amp T_D = +-0.05" is read as a standard deviation of 0.05 K (docs/deviations.md).
+    "amp T_D = +-0.05" is read as a standard deviation of 0.05 K (docs/deviations.md).  The
+    noise is a sequence of independent values on a fixed time grid of ``interval`` [min]
+    (held in between), so that changing the control interval samples the same noise.
     """
 
     T_D: float = 0.0
     T_B: float = 0.0
     T_1: float = 0.0
     seed: int = 2007
+    interval: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("T_D", "T_B", "T_1"):
@@ -60,6 +63,8 @@ class Noise:
                 raise ValueError(f"Noise.{name} = {v!r} K is outside the allowed range [0, 10]")
         if not (isinstance(self.seed, int) and self.seed >= 0):
             raise ValueError(f"Noise.seed = {self.seed!r} must be a non-negative integer")
+        if not (isinstance(self.interval, (int, float)) and 1e-4 <= self.interval <= 10.0):
+            raise ValueError(f"Noise.interval = {self.interval!r} min is outside the allowed range [1e-4, 10]")
 
     @property
     def active(self) -> bool:

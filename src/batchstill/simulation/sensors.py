@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 from ..column.config import Column
 from ..signals import Measurement
-from ..thermo.kernels import bubble_T_y, composition_from_temperature_1
+from ..thermo.kernels import bubble_T_y, composition_from_temperature_ends
 from ..thermo.sensor import SensorModel
 from .schedule import Noise
 
@@ -26,19 +27,39 @@ class Sensors:
         self._packed = column.mixture.packed()
         self._rng = np.random.default_rng(noise.seed)
         self._sd = np.array([noise.T_D, noise.T_B, noise.T_1])
+        self._ends = tuple(reversed(self.model.temperature_range))  # (T at x = 0, T at x_top)
+        self._zero = np.zeros(3)
+        self._t0: float | None = None
+        self._draws: list[np.ndarray] = []
+
+    def _noise_at(self, t: float) -> np.ndarray:
+        """Noise of the grid interval containing ``t`` (grid from the first reading)."""
+        if self._t0 is None:
+            self._t0 = t
+        k = int(np.floor((t - self._t0) / self.noise.interval + 1e-9))
+        while len(self._draws) <= k:
+            self._draws.append(self._sd * self._rng.standard_normal(3))
+        return self._draws[k]
 
     def read(self, t: float, y: np.ndarray, pressure: float, Q_R_told: float) -> Measurement:
         col = self.column
-        ns, drum = col.n_stages, col.drum
-        p = self._packed
-        T = np.empty(3)
-        for i, k in enumerate((drum, 0, 1)):
-            x = y[ns + k] / y[k]
-            T[i] = bubble_T_y(min(max(x, 0.0), 1.0), pressure, p)[0]
-        if self.noise.active:
-            T = T + self._sd * self._rng.standard_normal(3)
-        P0, xt = col.pressure, self.model.x_top
-        xs = [composition_from_temperature_1(Ti, P0, p, xt) for Ti in T]
-        return Measurement(t=t, T_D=T[0], T_B=T[1], T_1=T[2], x_D=xs[0], x_B=xs[1], x_1=xs[2],
-                           m_D=float(y[drum]), m_B=float(y[0]), R=float("nan"), D=float("nan"),
-                           Q_R=Q_R_told, pressure=P0)
+        noise = self._noise_at(t) if self.noise.active else self._zero
+        T_lo, T_hi = self._ends
+        r = _read(y, col.n_stages, pressure, col.pressure, noise, self._packed, self.model.x_top, T_lo, T_hi)
+        return Measurement(t, r[0], r[1], r[2], r[3], r[4], r[5], float(y[col.drum]), float(y[0]),
+                           float("nan"), float("nan"), Q_R_told, col.pressure)
+
+
+@nb.njit(cache=True)
+def _read(y, ns, P_true, P_sensor, noise, p, x_top, T_lo, T_hi):
+    """(T_D, T_B, T_1, x_D, x_B, x_1): bubble temperatures at the true pressure plus noise, and
+    the sensor model's compositions at the assumed pressure."""
+    out = np.empty(6)
+    stages = (ns - 1, 0, 1)
+    for i in range(3):
+        k = stages[i]
+        x = y[ns + k] / y[k]
+        T = bubble_T_y(min(max(x, 0.0), 1.0), P_true, p)[0] + noise[i]
+        out[i] = T
+        out[3 + i] = composition_from_temperature_ends(T, P_sensor, p, x_top, T_lo, T_hi)
+    return out

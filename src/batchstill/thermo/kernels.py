@@ -196,17 +196,23 @@ def liquid_molar_volume_1(x, p):
 
 @nb.njit(**_JIT)
 def composition_from_temperature_1(T, P, p, x_top):
+    """Sensor inversion (see :func:`composition_from_temperature_ends`), computing the ends."""
+    return composition_from_temperature_ends(T, P, p, x_top, bubble_point_1(0.0, P, p)[0],
+                                             bubble_point_1(x_top, P, p)[0])
+
+
+@nb.njit(**_JIT)
+def composition_from_temperature_ends(T, P, p, x_top, T_lo, T_hi):
     """Sensor inversion on the lower branch: ``x`` in [0, x_top] with ``T_bubble(x, P) = T``.
 
     ``T_bubble`` decreases monotonically on [0, x_top] (``x_top`` the azeotrope, or 1 without
     one).  A temperature at or above the heavy component's boiling point gives 0; at or below
     ``T_bubble(x_top)`` gives ``x_top`` (the flat top is clamped).  Safeguarded Newton
-    (bisection fallback) to ``|dT| < 1e-10`` K.
+    (bisection fallback) to ``|dT| < 1e-10`` K.  ``T_lo = T_bubble(0)`` (hottest) and
+    ``T_hi = T_bubble(x_top)`` (coldest) are passed in.
     """
-    T_lo = bubble_point_1(0.0, P, p)[0]  # hottest
     if T >= T_lo:
         return 0.0
-    T_hi = bubble_point_1(x_top, P, p)[0]  # coldest
     if T <= T_hi:
         return x_top
     a = 0.0
