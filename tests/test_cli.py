@@ -115,3 +115,32 @@ def test_bench_json_keys(capsys):
     res = json.loads(capsys.readouterr().out)
     for k in ("startup_ms", "startup_reference_ms", "bubble_point_us_per_stage"):
         assert res[k] > 0
+
+
+def test_run_fig8_writes_one_timeseries_per_controller(tmp_path):
+    out = tmp_path / "fig8"
+    assert main(["run", "fig8", "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert set(m["runs"]) == {"gmc_ase", "pi"}
+    for name in ("gmc_ase", "pi"):
+        ts = pd.read_csv(out / f"timeseries_{name}.csv")
+        for c in ("x_D_sp", "x_D_meas", "x_B_meas", "x_1_meas", "T_D_meas_K", "Vy_hat", "kB_hat",
+                  "x_D_hat", "x_B_hat"):
+            assert c in ts.columns
+        prod = ts[ts.t_min >= 140]
+        assert prod.x_D_sp.notna().all()
+    assert "estimator" in m["runs"]["gmc_ase"] and "estimator" not in m["runs"]["pi"]
+    assert (out / "fig8.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_tune_pi_improves_on_the_papers_ise(capsys):
+    assert main(["tune-pi", "fig9", "--max-evals", "6", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["paper"]["gain"] == 9997.5
+    assert res["optimal"]["ise"] <= res["paper"]["ise"]
+    assert res["evaluations"] <= 7
+
+
+def test_tune_pi_rejects_an_open_loop_scenario():
+    r = run_cli("tune-pi", "fig3")
+    assert r.returncode == 2 and "needs a control scenario" in r.stderr and "Traceback" not in r.stderr

@@ -138,10 +138,9 @@ def test_fig7_pressure_step_biases_the_sensor_model():
 # --- discretisation ------------------------------------------------------------------------
 
 @pytest.mark.slow
-@pytest.mark.parametrize("sid", ["fig8", "fig9", "fig10"])
+@pytest.mark.parametrize("sid", ["fig8", "fig9", "fig10", "fig11"])
 def test_halving_the_control_interval_changes_ise_by_less_than_2_percent(sid):
-    # fig11 is left out: with noise the bang-bang closed loop is chaotic, and its ISE is a random
-    # variable that changes by several per cent with any change of sampling (docs/deviations.md)
+    # the noise of fig11 lives on a fixed time grid, so halving samples the same noise
     scn = get_scenario(sid)
     base = outcome(sid).metrics["runs"]
     half = run_scenario(dataclasses.replace(scn, control_interval=scn.control_interval / 2), figures=False)

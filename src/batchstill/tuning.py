@@ -28,7 +28,7 @@ def tune_pi(scenario: Scenario, *, max_evals: int = 60, progress=None) -> dict:
     from scipy.optimize import minimize
 
     if scenario.kind != "control":
-        raise ValueError(f"scenario {scenario.id!r} is a {scenario.kind} scenario; tune-pi needs a control "
+        raise ValueError(f"scenario {scenario.id!r} is of kind {scenario.kind!r}; tune-pi needs a control "
                          "scenario (fig8, fig9, fig10 or fig11)")
     if not (isinstance(max_evals, int) and 3 <= max_evals <= 10_000):
         raise ValueError(f"max_evals = {max_evals!r} is outside the allowed range [3, 10000]")
