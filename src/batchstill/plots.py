@@ -100,6 +100,12 @@ def estimator_figure(ts, *, drum: int, t_p: float, title: str, schedule=None):
     ax.set_ylabel("$x_B$ [mol frac ethanol]")
     for a in axes.flat:
         _mark_changes(a, schedule)
+    return _finish_time_grid(fig, axes, title)
+
+
+def _finish_time_grid(fig, axes, title):
+    """Grid, legends, time labels on the bottom row, title, layout of a 2 x 2 time figure."""
+    for a in axes.flat:
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
     for a in axes[1]:
@@ -132,11 +138,4 @@ def comparison_figure(series: dict, *, drum: int, t_p: float, title: str, reflux
     axes[0, 1].set_ylabel("reflux command R [mol/min]")
     axes[1, 0].set_ylabel("drum holdup $m_D$ [mol]")
     axes[1, 1].set_ylabel("distillate D [mol/min]")
-    for a in axes.flat:
-        a.grid(alpha=0.3)
-        a.legend(fontsize=8)
-    for a in axes[1]:
-        a.set_xlabel("time [min]")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    return fig
+    return _finish_time_grid(fig, axes, title)
