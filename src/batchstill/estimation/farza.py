@@ -151,6 +151,7 @@ class FarzaObserver:
         self.f, self.g1, self.g2 = f, g1, g2
         self.alpha = self._gain("alpha", alpha)
         self.alpha_theta = self.alpha.copy() if alpha_theta is None else self._gain("alpha_theta", alpha_theta)
+        self._S_inv_CT = self._lyapunov_gain()
 
     def _gain(self, name, value):
         a = np.broadcast_to(np.asarray(value, dtype=float), (self.n,)).copy()
@@ -164,10 +165,29 @@ class FarzaObserver:
         g2 = np.zeros(self.n) if self.g2 is None else np.atleast_1d(np.asarray(self.g2(y, u, d), dtype=float))
         return F, g1, g2
 
+    def _lyapunov_gain(self) -> np.ndarray:
+        """``S^-1 C^T`` (2n x n) from the solution of eq. 8, channel by channel.
+
+        Channel i solves the 2 x 2 Lyapunov equation with its own alpha_i, which gives
+        ``[2 alpha_i; alpha_i^2]``; with ``alpha_theta`` set separately (the paper's tuning) the
+        second entry becomes ``alpha_theta_i^2``.
+        """
+        n = self.n
+        K = np.zeros((2 * n, n))
+        for i in range(n):
+            k = np.linalg.solve(lyapunov_S(float(self.alpha[i]), 1), np.array([1.0, 0.0]))
+            K[i, i] = k[0]
+            K[n + i, i] = k[1] * (self.alpha_theta[i] / self.alpha[i]) ** 2
+        return K
+
     def gain(self, y, u=None, d=None) -> np.ndarray:
-        """The observer gain ``[2 alpha I; alpha_theta^2 f(y)^-1]`` (2n x n), paper eq. 9."""
+        """The observer gain ``Gamma(y)^-1 S^-1 C^T = [2 alpha I; alpha_theta^2 f(y)^-1]``
+        (2n x n), paper eqs. 7-9."""
         F = np.atleast_2d(np.asarray(self.f(y, u, d), dtype=float))
-        return np.vstack([np.diag(2.0 * self.alpha), np.diag(self.alpha_theta**2) @ np.linalg.inv(F)])
+        n = self.n
+        K = self._S_inv_CT.copy()
+        K[n:] = np.linalg.solve(F, K[n:])  # Gamma^-1 = blockdiag(I, f^-1)
+        return K
 
     def linear_system(self, y, u=None, d=None):
         """``(A, b)`` of the observer ``z^' = A z^ + b`` with ``y, u, d`` held."""
@@ -188,7 +208,7 @@ class FarzaObserver:
 
     def _step_scalar(self, z, y, u, d, h, end):
         """:meth:`step` for n = 1 in plain floats (same equations; the closed loop's hot path)."""
-        ax, at = 2.0 * float(self.alpha[0]), float(self.alpha_theta[0]) ** 2
+        ax, at = float(self._S_inv_CT[0, 0]), float(self._S_inv_CT[1, 0])  # 2 alpha, alpha_theta^2
         y0 = _scalar(y)
         f0, g10, g20 = self._scalar_terms(y, u, d)
         if end is None:
