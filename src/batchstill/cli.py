@@ -53,24 +53,48 @@ def list_scenarios():
 
 
 @app.command()
-def run(scenario: str = typer.Argument(..., help="scenario id (see `batchstill list`)"),
+def run(scenario: Optional[str] = typer.Argument(None, help="scenario id (see `batchstill list`)"),
+        config: Optional[Path] = typer.Option(None, "--config", help="a scenario TOML file (see `batchstill config`)"),
         out: Path = typer.Option(Path("out"), "--out", help="output directory"),
         integrator: IntegratorName = typer.Option(IntegratorName.cvode, help="cvode (fast) or scipy (reference)"),
         rtol: float = typer.Option(1e-6, help="relative integration tolerance [-], 1e-14..1e-2"),
         atol: float = typer.Option(1e-6, help="absolute integration tolerance [mol], 1e-14..1e-2")):
-    """Run one scenario and write its time series, metrics and figure into OUT."""
+    """Run one scenario (built-in, or from a TOML file) and write its files into OUT.
+
+    A batch that ends at a physical event (a tray dries out, the still runs dry) is a result:
+    its files are written, a warning names the time and the cause, and the exit status is 0.
+    A numerical failure of the solver exits with status 1 (files up to then are written).
+    """
+    from .configfile import load_scenario
     from .scenarios import get_scenario
     from .scenarios.runner import run_scenario
-    from .simulation.integrators import Tolerances
+    from .simulation.integrators import STOP_REASONS, Tolerances
 
-    scn = get_scenario(scenario)
-    outcome = run_scenario(scn, integrator=integrator.value, tolerances=Tolerances(rtol, atol))
+    if (scenario is None) == (config is None):
+        raise UserError("give either a scenario id or --config FILE.toml (not both)")
+    tol = Tolerances(rtol, atol)
+    scn = load_scenario(config) if config is not None else get_scenario(scenario)
+    outcome = run_scenario(scn, integrator=integrator.value, tolerances=tol)
     paths = outcome.write(out)
     for p in paths:
         typer.echo(str(p))
+    for name, r in outcome.metrics.get("runs", {}).items():
+        for ev in r.get("events", [])[:5]:
+            typer.echo(f"note: {name}: {ev}", err=True)
     if outcome.message:
         typer.echo(f"warning: {outcome.message} (everything up to then is written)", err=True)
-        raise typer.Exit(1)
+        physical = all(any(reason in part for reason in STOP_REASONS) for part in outcome.message.split("; "))
+        if not physical:
+            raise typer.Exit(1)
+
+
+@app.command()
+def config(scenario: str = typer.Argument(..., help="scenario id (see `batchstill list`)")):
+    """Print the complete, commented TOML of a built-in scenario (every parameter with its unit)."""
+    from .configfile import scenario_to_toml
+    from .scenarios import get_scenario
+
+    typer.echo(scenario_to_toml(get_scenario(scenario)), nl=False)
 
 
 def _parse_x(text: str) -> list[float]:
@@ -212,7 +236,8 @@ def main(argv: list[str] | None = None) -> int:
     except typer.Exit as e:
         return e.exit_code
     except (UserError, ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as e:
-        typer.echo(f"error: {e}", err=True)
+        for line in str(e).splitlines() or [type(e).__name__]:
+            typer.echo(f"error: {line}", err=True)
         return 2
     except KeyboardInterrupt:
         typer.echo("error: interrupted", err=True)

@@ -119,7 +119,10 @@ class Column:
         _require(self, "drum_limit_band", 0.0, 1e9, low_open=True)
         _require(self, "tray_dry_holdup", 0.0, 1e9, low_open=True)
         _require(self, "still_dry_holdup", 0.0, 1e9, low_open=True)
-        _require(self, "pressure", 1000.0, 1e7)
+        _require(self, "pressure", 5e3, 1e6)
+        from ..thermo.vle import check_mixture
+
+        check_mixture(self.mixture, self.pressure)
 
     @property
     def n_stages(self) -> int:
@@ -160,7 +163,11 @@ class Charge:
         return self.total - column.n_trays * self.tray_holdup - column.drum_holdup
 
     def check_fits(self, column: Column) -> None:
-        """Raise if the trays and the drum need more than the charge leaves for the still."""
+        """Raise if the trays and the drum need more than the charge leaves for the still, or
+        if the trays start below the dry-out holdup."""
+        if not self.tray_holdup > column.tray_dry_holdup:
+            raise ValueError(f"Charge.tray_holdup = {self.tray_holdup} mol must exceed Column.tray_dry_holdup = "
+                             f"{column.tray_dry_holdup} mol (the trays would start dry)")
         still = self.still_holdup(column)
         if still <= column.still_dry_holdup:
             raise ValueError(
@@ -192,9 +199,9 @@ class Operation:
     reflux_max: float = 225.0
 
     def __post_init__(self) -> None:
-        _require(self, "heat_input", 0.0, 1e8)
+        _require(self, "heat_input", 0.0, 1e6)
         _require(self, "distillate_flow", 0.0, 1e6)
-        _require(self, "production_start", 0.0, 1e5)
+        _require(self, "production_start", 0.0, 5000.0, low_open=True)
         _require(self, "reflux_max", 0.0, 1e7, low_open=True)
 
 

@@ -4,8 +4,12 @@
 
 from the drum model ``x_D' = (V_NT y_NT - (R + D) x_D) / m_D`` (paper eq. 19, m_D taken
 constant) and the estimate ``theta1^`` of ``V_NT y_NT``.  The output is clamped to its limits
-with conditional-integration anti-windup.  If the estimate is missing or marked invalid the
-controller holds its last output (a safe fallback rather than following a diverged estimate).
+with conditional-integration anti-windup.
+
+Safe fallback: if the estimate is missing, marked invalid, or implausible (``theta1^`` outside
+``(0, plausible_factor x`` the component vapour flow at the start, ``(R + D) x_D``), or the
+measured x_D is not usable, the controller holds its last output computed from a usable
+estimate instead of following a diverged one, and counts the fallback.
 """
 
 from __future__ import annotations
@@ -31,24 +35,37 @@ class GMCController:
 
     name = "gmc"
 
-    def __init__(self, *, K1: float = 5.0, K2: float = 0.0005, limits: OutputLimits = OutputLimits()):
+    def __init__(self, *, K1: float = 5.0, K2: float = 0.0005, limits: OutputLimits = OutputLimits(),
+                 plausible_factor: float = 3.0):
         for label, v in (("K1", K1), ("K2", K2)):
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"GMC {label} = {v!r} must be non-negative")
+        if not (math.isfinite(plausible_factor) and plausible_factor > 1.0):
+            raise ValueError(f"GMC plausible_factor = {plausible_factor!r} must exceed 1")
         self.K1, self.K2, self.limits = K1, K2, limits
+        self.plausible_factor = plausible_factor
         self.integral = ConditionalIntegrator()
         self.output = float("nan")
         self.fallbacks = 0
+        self.Vy_max = math.inf
 
     def start(self, measurement: Measurement, estimate: Estimate | None, setpoint: float, bias: float) -> None:
         self.integral = ConditionalIntegrator()
         self.output = self.limits.clamp(bias)
         self.fallbacks = 0
+        ref = (bias + measurement.D) * measurement.x_D if math.isfinite(measurement.D) else math.nan
+        self.Vy_max = self.plausible_factor * ref if math.isfinite(ref) and ref > 0 else math.inf
+
+    def usable(self, measurement: Measurement, estimate: Estimate | None) -> bool:
+        """Whether the law may be applied: a valid, plausible estimate and a usable x_D."""
+        return (estimate is not None and estimate.valid and estimate.Vy is not None
+                and math.isfinite(estimate.Vy) and 0.0 < estimate.Vy <= self.Vy_max
+                and math.isfinite(measurement.x_D) and measurement.x_D > 0.0
+                and math.isfinite(measurement.m_D) and math.isfinite(measurement.D))
 
     def update(self, measurement: Measurement, estimate: Estimate | None, setpoint: float, dt: float) -> float:
         m = measurement
-        if estimate is None or not estimate.valid or estimate.Vy is None or not math.isfinite(estimate.Vy) \
-                or m.x_D <= 0.0:
+        if not self.usable(m, estimate):
             self.fallbacks += 1
             return self.output
         e = setpoint - m.x_D

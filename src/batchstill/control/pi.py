@@ -15,7 +15,8 @@ class PIController:
     ``e = setpoint - measured`` for a direct-acting loop (``direction = +1``: more output when
     the measurement is below its set point), ``e = measured - setpoint`` for a reverse-acting
     one (``direction = -1``).  ``K_c`` is the magnitude of the gain.  The start is bumpless:
-    the integral is initialised so that the first output equals the bias.
+    the integral is initialised so that the first output equals the bias.  Without a usable
+    reading (NaN) the output is held and the integral left alone (counted in ``fallbacks``).
 
     Parameters
     ----------
@@ -44,6 +45,7 @@ class PIController:
         self.bias = 0.0
         self.integral = ConditionalIntegrator()
         self.output = float("nan")
+        self.fallbacks = 0
 
     def error(self, measurement: Measurement, setpoint: float) -> float:
         return self.direction * (setpoint - self.measured(measurement))
@@ -56,6 +58,9 @@ class PIController:
 
     def update(self, measurement: Measurement, estimate: Estimate | None, setpoint: float, dt: float) -> float:
         e = self.error(measurement, setpoint)
+        if not math.isfinite(e):  # no usable reading: hold the output, leave the integral alone
+            self.fallbacks += 1
+            return self.output
         cand = self.integral.candidate(e, dt)
         raw = self.bias + self.gain * (e + cand / self.integral_time)
         out = self.limits.clamp(raw)

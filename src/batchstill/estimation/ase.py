@@ -107,10 +107,12 @@ class AdaptiveStateEstimator:
         self.z_bottom = np.zeros(2)
         self.t = float("nan")
         self._prev: Measurement | None = None
+        self._fresh = True  # False while readings are missing (the estimate is only held)
 
     def _estimate(self) -> Estimate:
         (xd, vy), (xb, kb) = self.z_top.tolist(), self.z_bottom.tolist()
-        ok = all(map(math.isfinite, (xd, vy, xb, kb)))
+        # physically possible: finite, a positive component vapour flow, a positive K-value
+        ok = all(map(math.isfinite, (xd, vy, xb, kb))) and vy > 0.0 and kb > 0.0 and self._fresh
         return Estimate(self.t, vy, kb, xd, xb, ok)
 
     @property
@@ -131,13 +133,16 @@ class AdaptiveStateEstimator:
         h = m1.t - self._prev.t
         if not h > 0:
             raise ValueError(f"measurement time {m1.t} is not after the previous one {self._prev.t}")
+        self.t = m1.t
+        used = (m1.x_D, m1.x_B, m1.x_1, m1.T_B, m1.T_1, m1.m_D, m1.m_B, m1.R, m1.D, m1.Q_R)
+        if not all(map(math.isfinite, used)) or min(m1.x_B, m1.m_B, m1.m_D) <= 0.0:
+            # a reading is missing, or f(y) is singular: hold the estimate (marked invalid) and
+            # integrate from the last good reading when the readings return
+            self._fresh = False
+            return self._estimate()
         m0 = self._prev.with_flows(m1.R, m1.D)  # the flows metered over the interval
         self._prev = m1
-        self.t = m1.t
-        if min(m0.x_B, m1.x_B, m0.m_B, m1.m_B, m0.m_D, m1.m_D) <= 0.0:
-            # f(y) is singular: the observer cannot run; keep the estimate, mark it invalid
-            est = self._estimate()
-            return Estimate(est.t, est.Vy, est.k_B, est.x_D, est.x_B, valid=False)
+        self._fresh = True
         d0 = still_flows(self.mixture, self._packed, m0)
         d1 = still_flows(self.mixture, self._packed, m1)
         self.z_top = self.top.step(self.z_top, m0.x_D, m0, None, h, end=(m1.x_D, m1, None))

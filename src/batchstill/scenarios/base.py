@@ -134,11 +134,12 @@ class Scenario:
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"Scenario.kind = {self.kind!r} is not one of {KINDS}")
-        if not 0.0 < self.output_interval <= 1.0:
-            raise ValueError(f"Scenario.output_interval = {self.output_interval!r} min is outside (0, 1]")
-        if not self.asymptote_horizon > self.operation.production_start:
-            raise ValueError(f"Scenario.asymptote_horizon = {self.asymptote_horizon!r} min must exceed "
-                             f"operation.production_start = {self.operation.production_start} min")
+        if not (isinstance(self.output_interval, (int, float)) and 0.01 <= self.output_interval <= 1.0):
+            raise ValueError(f"Scenario.output_interval = {self.output_interval!r} min is outside [0.01, 1]")
+        if not (isinstance(self.asymptote_horizon, (int, float))
+                and self.operation.production_start < self.asymptote_horizon <= 1e5):
+            raise ValueError(f"Scenario.asymptote_horizon = {self.asymptote_horizon!r} min must lie in "
+                             f"(operation.production_start = {self.operation.production_start}, 1e5] min")
         self.charge.check_fits(self.column)
         if self.actuation not in ACTUATIONS:
             raise ValueError(f"Scenario.actuation = {self.actuation!r} is not one of {ACTUATIONS}")
@@ -147,9 +148,13 @@ class Scenario:
         t_p = self.operation.production_start
         if not (isinstance(self.control_interval, (int, float)) and 0.001 <= self.control_interval <= 1.0):
             raise ValueError(f"Scenario.control_interval = {self.control_interval!r} min is outside [0.001, 1]")
-        if not (isinstance(self.t_end, (int, float)) and math.isfinite(self.t_end) and self.t_end > t_p):
-            raise ValueError(f"Scenario.t_end = {self.t_end!r} min must be after production_start = {t_p} min")
+        if not (isinstance(self.t_end, (int, float)) and math.isfinite(self.t_end) and t_p < self.t_end <= t_p + 5000):
+            raise ValueError(f"Scenario.t_end = {self.t_end!r} min must lie in (production_start, production_start "
+                             f"+ 5000] = ({t_p}, {t_p + 5000}] min")
         n = (self.t_end - t_p) / self.control_interval
+        if n > 200_000:
+            raise ValueError(f"Scenario: {n:.0f} control intervals of {self.control_interval} min from {t_p} to "
+                             f"{self.t_end} min is more than the 200 000 allowed")
         if abs(n - round(n)) > 1e-6:
             raise ValueError(f"Scenario.t_end - production_start = {self.t_end - t_p} min is not a whole "
                              f"number of control intervals of {self.control_interval} min")
@@ -164,6 +169,13 @@ class Scenario:
                 raise ValueError("Scenario.estimator_initial must be (V_NT·y_NT [mol/min], k_B [-])")
             _positive("Scenario.estimator_initial[0] (V_NT·y_NT)", self.estimator_initial[0], 1e6)
             _positive("Scenario.estimator_initial[1] (k_B)", self.estimator_initial[1], 1e3)
+        from ..thermo.vle import check_mixture
+
+        for t, P in self.schedule.pressure:
+            try:
+                check_mixture(self.column.mixture, P)
+            except ValueError as err:
+                raise ValueError(f"Schedule.pressure at t = {t} min: {err}") from None
         x_top = SensorModel(self.column.mixture, self.column.pressure).x_top
         for t, sp in self.schedule.setpoint:
             if not sp < x_top:

@@ -201,7 +201,7 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
         ts = out.timeseries()
         series[name] = ts
         run = {"completed": out.message is None, "message": out.message,
-               "controller_fallbacks": out.controller_fallbacks}
+               "controller_fallbacks": out.controller_fallbacks, "events": out.events[:200]}
         run.update(run_metrics(ts, drum=col.drum, t_p=t_p, dt=scn.control_interval,
                                reflux_bounds=(0.0, op.reflux_max), m_D_ref=col.drum_holdup))
         c = plant.conservation()

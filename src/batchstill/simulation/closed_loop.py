@@ -54,6 +54,7 @@ class ProductionOutcome:
     samples: pd.DataFrame
     message: str | None = None
     controller_fallbacks: int = 0
+    events: list = field(default_factory=list)
     meta: dict = field(default_factory=dict)
 
     def timeseries(self) -> pd.DataFrame:
@@ -97,7 +98,7 @@ def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_
     t_p = plant.t
     grid = _grid(t_p, t_end, dt)
     changes = [t for t in schedule.change_times() if t_p < t < t_end]
-    sensors = Sensors(col, schedule.noise)
+    sensors = Sensors(col, schedule.noise, schedule.faults)
 
     def inputs_at(t, start, end, ramp):
         return make_inputs(heat_input=value_at(schedule.heat_input, t, operation.heat_input),
@@ -121,6 +122,9 @@ def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_
     R0 = open_loop_reflux if controller is None else None
     R_prev, D_prev = plant.last_flows()
     demand = None  # flows demanded at the end of the previous sample
+    events: list[str] = []
+    est_valid = True
+    in_fallback = False
     message = None
     for k in range(len(grid)):
         t0 = grid[k]
@@ -137,8 +141,24 @@ def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_
         if k == len(grid) - 1:
             record(meas, sp, est)
             break
-        D = level.update(meas, est, level_sp, dt)
-        R = R0 if controller is None else controller.update(meas.with_flows(R_prev, D), est, sp, dt)
+        if est is not None and est.valid != est_valid:
+            est_valid = est.valid
+            events.append(f"t = {t0:.2f} min: estimate {'valid again' if est_valid else 'invalid (missing reading or diverged)'}")
+        D = _guard(level.update(meas, est, level_sp, dt), demand[1] if demand else operation.distillate_flow,
+                   "level controller", t0, events)
+        if controller is None:
+            R = R0
+        else:
+            before = getattr(controller, "fallbacks", 0)
+            R = _guard(controller.update(meas.with_flows(R_prev, D), est, sp, dt),
+                       demand[0] if demand else open_loop_reflux, "reflux controller", t0, events)
+            fell_back = getattr(controller, "fallbacks", 0) > before
+            if fell_back and not in_fallback:
+                events.append(f"t = {t0:.2f} min: {getattr(controller, 'name', 'controller')} fell back to a safe "
+                              f"reflux of {R:.2f} mol/min (estimate or reading not usable)")
+            elif in_fallback and not fell_back:
+                events.append(f"t = {t0:.2f} min: {getattr(controller, 'name', 'controller')} back on its law")
+            in_fallback = fell_back
         record(meas, sp, est, (R, D))
         t1 = grid[k + 1]
         ramped = actuation == "ramp" and demand is not None
@@ -157,4 +177,17 @@ def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_
         R_prev, D_prev = plant.last_flows()
     samples = pd.DataFrame(rows, columns=("t_min",) + SAMPLE_COLUMNS)
     fallbacks = getattr(controller, "fallbacks", 0) if controller is not None else 0
-    return ProductionOutcome(plant, samples, message, fallbacks)
+    fallbacks += sum("not a finite number" in e for e in events)
+    return ProductionOutcome(plant, samples, message, fallbacks, events)
+
+
+def _guard(value, fallback: float, who: str, t: float, events: list) -> float:
+    """A flow demand that is a finite number, else ``fallback`` (noted in ``events``)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = math.nan
+    if math.isfinite(v):
+        return v
+    events.append(f"t = {t:.2f} min: {who} output {value!r} is not a finite number; held {fallback:.2f} mol/min")
+    return fallback

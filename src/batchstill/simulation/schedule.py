@@ -63,12 +63,48 @@ class Noise:
                 raise ValueError(f"Noise.{name} = {v!r} K is outside the allowed range [0, 10]")
         if not (isinstance(self.seed, int) and self.seed >= 0):
             raise ValueError(f"Noise.seed = {self.seed!r} must be a non-negative integer")
-        if not (isinstance(self.interval, (int, float)) and 1e-4 <= self.interval <= 10.0):
-            raise ValueError(f"Noise.interval = {self.interval!r} min is outside the allowed range [1e-4, 10]")
+        if not (isinstance(self.interval, (int, float)) and 0.01 <= self.interval <= 10.0):
+            raise ValueError(f"Noise.interval = {self.interval!r} min is outside the allowed range [0.01, 10]")
 
     @property
     def active(self) -> bool:
         return self.T_D > 0 or self.T_B > 0 or self.T_1 > 0
+
+
+SENSORS = ("T_D", "T_B", "T_1")
+FAULT_KINDS = ("stuck", "missing", "bias")
+
+
+@dataclass(frozen=True)
+class SensorFault:
+    """A temperature sensor fault over ``[start, end)`` [min].
+
+    ``kind``: ``"stuck"`` (the reading freezes at its value when the fault starts),
+    ``"missing"`` (no reading: NaN), ``"bias"`` (the reading is off by ``value`` [K]).
+    """
+
+    sensor: str = "T_D"
+    kind: str = "stuck"
+    start: float = 160.0
+    end: float = 170.0
+    value: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.sensor not in SENSORS:
+            raise ValueError(f"SensorFault.sensor = {self.sensor!r} is not one of {SENSORS}")
+        if self.kind not in FAULT_KINDS:
+            raise ValueError(f"SensorFault.kind = {self.kind!r} is not one of {FAULT_KINDS}")
+        for name in ("start", "end"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and 0 <= v <= 1e5):
+                raise ValueError(f"SensorFault.{name} = {v!r} min is outside the allowed range [0, 1e5]")
+        if not self.end > self.start:
+            raise ValueError(f"SensorFault.end = {self.end!r} min must be after start = {self.start!r} min")
+        if not (isinstance(self.value, (int, float)) and math.isfinite(self.value) and abs(self.value) <= 100):
+            raise ValueError(f"SensorFault.value = {self.value!r} K is outside the allowed range [-100, 100]")
+
+    def active(self, t: float) -> bool:
+        return self.start - 1e-9 <= t < self.end - 1e-9
 
 
 @dataclass(frozen=True)
@@ -84,6 +120,8 @@ class Schedule:
     heat_input_told : bool
         Whether the estimator is told the actual heat input.
     noise : Noise
+    faults : tuple of SensorFault
+        Temperature sensor faults.
     """
 
     setpoint: Steps = ()
@@ -92,12 +130,18 @@ class Schedule:
     pressure: Steps = ()
     heat_input_told: bool = False
     noise: Noise = field(default_factory=Noise)
+    faults: tuple[SensorFault, ...] = ()
 
     def __post_init__(self) -> None:
         _check_steps("setpoint", self.setpoint, 0.0, 1.0, low_open=True)
-        _check_steps("heat_input", self.heat_input, 0.0, 1e8)
+        _check_steps("heat_input", self.heat_input, 0.0, 1e6)
         _check_steps("efficiency", self.efficiency, 0.0, 1.0, low_open=True)
-        _check_steps("pressure", self.pressure, 1000.0, 1e7)
+        _check_steps("pressure", self.pressure, 5e3, 1e6)
+        if not isinstance(self.heat_input_told, bool):
+            raise ValueError(f"Schedule.heat_input_told = {self.heat_input_told!r} must be true or false")
+        for i, fault in enumerate(self.faults):
+            if not isinstance(fault, SensorFault):
+                raise ValueError(f"Schedule.faults[{i}] = {fault!r} is not a SensorFault")
 
     def change_times(self) -> list[float]:
         """Every time at which a plant input changes (set points excluded)."""

@@ -9,7 +9,7 @@ from ..column.config import Column
 from ..signals import Measurement
 from ..thermo.kernels import bubble_T_y, composition_from_temperature_ends
 from ..thermo.sensor import SensorModel
-from .schedule import Noise
+from .schedule import SENSORS, Noise, SensorFault
 
 
 class Sensors:
@@ -20,9 +20,11 @@ class Sensors:
     *nominal* pressure ``column.pressure``.
     """
 
-    def __init__(self, column: Column, noise: Noise = Noise()):
+    def __init__(self, column: Column, noise: Noise = Noise(), faults: tuple[SensorFault, ...] = ()):
         self.column = column
         self.noise = noise
+        self.faults = tuple(faults)
+        self._stuck: dict[int, float] = {}
         self.model = SensorModel(column.mixture, column.pressure)
         self._packed = column.mixture.packed()
         self._rng = np.random.default_rng(noise.seed)
@@ -31,6 +33,28 @@ class Sensors:
         self._zero = np.zeros(3)
         self._t0: float | None = None
         self._draws: list[np.ndarray] = []
+
+    def _apply_faults(self, t, y, pressure, noise) -> np.ndarray:
+        """The faults as an additive term on the readings (NaN for a missing reading; the
+        difference to the frozen value for a stuck one)."""
+        out = np.array(noise, dtype=float)
+        clean = None
+        for i, f in enumerate(self.faults):
+            if not f.active(t):
+                self._stuck.pop(i, None)
+                continue
+            j = SENSORS.index(f.sensor)
+            if f.kind == "missing":
+                out[j] = np.nan
+            elif f.kind == "bias":
+                out[j] += f.value
+            else:  # stuck: freeze the first faulty reading
+                if clean is None:
+                    clean = _read(y, self.column.n_stages, pressure, self.column.pressure, noise,
+                                  self._packed, self.model.x_top, *self._ends)
+                frozen = self._stuck.setdefault(i, float(clean[j]))
+                out[j] = frozen - (clean[j] - noise[j])
+        return out
 
     def _noise_at(self, t: float) -> np.ndarray:
         """Noise of the grid interval containing ``t`` (grid from the first reading)."""
@@ -44,6 +68,8 @@ class Sensors:
     def read(self, t: float, y: np.ndarray, pressure: float, Q_R_told: float) -> Measurement:
         col = self.column
         noise = self._noise_at(t) if self.noise.active else self._zero
+        if self.faults:
+            noise = self._apply_faults(t, y, pressure, noise)
         T_lo, T_hi = self._ends
         r = _read(y, col.n_stages, pressure, col.pressure, noise, self._packed, self.model.x_top, T_lo, T_hi)
         return Measurement(t, r[0], r[1], r[2], r[3], r[4], r[5], float(y[col.drum]), float(y[0]),

@@ -163,6 +163,24 @@ def bubble_point(mixture: Mixture, x, P, *, T_guess=None, tol: float = 1e-11,
     return BubblePoint(T=T, y=y, dT_dx=dT_dx, dy_dx=dy_dx, dT_dP=dT_dP, K1=K1, iterations=it)
 
 
+def check_mixture(mixture: Mixture, P: float) -> None:
+    """Raise ``ValueError`` unless the mixture's bubble point is physical at ``P`` [Pa]: finite,
+    in (150, 1000) K and below both critical temperatures (where the Watson latent heats vanish)
+    for x = 0, 0.5 and 1."""
+    t_max = min(mixture.light.t_crit, mixture.heavy.t_crit)
+    for x in (0.0, 0.5, 1.0):
+        try:
+            with np.errstate(all="ignore"):
+                T = float(bubble_point(mixture, x, P).T)
+        except (RuntimeError, FloatingPointError, ZeroDivisionError, OverflowError, ValueError):
+            T = float("nan")
+        if not (np.isfinite(T) and 150.0 < T < t_max):
+            raise ValueError(
+                f"mixture: the bubble point of x = {x} at {P:.0f} Pa is T = {T:.1f} K, outside "
+                f"(150 K, {t_max:.1f} K) (the lower critical temperature): check the Antoine, "
+                "Wilson and critical constants, or the pressure")
+
+
 def azeotrope(mixture: Mixture, P: float = 101325.0, bracket=(0.3, 0.9999)):
     """Minimum-boiling azeotrope ``(x_az, T_az)`` at ``P`` [Pa], or ``None`` if there is none.
 

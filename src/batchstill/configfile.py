@@ -1,0 +1,407 @@
+"""A scenario as a TOML file: write one (complete and commented), read one (validated).
+
+Layout (top-level tables) and the objects they fill::
+
+    [scenario]        Scenario's own fields (id, kind, times, controllers, ...)
+    [mixture]         Column.mixture: [mixture.light], [mixture.heavy], [mixture.wilson]
+    [column]          Column (and [column.trays]: TrayGeometry)
+    [charge]          Charge
+    [operation]       Operation
+    [measurement]     the sensors: [measurement.noise] (Noise) and [[measurement.faults]]
+    [estimator]       ASETuning
+    [controller]      ControlSettings
+    [schedule]        set points and disturbances (Schedule)
+
+Reading validates everything before any computation: unknown keys, types, ranges and the
+physical consistency checks of the configuration objects.  Every problem is collected and
+reported at once (:class:`ConfigError`), each naming the key path, the value and what is
+allowed.  A missing key takes its default (the built-in scenario's value when one is named).
+"""
+
+from __future__ import annotations
+
+import tomllib
+import types
+import typing
+from dataclasses import MISSING, fields, is_dataclass, replace
+from pathlib import Path
+
+from .column.config import Charge, Column, Operation, TrayGeometry
+from .estimation.ase import ASETuning
+from .scenarios.base import ControlSettings, Scenario
+from .simulation.schedule import Noise, Schedule, SensorFault
+from .thermo.mixture import Component, Mixture, WilsonParameters
+
+#: One line of documentation per key (description and unit), written as the key's comment.
+FIELD_DOCS: dict[str, str] = {
+    "Scenario.id": "short name of the scenario",
+    "Scenario.figure": "the paper's figure it reproduces",
+    "Scenario.title": "one-line description",
+    "Scenario.kind": 'what runs: "startup", "estimator" (open loop + ASE) or "control"',
+    "Scenario.output_interval": "time between output rows in the startup [min], (0, 1]",
+    "Scenario.asymptote_horizon": "total-reflux time taken as the asymptote of x_D (startup) [min]",
+    "Scenario.t_end": "end of production [min]",
+    "Scenario.control_interval": "sample time of estimator and controllers, output interval in production [min]",
+    "Scenario.estimator_initial": "initial [V_NT*y_NT mol/min, k_B -] estimates; [] = the true values at t_p",
+    "Scenario.controllers": 'runs to make: "open_loop" (estimator scenarios), "gmc_ase", "pi" (control)',
+    "Scenario.actuation": 'how a new flow demand is applied: "ramp" over the sample or "hold"',
+    "Component.name": "component name",
+    "Component.antoine_a": "Antoine A of ln(P/kPa) = A - B/(T/degC + C) [-]",
+    "Component.antoine_b": "Antoine B [K]",
+    "Component.antoine_c": "Antoine C [K]",
+    "Component.molar_volume": "liquid molar volume [cm3/mol]",
+    "Component.cp_liquid": "liquid heat capacity [J/(mol K)]",
+    "Component.dh_vap_nbp": "enthalpy of vaporisation at the normal boiling point [kJ/mol]",
+    "Component.t_boil": "normal boiling point [K]",
+    "Component.t_crit": "critical temperature [K]",
+    "Component.sources": "citations of the constants",
+    "WilsonParameters.a12": "Wilson lambda12 - lambda11 [cal/mol]",
+    "WilsonParameters.a21": "Wilson lambda21 - lambda22 [cal/mol]",
+    "WilsonParameters.volume_ratio": "V2/V1 [-]; leave out to take it from the molar volumes",
+    "WilsonParameters.source": "where the parameters come from",
+    "Column.n_trays": "trays above the still [-]",
+    "Column.murphree_efficiency": "vapour Murphree efficiency of the trays [-], (0, 1]",
+    "Column.drum_holdup": "reflux-drum holdup, constant at total reflux [mol]",
+    "Column.drum_min_holdup": "minimum drum holdup: reflux + distillate limited to the condensate there [mol]",
+    "Column.drum_limit_band": "width of the smooth transition to that limit [mol]",
+    "Column.tray_dry_holdup": "a tray below this holdup has dried out: the batch ends [mol]",
+    "Column.still_dry_holdup": "a still below this holdup has run dry: the batch ends [mol]",
+    "Column.pressure": "nominal column pressure, also the sensor model's [Pa]",
+    "TrayGeometry.diameter": "column inside diameter [m]",
+    "TrayGeometry.active_area_fraction": "tray active area over the cross-section [-]",
+    "TrayGeometry.weir_length": "outlet weir length [m], at most the diameter",
+    "TrayGeometry.weir_height": "outlet weir height [m]",
+    "TrayGeometry.weir_coefficient": "Francis weir coefficient [m^0.5/s] (1.84 in SI)",
+    "Charge.total": "total charge, every holdup included [mol]",
+    "Charge.composition": "ethanol mole fraction of the charge [-]",
+    "Charge.tray_holdup": "liquid on each tray at the start [mol]",
+    "Operation.heat_input": "heat input to the still [kJ/min]",
+    "Operation.distillate_flow": "distillate flow in production, bias of the level PI [mol/min]",
+    "Operation.production_start": "end of the total-reflux startup t_p [min]",
+    "Operation.reflux_max": "upper bound of the reflux flow [mol/min]",
+    "Noise.T_D": "standard deviation of the drum temperature noise [K]",
+    "Noise.T_B": "standard deviation of the still temperature noise [K]",
+    "Noise.T_1": "standard deviation of the tray-1 temperature noise [K]",
+    "Noise.seed": "seed of the noise generator [-]",
+    "Noise.interval": "the noise holds each value for this long [min]",
+    "SensorFault.sensor": 'faulty sensor: "T_D", "T_B" or "T_1"',
+    "SensorFault.kind": '"stuck" (frozen reading), "missing" (no reading) or "bias"',
+    "SensorFault.start": "fault begins [min]",
+    "SensorFault.end": "fault ends [min]",
+    "SensorFault.value": 'offset of a "bias" fault [K]',
+    "ASETuning.alpha1": "gain of the x_D correction [1/min]",
+    "ASETuning.alpha2": "gain of the V_NT*y_NT correction [1/min]",
+    "ASETuning.alpha3": "gain of the x_B correction [1/min]",
+    "ASETuning.alpha4": "gain of the k_B correction [1/min]",
+    "ControlSettings.gmc_K1": "GMC proportional tuning K1 [1/min]",
+    "ControlSettings.gmc_K2": "GMC integral tuning K2 [1/min^2]",
+    "ControlSettings.pi_gain": "|Kc| of the composition PI [mol/min per mole fraction]",
+    "ControlSettings.pi_integral_time": "tau_i of the composition PI [min]",
+    "ControlSettings.level": 'drum level PI: "paper" (Kc_D = 1e-6, tau_D = 1e4 min) or "retuned"',
+    "ControlSettings.level_gain": "Kc_D of the retuned level PI [mol/min per mol]",
+    "ControlSettings.level_integral_time": "tau_D of the retuned level PI [min]",
+    "ControlSettings.distillate_max": "upper bound of the distillate flow [mol/min]",
+    "Schedule.setpoint": "[[time min, x_Dsp -], ...] set-point steps",
+    "Schedule.heat_input": "[[time min, Q_R kJ/min], ...] heat-input steps",
+    "Schedule.efficiency": "[[time min, efficiency -], ...] Murphree-efficiency steps",
+    "Schedule.pressure": "[[time min, pressure Pa], ...] column-pressure steps",
+    "Schedule.heat_input_told": "whether the estimator is told the actual heat input",
+}
+
+_TOP = ("scenario", "mixture", "column", "charge", "operation", "measurement", "estimator",
+        "controller", "schedule")
+
+
+class ConfigError(ValueError):
+    """Every problem found in a configuration file, one per line."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = problems
+        super().__init__("\n".join(problems))
+
+
+# ------------------------------------------------------------------------------------------
+# writing
+# ------------------------------------------------------------------------------------------
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)  # round-trips exactly
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (tuple, list)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"no TOML form for {v!r}")
+
+
+def _table(name: str, obj, skip=(), lines=None) -> list[str]:
+    lines = [] if lines is None else lines
+    lines.append(f"[{name}]")
+    nested = []
+    for f in fields(obj):
+        if f.name in skip:
+            continue
+        v = getattr(obj, f.name)
+        doc = FIELD_DOCS.get(f"{type(obj).__name__}.{f.name}", "")
+        if is_dataclass(v):
+            nested.append((f"{name}.{f.name}", v))
+            continue
+        if isinstance(v, dict):
+            nested.append((f"{name}.{f.name}", v))
+            continue
+        if v is None:
+            lines.append(f"# {f.name} =   # {doc}")
+            continue
+        lines.append(f"{f.name} = {_toml_value(v)}   # {doc}")
+    lines.append("")
+    for sub, v in nested:
+        if isinstance(v, dict):
+            lines.append(f"[{sub}]")
+            lines += [f"{k} = {_toml_value(x)}" for k, x in v.items()]
+            lines.append("")
+        else:
+            _table(sub, v, lines=lines)
+    return lines
+
+
+def scenario_to_toml(scn: Scenario) -> str:
+    """The complete, commented TOML of ``scn`` (every parameter with its unit)."""
+    from . import __version__
+
+    lines = [f"# batchstill {__version__} scenario configuration: {scn.id} ({scn.figure})",
+             "# Every value is written with its unit; a missing key takes the built-in default.",
+             "# Run with:  batchstill run --config THIS_FILE.toml --out DIR", ""]
+    _table("scenario", scn, skip=("column", "charge", "operation", "schedule", "ase", "control",
+                                   "estimator_initial"), lines=lines)
+    lines.insert(len(lines) - 1, f"estimator_initial = {_toml_value(list(scn.estimator_initial or []))}   "
+                                  f"# {FIELD_DOCS['Scenario.estimator_initial']}")
+    _table("mixture", scn.column.mixture, lines=lines)
+    _table("column", scn.column, skip=("mixture",), lines=lines)
+    _table("charge", scn.charge, lines=lines)
+    _table("operation", scn.operation, lines=lines)
+    lines += ["[measurement]", "# temperatures of the drum (T_D), still (T_B) and tray 1 (T_1); compositions from",
+              "# them by the sensor model at column.pressure", ""]
+    _table("measurement.noise", scn.schedule.noise, lines=lines)
+    for fault in scn.schedule.faults:
+        lines.append("[[measurement.faults]]")
+        lines += [f"{f.name} = {_toml_value(getattr(fault, f.name))}   # {FIELD_DOCS[f'SensorFault.{f.name}']}"
+                  for f in fields(fault)]
+        lines.append("")
+    if not scn.schedule.faults:
+        lines += ["# [[measurement.faults]]   # a sensor fault, any number of them:",
+                  '# sensor = "T_D"   # ' + FIELD_DOCS["SensorFault.sensor"],
+                  '# kind = "stuck"   # ' + FIELD_DOCS["SensorFault.kind"],
+                  "# start = 160.0   # " + FIELD_DOCS["SensorFault.start"],
+                  "# end = 170.0   # " + FIELD_DOCS["SensorFault.end"],
+                  "# value = 0.0   # " + FIELD_DOCS["SensorFault.value"], ""]
+    _table("estimator", scn.ase, lines=lines)
+    _table("controller", scn.control, lines=lines)
+    _table("schedule", scn.schedule, skip=("noise", "faults"), lines=lines)
+    return "\n".join(lines).rstrip() + "\n"
+
+
+# ------------------------------------------------------------------------------------------
+# reading
+# ------------------------------------------------------------------------------------------
+
+def _type_name(v) -> str:
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
+            list: "an array", dict: "a table"}.get(type(v), type(v).__name__)
+
+
+def _coerce(path: str, value, hint, problems: list[str]):
+    """``value`` converted to the field's type ``hint``, or a problem recorded (returns MISSING)."""
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if hint is float or (origin in (typing.Union, types.UnionType) and float in args):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            problems.append(f"{path} = {value!r} must be a number, not {_type_name(value)}")
+            return MISSING
+        return float(value)
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            problems.append(f"{path} = {value!r} must be an integer, not {_type_name(value)}")
+            return MISSING
+        return value
+    if hint is bool:
+        if not isinstance(value, bool):
+            problems.append(f"{path} = {value!r} must be true or false, not {_type_name(value)}")
+            return MISSING
+        return value
+    if hint is str or origin is typing.Literal:
+        if not isinstance(value, str):
+            problems.append(f"{path} = {value!r} must be a string, not {_type_name(value)}")
+            return MISSING
+        return value
+    if hint is dict:
+        if not isinstance(value, dict) or not all(isinstance(v, str) for v in value.values()):
+            problems.append(f"{path} must be a table of strings")
+            return MISSING
+        return dict(value)
+    if origin is tuple:
+        if not isinstance(value, list):
+            problems.append(f"{path} = {value!r} must be an array, not {_type_name(value)}")
+            return MISSING
+        inner = args[0] if args else None
+        if inner is str:
+            if not all(isinstance(v, str) for v in value):
+                problems.append(f"{path} = {value!r} must be an array of strings")
+                return MISSING
+            return tuple(value)
+        # steps: an array of [time, value] pairs
+        out = []
+        for i, item in enumerate(value):
+            if not (isinstance(item, list) and len(item) == 2
+                    and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in item)):
+                problems.append(f"{path}[{i}] = {item!r} must be a [time, value] pair of numbers")
+                return MISSING
+            out.append((float(item[0]), float(item[1])))
+        return tuple(out)
+    raise TypeError(f"no reader for {path} of type {hint!r}")  # a programming error
+
+
+def _build(cls, table, path: str, base, problems: list[str], *, skip=(), extra=None):
+    """An instance of dataclass ``cls`` from TOML ``table`` over defaults ``base``.
+
+    Each value is type-checked, then checked alone against ``base`` (so that every bad value
+    is reported, not only the first), then the whole object is made (consistency checks).
+    """
+    if not isinstance(table, dict):
+        problems.append(f"{path} must be a table, not {_type_name(table)}")
+        return base
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in fields(cls)} - set(skip)
+    for key in table:
+        if key not in names:
+            problems.append(f"{path}.{key}: unknown key (allowed: {', '.join(sorted(names))})")
+    values = dict(extra or {})
+    n_before = len(problems)
+    if extra:
+        try:  # the sub-objects together, before the scalars are checked one by one
+            base = replace(base, **extra)
+        except (ValueError, TypeError) as err:
+            problems.append(f"{path}: {err}")
+            return base
+    scalars = {}
+    for f in fields(cls):
+        if f.name in skip or f.name not in table:
+            continue
+        key = f"{path}.{f.name}"
+        hint = hints[f.name]
+        if is_dataclass(getattr(base, f.name)):
+            values[f.name] = _build(hint, table[f.name], key, getattr(base, f.name), problems)
+            continue
+        v = _coerce(key, table[f.name], hint, problems)
+        if v is not MISSING:
+            scalars[f.name] = v
+    if len(problems) > n_before:
+        return base
+    try:
+        return replace(base, **values, **scalars)
+    except (ValueError, TypeError) as whole:
+        # find the culprits: each value alone over the defaults (reports every bad value, not
+        # only the first); if none fails alone, the combination is inconsistent
+        for name, v in scalars.items():
+            try:
+                replace(base, **values, **{name: v})
+            except (ValueError, TypeError) as err:
+                problems.append(f"{path}.{name}: {err}")
+        if len(problems) == n_before:
+            problems.append(f"{path}: {whole}")
+        return base
+
+
+def _faults(items, path: str, problems: list[str]) -> tuple[SensorFault, ...]:
+    if not isinstance(items, list):
+        problems.append(f"{path} must be an array of tables ([[measurement.faults]])")
+        return ()
+    out = []
+    for i, item in enumerate(items):
+        f = _build(SensorFault, item, f"{path}[{i}]", SensorFault(), problems)
+        out.append(f)
+    return tuple(out)
+
+
+def scenario_from_dict(data: dict, *, source: str = "<config>") -> Scenario:
+    """A validated :class:`Scenario` from parsed TOML; raises :class:`ConfigError`."""
+    from .scenarios import SCENARIOS
+
+    problems: list[str] = []
+    for key in data:
+        if key not in _TOP:
+            problems.append(f"{key}: unknown table (allowed: {', '.join(_TOP)})")
+    sc = data.get("scenario", {})
+    if not isinstance(sc, dict):
+        problems.append("scenario must be a table")
+        sc = {}
+    base = SCENARIOS.get(sc.get("id")) if isinstance(sc.get("id"), str) else None
+    base = base or Scenario(id="custom", figure="-", title="custom scenario", kind=sc.get("kind", "startup")
+                            if sc.get("kind") in ("startup", "estimator", "control") else "startup",
+                            controllers=(("open_loop",) if sc.get("kind") == "estimator" else
+                                         ("gmc_ase", "pi") if sc.get("kind") == "control" else ()),
+                            schedule=Schedule(setpoint=((140.0, 0.87),)))
+    mixture = _build(Mixture, data.get("mixture", {}), "mixture", base.column.mixture, problems)
+    column = _build(Column, data.get("column", {}), "column", base.column, problems, skip=("mixture",),
+                    extra={"mixture": mixture})
+    charge = _build(Charge, data.get("charge", {}), "charge", base.charge, problems)
+    operation = _build(Operation, data.get("operation", {}), "operation", base.operation, problems)
+    ase = _build(ASETuning, data.get("estimator", {}), "estimator", base.ase, problems)
+    control = _build(ControlSettings, data.get("controller", {}), "controller", base.control, problems)
+    meas = data.get("measurement", {})
+    if not isinstance(meas, dict):
+        problems.append("measurement must be a table")
+        meas = {}
+    for key in meas:
+        if key not in ("noise", "faults"):
+            problems.append(f"measurement.{key}: unknown key (allowed: faults, noise)")
+    noise = _build(Noise, meas.get("noise", {}), "measurement.noise", base.schedule.noise, problems)
+    faults = _faults(meas["faults"], "measurement.faults", problems) if "faults" in meas else base.schedule.faults
+    schedule = _build(Schedule, data.get("schedule", {}), "schedule", base.schedule, problems,
+                      skip=("noise", "faults"), extra={"noise": noise, "faults": faults})
+    init = sc.get("estimator_initial", MISSING)
+    if init is not MISSING:
+        if not (isinstance(init, list) and len(init) in (0, 2)
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in init)):
+            problems.append(f"scenario.estimator_initial = {init!r} must be [] or [V_NT*y_NT, k_B]")
+            init = MISSING
+    if problems:
+        raise ConfigError([f"{source}: {p}" for p in problems])
+    values = {"column": column, "charge": charge, "operation": operation, "schedule": schedule,
+              "ase": ase, "control": control}
+    if init is not MISSING:
+        values["estimator_initial"] = tuple(float(v) for v in init) or None
+    scalars = {k: v for k, v in sc.items() if k != "estimator_initial"}
+    scn = _build(Scenario, scalars, "scenario", _unchecked(base, values), problems,
+                 skip=tuple(values) + ("estimator_initial",), extra=values)
+    if problems:
+        raise ConfigError([f"{source}: {p}" for p in problems])
+    return scn
+
+
+def _unchecked(base: Scenario, values: dict) -> Scenario:
+    """``base`` with ``values`` set without running the consistency checks (they run on the
+    final object)."""
+    obj = object.__new__(Scenario)
+    for f in fields(Scenario):
+        object.__setattr__(obj, f.name, values.get(f.name, getattr(base, f.name)))
+    return obj
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario TOML file; raises :class:`ConfigError` listing every problem
+    (malformed TOML: the line and column)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError([f"{p}: no such file"])
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as err:
+        raise ConfigError([f"{p}: not UTF-8 text ({err.reason})"]) from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError([f"{p}: malformed TOML: {err}"]) from None
+    return scenario_from_dict(data, source=str(p))
+
