@@ -20,6 +20,7 @@ allowed.  A missing key takes its default (the built-in scenario's value when on
 
 from __future__ import annotations
 
+import re
 import tomllib
 import types
 import typing
@@ -112,12 +113,25 @@ _TOP = ("scenario", "mixture", "column", "charge", "operation", "measurement", "
         "controller", "schedule")
 
 
+#: Configuration classes and the TOML tables they are read from (messages name key paths).
+_TABLE_OF = {"Scenario": "scenario", "Column": "column", "TrayGeometry": "column.trays", "Charge": "charge",
+             "Operation": "operation", "ASETuning": "estimator", "ControlSettings": "controller",
+             "Noise": "measurement.noise", "Schedule": "schedule", "WilsonParameters": "mixture.wilson",
+             "SensorFault": "measurement.faults[]"}
+_CLASS_FIELD = re.compile(r"\b(" + "|".join(_TABLE_OF) + r")\.(\w+)")
+
+
+def _key_paths(message: str) -> str:
+    """``Charge.tray_holdup`` -> ``charge.tray_holdup`` in a message."""
+    return _CLASS_FIELD.sub(lambda m: f"{_TABLE_OF[m.group(1)]}.{m.group(2)}", message)
+
+
 class ConfigError(ValueError):
     """Every problem found in a configuration file, one per line."""
 
     def __init__(self, problems: list[str]):
-        self.problems = problems
-        super().__init__("\n".join(problems))
+        self.problems = [_key_paths(p) for p in problems]
+        super().__init__("\n".join(self.problems))
 
 
 # ------------------------------------------------------------------------------------------
@@ -315,6 +329,33 @@ def _build(cls, table, path: str, base, problems: list[str], *, skip=(), extra=N
         return base
 
 
+def _checked_mixture(mixture: Mixture, base: Mixture, column_table, pressure: float, problems: list[str]) -> Mixture:
+    """``mixture`` if its bubble point is physical at the column pressure; otherwise the problem
+    is recorded against the constants that make it fail, and ``base`` is returned."""
+    from .thermo.vle import check_mixture
+
+    P = column_table.get("pressure", pressure) if isinstance(column_table, dict) else pressure
+    if isinstance(P, bool) or not isinstance(P, (int, float)) or not 5e3 <= P <= 1e6:
+        P = pressure  # a bad pressure is reported with the column
+    try:
+        check_mixture(mixture, float(P))
+        return mixture
+    except ValueError as whole:
+        culprits = []
+        for part in ("light", "heavy", "wilson"):
+            new_part, old_part = getattr(mixture, part), getattr(base, part)
+            for f in fields(new_part):
+                new, old = getattr(new_part, f.name), getattr(old_part, f.name)
+                if f.compare and new != old:
+                    trial = replace(base, **{part: replace(old_part, **{f.name: new})})
+                    try:
+                        check_mixture(trial, float(P))
+                    except ValueError:
+                        culprits.append(f"mixture.{part}.{f.name} = {new!r}")
+        problems.append(f"{', '.join(culprits) or 'mixture'}: {whole}")
+        return base
+
+
 def _faults(items, path: str, problems: list[str]) -> tuple[SensorFault, ...]:
     if not isinstance(items, list):
         problems.append(f"{path} must be an array of tables ([[measurement.faults]])")
@@ -345,6 +386,7 @@ def scenario_from_dict(data: dict, *, source: str = "<config>") -> Scenario:
                                          ("gmc_ase", "pi") if sc.get("kind") == "control" else ()),
                             schedule=Schedule(setpoint=((140.0, 0.87),)))
     mixture = _build(Mixture, data.get("mixture", {}), "mixture", base.column.mixture, problems)
+    mixture = _checked_mixture(mixture, base.column.mixture, data.get("column", {}), base.column.pressure, problems)
     column = _build(Column, data.get("column", {}), "column", base.column, problems, skip=("mixture",),
                     extra={"mixture": mixture})
     charge = _build(Charge, data.get("charge", {}), "charge", base.charge, problems)

@@ -150,7 +150,9 @@ def estimator_metrics(t, Vy_hat, Vy, kB_hat, kB, *, t_p: float, change_times: li
         tr = np.asarray(tr, dtype=float)
         ok = np.isfinite(e)
         out[f"{name}_rmse"] = float(np.sqrt(np.mean((e[ok] - tr[ok]) ** 2))) if ok.any() else None
-        rel = np.abs(e - tr) / np.abs(tr)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel = np.abs(e - tr) / np.abs(tr)  # inf where the truth is 0 (e.g. no ethanol left)
+        ok &= np.isfinite(rel)
         out[f"{name}_max_rel_error"] = float(np.max(rel[ok])) if ok.any() else None
         late = ok & (t >= t_p + 1.0 - 1e-9)
         out[f"{name}_max_rel_error_after_1min"] = float(np.max(rel[late])) if late.any() else None

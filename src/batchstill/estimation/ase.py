@@ -88,8 +88,8 @@ class AdaptiveStateEstimator:
 
     def __init__(self, mixture: Mixture, *, Vy0: float, kB0: float, tuning: ASETuning = ASETuning()):
         for label, v, lo, hi in (("Vy0", Vy0, 0.0, 1e6), ("kB0", kB0, 0.0, 1e3)):
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and lo < v < hi):
-                raise ValueError(f"{label} = {v!r} is outside the allowed range ({lo}, {hi})")
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v < hi):
+                raise ValueError(f"{label} = {v!r} is outside the allowed range [{lo}, {hi})")
         self.mixture = mixture
         self._packed = mixture.packed()
         self.tuning = tuning
@@ -141,10 +141,13 @@ class AdaptiveStateEstimator:
             self._fresh = False
             return self._estimate()
         m0 = self._prev.with_flows(m1.R, m1.D)  # the flows metered over the interval
-        self._prev = m1
-        self._fresh = True
         d0 = still_flows(self.mixture, self._packed, m0)
         d1 = still_flows(self.mixture, self._packed, m1)
+        if not (d0[0] > 0.0 and d1[0] > 0.0 and math.isfinite(d0[1]) and math.isfinite(d1[1])):
+            self._fresh = False  # no boil-up: k_B is not observable; hold
+            return self._estimate()
+        self._prev = m1
+        self._fresh = True
         self.z_top = self.top.step(self.z_top, m0.x_D, m0, None, h, end=(m1.x_D, m1, None))
         self.z_bottom = self.bottom.step(self.z_bottom, m0.x_B, m0, d0, h, end=(m1.x_B, m1, d1))
         return self._estimate()

@@ -211,11 +211,14 @@ class FarzaObserver:
         ax, at = float(self._S_inv_CT[0, 0]), float(self._S_inv_CT[1, 0])  # 2 alpha, alpha_theta^2
         y0 = _scalar(y)
         f0, g10, g20 = self._scalar_terms(y, u, d)
+        if end is not None:
+            f1, g11, g21 = self._scalar_terms(*end)
+        if f0 == 0.0 or (end is not None and f1 == 0.0):
+            raise ValueError("f(y) = 0: the observer's f must be invertible along the trajectory")
         if end is None:
             f, k2, y1, g11, g21 = f0, at / f0, y0, g10, g20
         else:
             y1 = _scalar(end[0])
-            f1, g11, g21 = self._scalar_terms(*end)
             f, k2 = 0.5 * (f0 + f1), 0.5 * (at / f0 + at / f1)
         # A = [[-ax, f], [-k2, 0]], b = [g1 + ax y, g2 + k2 y]
         b10, b20 = g10 + ax * y0, g20 + k2 * y0
