@@ -395,3 +395,41 @@ def test_a_batch_that_runs_dry_writes_everything_and_exits_0(tmp_path, capsys):
 
     ts = pd.read_csv(tmp_path / "o" / "timeseries.csv")
     assert ts.t_min.iloc[-1] < 240.0 and ts.m_0.iloc[-1] == pytest.approx(50.0, rel=1e-2)
+
+
+def test_a_solver_failure_mid_run_keeps_the_output_and_names_the_time(tmp_path, monkeypatch):
+    from batchstill.simulation import integrators
+
+    real = integrators.CvodeIntegrator.segment
+
+    def failing(self, t0, y0, u, t_out, **kw):
+        if t0 >= 150.0:
+            raise integrators.IntegrationError(f"CVODE failed after t = {t0:.4f} min: injected", t0, y0)
+        return real(self, t0, y0, u, t_out, **kw)
+
+    monkeypatch.setattr(integrators.CvodeIntegrator, "segment", failing)
+    oc = run_scenario(dataclasses.replace(get_scenario("fig3"), t_end=160.0), figures=False)
+    assert not oc.metrics["completed"]
+    assert "t = 150.0000 min" in oc.message and "injected" in oc.message
+    oc.write(tmp_path)
+    import pandas as pd
+
+    ts = pd.read_csv(tmp_path / "timeseries.csv")
+    assert ts.t_min.iloc[-1] == pytest.approx(150.0)
+    assert len(ts) > 140
+
+
+def test_files_are_written_atomically(tmp_path, monkeypatch):
+    import batchstill.io as bio
+
+    f = tmp_path / "metrics.json"
+    bio.write_text(f, '{"old": true}\n')
+
+    def crash(src, dst):  # the machine dies between writing the data and renaming it
+        raise OSError("disk gone")
+
+    monkeypatch.setattr(bio.os, "replace", crash)
+    with pytest.raises(OSError):
+        bio.write_json(f, {"new": list(range(100000))})
+    assert f.read_text() == '{"old": true}\n'  # never half a file
+    assert [p.name for p in tmp_path.iterdir()] == ["metrics.json"]  # no temporary left behind

@@ -6,10 +6,13 @@ from the drum model ``x_D' = (V_NT y_NT - (R + D) x_D) / m_D`` (paper eq. 19, m_
 constant) and the estimate ``theta1^`` of ``V_NT y_NT``.  The output is clamped to its limits
 with conditional-integration anti-windup.
 
-Safe fallback: if the estimate is missing, marked invalid, or implausible (``theta1^`` outside
-``(0, plausible_factor x`` the component vapour flow at the start, ``(R + D) x_D``), or the
+Safe fallback: if the estimate is missing, marked invalid, or diverged (``|theta1^|`` above
+``plausible_factor`` times the component vapour flow at the start, ``(R + D) x_D`` with the
+flows metered at the start, i.e. the condensate), or the
 measured x_D is not usable, the controller holds its last output computed from a usable
-estimate instead of following a diverged one, and counts the fallback.
+estimate instead of following a diverged one, and counts the fallback.  (A noisy estimate
+that strays below zero for a moment is not "diverged": the law is applied and the reflux
+clamps at its bound, as the paper's law would.)
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ class GMCController:
     name = "gmc"
 
     def __init__(self, *, K1: float = 5.0, K2: float = 0.0005, limits: OutputLimits = OutputLimits(),
-                 plausible_factor: float = 3.0):
+                 plausible_factor: float = 5.0):
         for label, v in (("K1", K1), ("K2", K2)):
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"GMC {label} = {v!r} must be non-negative")
@@ -53,13 +56,15 @@ class GMCController:
         self.integral = ConditionalIntegrator()
         self.output = self.limits.clamp(bias)
         self.fallbacks = 0
-        ref = (bias + measurement.D) * measurement.x_D if math.isfinite(measurement.D) else math.nan
+        ref = (measurement.R + measurement.D) * measurement.x_D
+        if not math.isfinite(ref) or ref <= 0:
+            ref = (bias + (measurement.D if math.isfinite(measurement.D) else 0.0)) * measurement.x_D
         self.Vy_max = self.plausible_factor * ref if math.isfinite(ref) and ref > 0 else math.inf
 
     def usable(self, measurement: Measurement, estimate: Estimate | None) -> bool:
         """Whether the law may be applied: a valid, plausible estimate and a usable x_D."""
         return (estimate is not None and estimate.valid and estimate.Vy is not None
-                and math.isfinite(estimate.Vy) and 0.0 < estimate.Vy <= self.Vy_max
+                and math.isfinite(estimate.Vy) and abs(estimate.Vy) <= self.Vy_max
                 and math.isfinite(measurement.x_D) and measurement.x_D > 0.0
                 and math.isfinite(measurement.m_D) and math.isfinite(measurement.D))
 

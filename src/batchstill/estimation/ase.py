@@ -111,8 +111,9 @@ class AdaptiveStateEstimator:
 
     def _estimate(self) -> Estimate:
         (xd, vy), (xb, kb) = self.z_top.tolist(), self.z_bottom.tolist()
-        # physically possible: finite, a positive component vapour flow, a positive K-value
-        ok = all(map(math.isfinite, (xd, vy, xb, kb))) and vy > 0.0 and kb > 0.0 and self._fresh
+        # finite (not diverged) and computed from the latest readings; a noisy estimate may
+        # stray below zero for a moment and is still the observer's output
+        ok = all(map(math.isfinite, (xd, vy, xb, kb))) and self._fresh
         return Estimate(self.t, vy, kb, xd, xb, ok)
 
     @property
