@@ -380,11 +380,7 @@ def scenario_from_dict(data: dict, *, source: str = "<config>") -> Scenario:
         problems.append("scenario must be a table")
         sc = {}
     base = SCENARIOS.get(sc.get("id")) if isinstance(sc.get("id"), str) else None
-    base = base or Scenario(id="custom", figure="-", title="custom scenario", kind=sc.get("kind", "startup")
-                            if sc.get("kind") in ("startup", "estimator", "control") else "startup",
-                            controllers=(("open_loop",) if sc.get("kind") == "estimator" else
-                                         ("gmc_ase", "pi") if sc.get("kind") == "control" else ()),
-                            schedule=Schedule(setpoint=((140.0, 0.87),)))
+    base = base or _default_scenario(sc.get("kind"))
     mixture = _build(Mixture, data.get("mixture", {}), "mixture", base.column.mixture, problems)
     mixture = _checked_mixture(mixture, base.column.mixture, data.get("column", {}), base.column.pressure, problems)
     column = _build(Column, data.get("column", {}), "column", base.column, problems, skip=("mixture",),
@@ -417,20 +413,19 @@ def scenario_from_dict(data: dict, *, source: str = "<config>") -> Scenario:
     if init is not MISSING:
         values["estimator_initial"] = tuple(float(v) for v in init) or None
     scalars = {k: v for k, v in sc.items() if k != "estimator_initial"}
-    scn = _build(Scenario, scalars, "scenario", _unchecked(base, values), problems,
+    scn = _build(Scenario, scalars, "scenario", base, problems,
                  skip=tuple(values) + ("estimator_initial",), extra=values)
     if problems:
         raise ConfigError([f"{source}: {p}" for p in problems])
     return scn
 
 
-def _unchecked(base: Scenario, values: dict) -> Scenario:
-    """``base`` with ``values`` set without running the consistency checks (they run on the
-    final object)."""
-    obj = object.__new__(Scenario)
-    for f in fields(Scenario):
-        object.__setattr__(obj, f.name, values.get(f.name, getattr(base, f.name)))
-    return obj
+def _default_scenario(kind) -> Scenario:
+    """The defaults of a file that names no built-in scenario: Table 1, and the runs of its kind."""
+    kind = kind if kind in ("startup", "estimator", "control") else "startup"
+    runs = {"startup": (), "estimator": ("open_loop",), "control": ("gmc_ase", "pi")}[kind]
+    return Scenario(id="custom", figure="-", title="custom scenario", kind=kind, controllers=runs,
+                    schedule=Schedule(setpoint=((140.0, 0.87),)))
 
 
 def load_scenario(path) -> Scenario:
