@@ -12,18 +12,12 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from ..thermo.mixture import P_ATM, Mixture, ethanol_water
+from ..validation import check_range
 
 
 def _require(obj, name: str, low: float, high: float, *, low_open=False, high_open=False) -> None:
-    value = getattr(obj, name)
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if ok:
-        ok = (value > low if low_open else value >= low) and (value < high if high_open else value <= high)
-    if not ok:
-        lb = "(" if low_open else "["
-        rb = ")" if high_open else "]"
-        raise ValueError(f"{type(obj).__name__}.{name} = {value!r} is outside the allowed range "
-                         f"{lb}{low}, {high}{rb}")
+    check_range(f"{type(obj).__name__}.{name}", getattr(obj, name), low, high, low_open=low_open,
+                high_open=high_open)
 
 
 @dataclass(frozen=True)

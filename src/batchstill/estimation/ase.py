@@ -35,6 +35,7 @@ import numpy as np
 from ..signals import Estimate, Measurement
 from ..thermo.kernels import bubble_T_y, liquid_enthalpy_1, vapor_enthalpy_1
 from ..thermo.mixture import Mixture
+from ..validation import check_range
 from .farza import FarzaObserver
 
 
@@ -49,9 +50,7 @@ class ASETuning:
 
     def __post_init__(self) -> None:
         for name in ("alpha1", "alpha2", "alpha3", "alpha4"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0 < v <= 1e5):
-                raise ValueError(f"ASETuning.{name} = {v!r} is outside the allowed range (0, 1e5] 1/min")
+            check_range(f"ASETuning.{name}", getattr(self, name), 0.0, 1e5, low_open=True, unit="1/min")
 
 
 @nb.njit(cache=True)

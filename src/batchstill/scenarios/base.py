@@ -11,14 +11,14 @@ from ..estimation.ase import ASETuning
 from ..simulation.closed_loop import ACTUATIONS
 from ..simulation.schedule import Schedule
 from ..thermo.sensor import SensorModel
+from ..validation import check_range
 
 ScenarioKind = Literal["startup", "estimator", "control"]
 KINDS = ("startup", "estimator", "control")
 
 
 def _positive(name: str, v, high: float = 1e9) -> None:
-    if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and 0 < v <= high):
-        raise ValueError(f"{name} = {v!r} is outside the allowed range (0, {high}]")
+    check_range(name, v, 0.0, high, low_open=True)
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from ..validation import check_range
+
 Steps = tuple[tuple[float, float], ...]
 
 
@@ -58,13 +60,10 @@ class Noise:
 
     def __post_init__(self) -> None:
         for name in ("T_D", "T_B", "T_1"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 <= v <= 10.0):
-                raise ValueError(f"Noise.{name} = {v!r} K is outside the allowed range [0, 10]")
+            check_range(f"Noise.{name}", getattr(self, name), 0.0, 10.0, unit="K")
         if not (isinstance(self.seed, int) and self.seed >= 0):
             raise ValueError(f"Noise.seed = {self.seed!r} must be a non-negative integer")
-        if not (isinstance(self.interval, (int, float)) and 0.01 <= self.interval <= 10.0):
-            raise ValueError(f"Noise.interval = {self.interval!r} min is outside the allowed range [0.01, 10]")
+        check_range("Noise.interval", self.interval, 0.01, 10.0, unit="min")
 
     @property
     def active(self) -> bool:
@@ -95,13 +94,10 @@ class SensorFault:
         if self.kind not in FAULT_KINDS:
             raise ValueError(f"SensorFault.kind = {self.kind!r} is not one of {FAULT_KINDS}")
         for name in ("start", "end"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and 0 <= v <= 1e5):
-                raise ValueError(f"SensorFault.{name} = {v!r} min is outside the allowed range [0, 1e5]")
+            check_range(f"SensorFault.{name}", getattr(self, name), 0.0, 1e5, unit="min")
         if not self.end > self.start:
             raise ValueError(f"SensorFault.end = {self.end!r} min must be after start = {self.start!r} min")
-        if not (isinstance(self.value, (int, float)) and math.isfinite(self.value) and abs(self.value) <= 100):
-            raise ValueError(f"SensorFault.value = {self.value!r} K is outside the allowed range [-100, 100]")
+        check_range("SensorFault.value", self.value, -100.0, 100.0, unit="K")
 
     def active(self, t: float) -> bool:
         return self.start - 1e-9 <= t < self.end - 1e-9

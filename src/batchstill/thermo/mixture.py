@@ -12,10 +12,11 @@ are always mole fractions of component 1.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from ..validation import check_range
 
 #: Gas constant [cal/(mol K)] (Wilson energies are in cal/mol, as in ChemSep and Gmehling).
 R_CAL = 1.98720425864083
@@ -30,8 +31,7 @@ MMHG = 101325.0 / 760.0
 
 
 def _check(name: str, value: float, low: float, high: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and low < value < high):
-        raise ValueError(f"{name} = {value!r} is outside the allowed range ({low}, {high})")
+    check_range(name, value, low, high, low_open=True, high_open=True)
 
 
 @dataclass(frozen=True)
