@@ -133,7 +133,6 @@ def test_ase_rejects_bad_settings_and_marks_singular_data_invalid():
     ms = _measurements(118.12, 2.395, t_end=0.2)
     ase = AdaptiveStateEstimator(ethanol_water(), Vy0=100.0, kB0=2.0)
     ase.start(ms[0])
-    from dataclasses import replace
 
     est = ase.update(ms[1]._replace(x_B=0.0))
     assert not est.valid

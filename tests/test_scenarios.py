@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from batchstill.scenarios import SCENARIOS, Scenario, get_scenario
+from batchstill.scenarios import SCENARIOS, get_scenario
 from batchstill.scenarios.runner import run_scenario
 from batchstill.simulation.schedule import Noise, Schedule
 

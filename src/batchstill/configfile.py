@@ -27,11 +27,11 @@ import typing
 from dataclasses import MISSING, fields, is_dataclass, replace
 from pathlib import Path
 
-from .column.config import Charge, Column, Operation, TrayGeometry
+from .column.config import Charge, Column, Operation
 from .estimation.ase import ASETuning
 from .scenarios.base import ControlSettings, Scenario
 from .simulation.schedule import Noise, Schedule, SensorFault
-from .thermo.mixture import Component, Mixture, WilsonParameters
+from .thermo.mixture import Mixture
 
 #: One line of documentation per key (description and unit), written as the key's comment.
 FIELD_DOCS: dict[str, str] = {
