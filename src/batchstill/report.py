@@ -206,16 +206,21 @@ def _scenario_md(oc, timings) -> list[str]:
     for f in _figure_names(oc):
         lines.append(f"![{s.id}]({s.id}/{f})")
     lines += ["", "| run | metric | value |", "|---|---|---|"]
-    lines += [f"| {' | '.join(r)} |" for r in metrics_rows(oc)]
+    lines += [f"| {' | '.join(_cell(c) for c in r)} |" for r in metrics_rows(oc)]
     lines.append("")
     return lines
+
+
+def _cell(text: str) -> str:
+    """A markdown table cell (pipes escaped)."""
+    return str(text).replace("|", "\\|")
 
 
 def _claims_md(outcomes) -> list[str]:
     lines = ["| claim | paper | ours | verdict |", "|---|---|---|---|"]
     for oc in outcomes:
         for c in claims_for(oc):
-            lines.append(f"| {c['claim']} | {c['paper']} | {c['ours']} | **{c['verdict']}** |")
+            lines.append(f"| {_cell(c['claim'])} | {_cell(c['paper'])} | {_cell(c['ours'])} | **{c['verdict']}** |")
     return lines
 
 
@@ -233,7 +238,9 @@ def _markdown(outcomes, extra, timings) -> str:
         lines += ["## Sensitivity: retuned level controller", "", SUPPLEMENT_TEXT, ""] + _claims_md(extra) + [""]
         for oc in extra:
             lines += _scenario_md(oc, timings)
-    lines += ["## Deviations from the paper", "", deviations_text().split("\n", 1)[1].strip(), ""]
+    body = deviations_text().split("\n", 1)[1].strip()
+    body = "\n".join("#" + ln if ln.startswith("## ") else ln for ln in body.splitlines())  # nest under this heading
+    lines += ["## Deviations from the paper", "", body, ""]
     lines += ["## Software versions", "", "| package | version |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in software_versions().items()]
     return "\n".join(lines) + "\n"
