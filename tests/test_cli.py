@@ -144,3 +144,13 @@ def test_tune_pi_improves_on_the_papers_ise(capsys):
 def test_tune_pi_rejects_an_open_loop_scenario():
     r = run_cli("tune-pi", "fig3")
     assert r.returncode == 2 and "needs a control scenario" in r.stderr and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("args", [["run", "fig2", "--out", "{f}"], ["reproduce", "--out", "{f}/sub"],
+                                  ["vle", "--plot", "{f}/x.png"]])
+def test_an_output_path_that_cannot_be_a_directory_is_refused_first(tmp_path, args):
+    f = tmp_path / "a_file"
+    f.write_text("keep me")
+    r = run_cli(*[a.format(f=f) for a in args])
+    assert r.returncode == 2 and "is not a directory" in r.stderr and "Traceback" not in r.stderr
+    assert r.stdout == "" and f.read_text() == "keep me"

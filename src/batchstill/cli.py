@@ -22,6 +22,16 @@ class UserError(Exception):
     """A bad input, reported as one line."""
 
 
+def _check_out_dir(path: Path, option: str = "--out") -> None:
+    """Refuse an output directory that cannot be one, before anything is computed."""
+    p = Path(path)
+    for q in [p, *p.parents]:
+        if q.exists():
+            if not q.is_dir():
+                raise UserError(f"{option} {p}: {q} exists and is not a directory")
+            break
+
+
 def _fail(message: str, code: int = 2):
     typer.echo(f"error: {message}", err=True)
     raise typer.Exit(code)
@@ -73,6 +83,7 @@ def run(scenario: Optional[str] = typer.Argument(None, help="scenario id (see `b
     if (scenario is None) == (config is None):
         raise UserError("give either a scenario id or --config FILE.toml (not both)")
     tol = Tolerances(rtol, atol)
+    _check_out_dir(out)
     scn = load_scenario(config) if config is not None else get_scenario(scenario)
     outcome = run_scenario(scn, integrator=integrator.value, tolerances=tol)
     paths = outcome.write(out)
@@ -122,6 +133,8 @@ def vle(x: str = typer.Option("0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1", "--x",
     from .thermo.vle import bubble_point
 
     xs = _parse_x(x)
+    if plot is not None:
+        _check_out_dir(plot.parent, "--plot")
     if not 1e3 <= pressure <= 1e7:
         raise UserError(f"--pressure {pressure} Pa is outside the allowed range [1000, 1e7] Pa")
     mix = ethanol_water(wilson.value)
@@ -222,6 +235,7 @@ def reproduce(out: Path = typer.Option(Path("reproduction"), "--out", help="outp
     """Run every scenario into OUT/<id>/ and write OUT/report.md and OUT/report.html."""
     from .report import reproduce_all
 
+    _check_out_dir(out)
     report = reproduce_all(out, integrator=integrator.value, progress=True)
     typer.echo(f"wrote {report['markdown']} and {report['html']}")
     if report["failed"]:
@@ -235,7 +249,7 @@ def main(argv: list[str] | None = None) -> int:
         app(args=argv, standalone_mode=False)
     except typer.Exit as e:
         return e.exit_code
-    except (UserError, ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as e:
+    except (UserError, ValueError, OSError) as e:
         for line in str(e).splitlines() or [type(e).__name__]:
             typer.echo(f"error: {line}", err=True)
         return 2
