@@ -433,7 +433,7 @@ def load_scenario(path) -> Scenario:
     (malformed TOML: the line and column)."""
     p = Path(path)
     if not p.is_file():
-        raise ConfigError([f"{p}: no such file"])
+        raise ConfigError([f"{p}: {'is a directory, not a file' if p.is_dir() else 'no such file'}"])
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except UnicodeDecodeError as err:

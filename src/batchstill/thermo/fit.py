@@ -45,7 +45,8 @@ def read_vle_csv(path, P: float = 101325.0) -> VLEData:
     if isinstance(path, (str, Path)):
         p = Path(path)
         if not p.is_file():
-            raise ValueError(f"VLE data file {str(p)!r} does not exist")
+            what = "is a directory, not a file" if p.is_dir() else "does not exist"
+            raise ValueError(f"VLE data file {str(p)!r} {what}")
         text = p.read_text(encoding="utf-8", errors="replace")
         name = str(p)
     else:  # a file-like object
@@ -60,7 +61,8 @@ def read_vle_csv(path, P: float = 101325.0) -> VLEData:
     reader.fieldnames = cols
     tcol = "T_K" if "T_K" in cols else ("T_C" if "T_C" in cols else None)
     if tcol is None or "x" not in cols or "y" not in cols:
-        raise ValueError(f"{name}: header {cols} must have columns T_C (or T_K), x and y")
+        shown = ascii(",".join(cols))[:80]
+        raise ValueError(f"{name}: header {shown} must have columns T_C (or T_K), x and y")
     T, x, y = [], [], []
     for lineno, row in enumerate(reader, start=2):
         try:
