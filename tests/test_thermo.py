@@ -193,3 +193,28 @@ def test_mixture_is_data():
     assert vle.azeotrope(ideal, 101325.0) is None
     with pytest.raises(ValueError, match="wilson.a12"):
         WilsonParameters(float("nan"), 1.0)
+
+
+def test_fitted_set_agrees_with_an_independent_unifac_prediction(mixture):
+    # original UNIFAC (group contribution, no ethanol/water data of its own) through the thermo
+    # package, with our Antoine constants: an independent check of the fitted Wilson set
+    unifac = pytest.importorskip("thermo.unifac")
+    from scipy.optimize import brentq
+
+    groups = [{1: 1, 2: 1, 14: 1}, {16: 1}]  # CH3, CH2, OH | H2O
+    P = 101325.0
+
+    def gammas(x, T):
+        return unifac.UNIFAC.from_subgroups(T=T, xs=[x, 1 - x], chemgroups=groups, version=0).gammas()
+
+    xs = np.array([0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.85, 0.95])
+    ours = vle.bubble_point(mixture, xs, P)
+    for x, T, y in zip(xs, ours.T, ours.y):
+        def f(t):
+            g = gammas(x, t)
+            return x * g[0] * vle.vapor_pressure(ETHANOL, t) + (1 - x) * g[1] * vle.vapor_pressure(WATER, t) - P
+
+        Tu = brentq(f, 340.0, 380.0)
+        yu = x * gammas(x, Tu)[0] * vle.vapor_pressure(ETHANOL, Tu) / P
+        assert abs(T - Tu) < 1.2
+        assert abs(y - yu) < 0.03
