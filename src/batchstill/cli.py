@@ -85,7 +85,14 @@ def run(scenario: Optional[str] = typer.Argument(None, help="scenario id (see `b
     tol = Tolerances(rtol, atol)
     _check_out_dir(out)
     scn = load_scenario(config) if config is not None else get_scenario(scenario)
-    outcome = run_scenario(scn, integrator=integrator.value, tolerances=tol)
+    from rich.console import Console
+    from rich.progress import Progress
+
+    with Progress(console=Console(stderr=True), transient=True) as prog:
+        task = prog.add_task(f"running {scn.id}", total=1.0)
+        outcome = run_scenario(scn, integrator=integrator.value, tolerances=tol,
+                               progress=lambda name, f: prog.update(task, completed=f,
+                                                                    description=f"{scn.id}: {name}"))
     paths = outcome.write(out)
     for p in paths:
         typer.echo(str(p))

@@ -162,7 +162,9 @@ def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
     if progress:
         from rich.progress import Progress
 
-        prog = Progress(transient=False)
+        from rich.console import Console
+
+        prog = Progress(console=Console(stderr=True), transient=False)
         prog.start()
         task = prog.add_task("reproducing", total=len(todo))
     try:

@@ -53,16 +53,17 @@ class ScenarioOutcome:
 
 def run_scenario(scenario: Scenario, *, integrator: str = "cvode",
                  tolerances: Tolerances = Tolerances(), figures: bool = True,
-                 controllers: dict | None = None) -> ScenarioOutcome:
+                 controllers: dict | None = None, progress=None) -> ScenarioOutcome:
     """Run ``scenario`` and return its outcome (nothing is written).
 
     ``controllers`` adds or replaces runs of a production scenario: a mapping from run name to
     a factory ``f(context) -> (controller or None, estimator or None)`` (see
-    :class:`RunContext`), for plugging in a user's controller or estimator.
+    :class:`RunContext`), for plugging in a user's controller or estimator.  ``progress(text,
+    fraction)``, if given, is told how far the production runs are.
     """
     if scenario.kind == "startup":
         return _run_startup(scenario, integrator, tolerances, figures)
-    return _run_production(scenario, integrator, tolerances, figures, controllers or {})
+    return _run_production(scenario, integrator, tolerances, figures, controllers or {}, progress)
 
 
 def _meta(scenario: Scenario, integrator: str, tolerances: Tolerances) -> dict:
@@ -164,7 +165,7 @@ def builtin_run(name: str, ctx: RunContext):
 
 
 def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bool,
-                    extra: dict) -> ScenarioOutcome:
+                    extra: dict, progress=None) -> ScenarioOutcome:
     from ..control import OutputLimits, level_controller
     from ..metrics import estimator_metrics, run_metrics
     from ..simulation.closed_loop import run_production
@@ -190,14 +191,17 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
     names = list(scn.controllers) + [n for n in extra if n not in scn.controllers]
     K_cD, tau_D = scn.control.level_pi
     series, messages = {}, []
-    for name in names:
+    for i, name in enumerate(names):
         controller, estimator = extra[name](ctx) if name in extra else builtin_run(name, ctx)
+        tick = None if progress is None else (
+            lambda f, i=i, name=name: progress(name, (i + f) / len(names)))
         level = level_controller(gain=K_cD, integral_time=tau_D,
                                  limits=OutputLimits(0.0, scn.control.distillate_max))
         plant = base.clone()
         out = run_production(plant, operation=op, schedule=scn.schedule, t_end=scn.t_end,
                              dt=scn.control_interval, level=level, controller=controller,
-                             estimator=estimator, open_loop_reflux=R_s, actuation=scn.actuation)
+                             estimator=estimator, open_loop_reflux=R_s, actuation=scn.actuation,
+                             progress=tick)
         ts = out.timeseries()
         series[name] = ts
         run = {"completed": out.message is None, "message": out.message,

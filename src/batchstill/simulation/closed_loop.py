@@ -86,11 +86,12 @@ ACTUATIONS = ("ramp", "hold")
 def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_end: float,
                    dt: float, level: PIController, controller: Controller | None = None,
                    estimator: Estimator | None = None, open_loop_reflux: float | None = None,
-                   actuation: str = "ramp") -> ProductionOutcome:
+                   actuation: str = "ramp", progress=None) -> ProductionOutcome:
     """Run production from the plant's current time (t_p) to ``t_end`` with samples ``dt``.
 
     ``controller`` None means open loop: R held at ``open_loop_reflux``.  The estimator (if
-    any) runs in both cases; its output goes to the controller.
+    any) runs in both cases; its output goes to the controller.  ``progress(fraction)``, if
+    given, is called every 200 samples.
     """
     if actuation not in ACTUATIONS:
         raise ValueError(f"actuation = {actuation!r} is not one of {ACTUATIONS}")
@@ -128,6 +129,8 @@ def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_
     message = None
     for k in range(len(grid)):
         t0 = grid[k]
+        if progress is not None and k % 200 == 0:
+            progress(k / (len(grid) - 1))
         sp = value_at(schedule.setpoint, t0, math.nan)
         meas = read(t0).with_flows(R_prev, D_prev)
         if k == 0:
