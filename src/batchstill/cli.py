@@ -88,7 +88,8 @@ def run(scenario: Optional[str] = typer.Argument(None, help="scenario id (see `b
     from rich.console import Console
     from rich.progress import Progress
 
-    with Progress(console=Console(stderr=True), transient=True) as prog:
+    console = Console(stderr=True)
+    with Progress(console=console, transient=True, disable=not console.is_terminal) as prog:
         task = prog.add_task(f"running {scn.id}", total=1.0)
         outcome = run_scenario(scn, integrator=integrator.value, tolerances=tol,
                                progress=lambda name, f: prog.update(task, completed=f,
