@@ -256,3 +256,20 @@ def test_reproduce_writes_every_file(tmp_path):
         assert "Deviations from the paper" in text and "numpy" in text
     for i in range(2, 12):
         assert f"fig{i}/fig{i}.png" in md
+
+
+def test_the_integrator_restarts_at_each_input_jump_and_only_there():
+    from batchstill.control import OutputLimits, level_controller
+    from batchstill.scenarios.runner import builtin_run
+    from batchstill.simulation.closed_loop import run_production
+    from batchstill.simulation.engine import Plant, startup_inputs
+
+    scn = get_scenario("fig9")  # heat-input steps at 160.3 and 165 min, on the sample grid
+    plant = Plant(scn.column, scn.charge)
+    plant.advance(140.0, startup_inputs(scn.column, scn.operation), 1.0)
+    before = plant.integrator.restarts
+    run_production(plant, operation=scn.operation, schedule=scn.schedule, t_end=170.0, dt=0.05,
+                   level=level_controller(gain=1e-6, integral_time=1e4, limits=OutputLimits(0, 225)),
+                   controller=None, estimator=None, open_loop_reflux=68.0)
+    # the switch to production, the two heat-input steps; the ramps in between carry on
+    assert plant.integrator.restarts - before == 3

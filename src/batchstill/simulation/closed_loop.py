@@ -98,7 +98,7 @@ def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_
     col = plant.column
     t_p = plant.t
     grid = _grid(t_p, t_end, dt)
-    changes = [t for t in schedule.change_times() if t_p < t < t_end]
+    changes = [t for t in schedule.change_times() if t_p < t < t_end]  # input jumps: restart there
     sensors = Sensors(col, schedule.noise, schedule.faults)
 
     def inputs_at(t, start, end, ramp):
@@ -167,8 +167,9 @@ def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_
         ramped = actuation == "ramp" and demand is not None
         start = demand if ramped else (R, D)
         demand = (R, D)
+        jump_at_t0 = any(abs(c - t0) < 1e-9 for c in changes)  # a disturbance on the sample grid
         try:
-            t, continuous = t0, ramped
+            t, continuous = t0, ramped and not jump_at_t0
             for tc in [c for c in changes if t0 < c < t1] + [t1]:
                 plant.advance(tc, inputs_at(t, start, (R, D), (t0, t1)), tc - t, continuous=continuous)
                 t, continuous = tc, False  # a disturbance is a jump: restart after it
