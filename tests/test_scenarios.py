@@ -260,7 +260,6 @@ def test_reproduce_writes_every_file(tmp_path):
 
 def test_the_integrator_restarts_at_each_input_jump_and_only_there():
     from batchstill.control import OutputLimits, level_controller
-    from batchstill.scenarios.runner import builtin_run
     from batchstill.simulation.closed_loop import run_production
     from batchstill.simulation.engine import Plant, startup_inputs
 
