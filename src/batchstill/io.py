@@ -65,8 +65,23 @@ def _clean(o):
 
 
 def write_csv(path, frame) -> Path:
-    """Write a DataFrame as CSV (full float precision) atomically."""
-    return write_text(path, frame.to_csv(index=False, float_format="%.12g"))
+    """Write a DataFrame as CSV atomically: 12 significant digits, empty fields for NaN.
+
+    All-numeric frames (every time series) go through numpy's formatter, several times faster
+    than pandas' ``float_format``; others through pandas.
+    """
+    import io
+
+    from pandas.api.types import is_numeric_dtype
+
+    if all(is_numeric_dtype(dt) for dt in frame.dtypes):
+        buf = io.StringIO()
+        np.savetxt(buf, frame.to_numpy(dtype=float), delimiter=",", fmt="%.12g",
+                   header=",".join(map(str, frame.columns)), comments="")
+        text = buf.getvalue().replace(",nan", ",")
+    else:
+        text = frame.to_csv(index=False, float_format="%.12g")
+    return write_text(path, text)
 
 
 def save_figure(path, fig) -> Path:
