@@ -32,11 +32,6 @@ def _check_out_dir(path: Path, option: str = "--out") -> None:
             break
 
 
-def _fail(message: str, code: int = 2):
-    typer.echo(f"error: {message}", err=True)
-    raise typer.Exit(code)
-
-
 class Fmt(str, Enum):
     json = "json"
     csv = "csv"

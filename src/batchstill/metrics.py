@@ -54,14 +54,6 @@ def startup_metrics(t, x_D, x_B, *, t_p: float, x_D_inf: float, Vy_at_tp: float,
     }
 
 
-def _trapz(y, t) -> float:
-    y = np.asarray(y, dtype=float)
-    t = np.asarray(t, dtype=float)
-    if len(t) < 2:
-        return 0.0
-    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
-
-
 def _interval_errors(t, x, sp):
     """Errors at both ends of each sample interval with the set point in force on it.
 

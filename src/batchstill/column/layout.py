@@ -72,10 +72,6 @@ def pack_parameters(column: Column) -> np.ndarray:
     return p
 
 
-def n_states(column: Column) -> int:
-    return 2 * column.n_stages + 2
-
-
 def make_inputs(*, heat_input: float, pressure: float, efficiency: float, reflux: float = 0.0,
                 distillate: float = 0.0, production: bool = False, reflux_end: float | None = None,
                 distillate_end: float | None = None, ramp: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
