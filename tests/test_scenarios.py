@@ -22,8 +22,11 @@ def runs(sid):
     return outcome(sid).metrics["runs"]
 
 
-def test_registry_has_one_scenario_per_figure():
-    assert list(SCENARIOS) == [f"fig{i}" for i in range(2, 12)]
+def test_registry_has_one_scenario_per_figure_and_the_benchmark():
+    from batchstill.scenarios import PAPER_SCENARIOS
+
+    assert list(PAPER_SCENARIOS) == [f"fig{i}" for i in range(2, 12)]
+    assert list(SCENARIOS) == list(PAPER_SCENARIOS) + ["servo", "heat-step", "efficiency-step", "noisy-servo"]
     assert {SCENARIOS[f"fig{i}"].kind for i in range(3, 8)} == {"estimator"}
     assert {SCENARIOS[f"fig{i}"].kind for i in range(8, 12)} == {"control"}
 

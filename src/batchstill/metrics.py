@@ -158,30 +158,53 @@ def estimator_metrics(t, Vy_hat, Vy, kB_hat, kB, *, t_p: float, change_times: li
     return out
 
 
+def distillate_on_spec(t, D, x, sp, band: float = STEADY_STATE_BAND) -> float:
+    """Product [mol] collected while ``|x - sp| <= band`` (trapezoid on ``D`` over the samples
+    whose both ends are on specification).
+
+    >>> distillate_on_spec([0, 1, 2], [10.0, 10.0, 10.0], [0.85, 0.85, 0.80], [0.85, 0.85, 0.85])
+    10.0
+    """
+    t, D, x, sp = (np.asarray(v, dtype=float) for v in (t, D, x, sp))
+    ok = np.abs(x - sp) <= band
+    both = ok[:-1] & ok[1:]
+    return float(np.sum((0.5 * (D[:-1] + D[1:]) * np.diff(t))[both]))
+
+
 def run_metrics(ts, *, drum: int, t_p: float, dt: float, reflux_bounds: tuple[float, float],
-                m_D_ref: float) -> dict:
+                m_D_ref: float, t_assess: float | None = None) -> dict:
     """Control metrics of one production run from its time series (rows with t >= t_p).
 
-    Errors use the *true* distillate composition ``x_15`` against ``x_D_sp``.
+    Errors use the *true* distillate composition ``x_<drum>`` against ``x_D_sp``; the error
+    metrics (``ise``, ``iae``, ``max_abs_error``, ``setpoint_settling``) are integrated from
+    ``t_assess`` (default ``t_p``), everything else over the whole production.
     """
     pr = ts[ts["t_min"] >= t_p - 1e-9]
     t = pr["t_min"].to_numpy()
     x = pr[f"x_{drum}"].to_numpy()
     sp = pr["x_D_sp"].to_numpy()
-    err = sp - x
+    t_assess = t_p if t_assess is None else t_assess
+    w = t >= t_assess - 1e-9
+    tw, xw, spw = t[w], x[w], sp[w]
     m_D = pr[f"m_{drum}"].to_numpy()
     cmd = pr["R_cmd"].to_numpy()
+    condensate = pr["V_NT"].to_numpy()
+    heat = pr["Q_R"].to_numpy()
     return {
-        "ise": ise(t, x, sp),
-        "iae": iae(t, x, sp),
-        "max_abs_error": float(np.nanmax(np.abs(err))),
-        "setpoint_settling": setpoint_settling(t, x, sp),
+        "assessment_start_min": float(t_assess),
+        "ise": ise(tw, xw, spw),
+        "iae": iae(tw, xw, spw),
+        "max_abs_error": float(np.nanmax(np.abs(spw - xw))),
+        "setpoint_settling": setpoint_settling(tw, xw, spw),
         "reflux_total_variation": total_variation(cmd),
         "time_at_reflux_bound_min": time_at_bounds(cmd, dt, *reflux_bounds),
+        "time_at_total_reflux_min": float(np.sum(cmd[:-1] >= condensate[:-1] - 1e-6) * dt),
         "reflux_min": float(np.nanmin(cmd)), "reflux_max": float(np.nanmax(cmd)),
         "drum_holdup_range_pct": float((m_D.max() - m_D.min()) / m_D_ref * 100.0),
         "drum_at_minimum_min": float(np.sum(pr["drum_limit"].to_numpy()[1:] < 1.0) * dt),
-        "distillate_mol": float(pr["receiver_mol"].iloc[-1]),
+        "distillate_mol": float(pr["receiver_mol"].iloc[-1] - pr["receiver_mol"].iloc[0]),
         "distillate_purity": float(pr["receiver_x"].iloc[-1]),
+        "distillate_on_spec_mol": distillate_on_spec(t, pr["D"].to_numpy(), x, sp),
+        "energy_used_kJ": float(np.sum(0.5 * (heat[:-1] + heat[1:]) * np.diff(t))),
         "x_D_end": float(x[-1]),
     }

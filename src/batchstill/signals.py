@@ -34,6 +34,10 @@ over the sample interval that ends at ``t``.
         estimator is informed of a change).
     pressure : float
         Pressure the sensor model assumes [Pa].
+    T_NT, x_NT : float
+        Measured temperature of the top tray [K] and its composition from the sensor model [-]:
+        the thermometer the cascade controller adds (``cgmc_ase``); the paper's controllers do
+        not use it.
     """
 
     t: float
@@ -49,6 +53,9 @@ over the sample interval that ends at ``t``.
     D: float
     Q_R: float
     pressure: float
+    T_NT: float = float("nan")
+    x_NT: float = float("nan")
+    V_NT: float = float("nan")
 
     def with_flows(self, R: float, D: float) -> "Measurement":
         """The same reading with other flows."""
@@ -62,6 +69,11 @@ class Estimate(NamedTuple):
     still-pot K-value y_B/x_B [-], ``x_D`` and ``x_B`` the estimated compositions [-].  An
     estimator that does not estimate a quantity leaves it ``None``; ``valid`` is False when the
     estimator knows its output cannot be trusted (a controller must then fall back).
+
+    The cascade observer (:class:`batchstill.estimation.CascadeObserver`) also fills ``x_NT``
+    (the top tray's composition [-]), ``theta_drum`` (y_NT - x_NT [-], the vapour's enrichment
+    over the top tray's liquid) and ``theta_tray`` (the top tray's lumped vapour terms over
+    V_NT [-]).
     """
 
     t: float
@@ -70,3 +82,6 @@ class Estimate(NamedTuple):
     x_D: float | None = None
     x_B: float | None = None
     valid: bool = True
+    x_NT: float | None = None
+    theta_drum: float | None = None
+    theta_tray: float | None = None

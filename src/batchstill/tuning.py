@@ -1,23 +1,177 @@
-"""ISE-optimal PI tuning on a scenario, as the paper did for its PI (section 4.2)."""
+"""Tuning controllers by simulation: one optimiser, one budget, one objective for every
+controller, so that a comparison of tuned controllers is fair (docs/cgmc.md).
+
+* :func:`tune` tunes ``pi_tuned`` or ``cgmc_ase`` on a set of scenarios: Nelder-Mead on the
+  logarithms of the tuned constants, from the controller's design point, at most
+  ``max_evals`` simulations of the set.  The objective is the sum over the scenarios of the
+  run's ISE divided by the ISE of the paper's PI on the same scenario (a scale-free sum: the
+  scenarios' ISEs differ by orders of magnitude, and a plain sum would tune on one of them).
+* :func:`tune_pi` is the paper's own procedure (section 4.2): ISE-optimal PI on one scenario.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .scenarios.base import Scenario
 
+#: The scenarios ``tune`` uses by default (the noise-free benchmark).
+TUNING_SCENARIOS = ("servo", "heat-step", "efficiency-step")
+
+
+@dataclass(frozen=True)
+class Tunable:
+    """A controller that :func:`tune` can tune: which ``[controller]`` keys, from where."""
+
+    run: str
+    keys: tuple[str, ...]
+    start: tuple[float, ...]
+    doc: str
+
+
+def _tunables() -> dict[str, Tunable]:
+    from .control.cascade import CASCADE_DESIGN
+    from .scenarios.base import ControlSettings
+
+    paper = ControlSettings()
+    cg = ("K1", "K2", "K3", "alpha_drum", "alpha_tray")
+    return {
+        "pi_tuned": Tunable("pi_tuned", ("pi_tuned_gain", "pi_tuned_integral_time"),
+                            (paper.pi_gain, paper.pi_integral_time),
+                            "composition PI |K_c| and tau_i, from the paper's values"),
+        "cgmc_ase": Tunable("cgmc_ase", tuple(f"cgmc.{k}" for k in cg),
+                            tuple(getattr(CASCADE_DESIGN, k) for k in cg),
+                            "cascade GMC K1, K2, K3 and observer gains, from the design point of docs/cgmc.md"),
+    }
+
+
+def tunable_controllers() -> tuple[str, ...]:
+    """Names :func:`tune` accepts."""
+    return tuple(_tunables())
+
+
+def with_constants(control, keys, values):
+    """``control`` (ControlSettings) with ``keys`` (``name`` or ``cgmc.name``) set to ``values``."""
+    top, cg = {}, {}
+    for k, v in zip(keys, values):
+        if k.startswith("cgmc."):
+            cg[k.split(".", 1)[1]] = float(v)
+        else:
+            top[k] = float(v)
+    if cg:
+        top["cgmc"] = replace(control.cgmc, **cg)
+    return replace(control, **top)
+
+
+def run_ise(scenario: Scenario, run: str, control=None) -> float:
+    """ISE of the run ``run`` of ``scenario`` (with ``control`` if given); inf if it fails."""
+    from .scenarios.runner import run_scenario
+
+    scn = replace(scenario, controllers=(run,), control=control or scenario.control)
+    r = run_scenario(scn, figures=False).metrics["runs"][run]
+    return r["ise"] if r["completed"] and math.isfinite(r["ise"]) else math.inf
+
+
+@dataclass
+class TuneResult:
+    """What :func:`tune` found."""
+
+    controller: str
+    scenarios: tuple[str, ...]
+    keys: tuple[str, ...]
+    start: dict
+    best: dict
+    objective_start: float
+    objective_best: float
+    ise_start: dict
+    ise_best: dict
+    reference_ise: dict
+    evaluations: int
+    history: list = field(repr=False, default_factory=list)
+
+    def as_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in ("controller", "scenarios", "keys", "start", "best", "objective_start",
+                                            "objective_best", "ise_start", "ise_best", "reference_ise",
+                                            "evaluations")}
+        d["scenarios"], d["keys"] = list(self.scenarios), list(self.keys)
+        return d
+
+    def toml(self) -> str:
+        """The tuned constants as a ``[controller]`` TOML block."""
+        top = [(k, v) for k, v in self.best.items() if "." not in k]
+        cg = [(k.split(".", 1)[1], v) for k, v in self.best.items() if k.startswith("cgmc.")]
+        lines = ["[controller]"] + [f"{k} = {v!r}" for k, v in top]
+        if cg:
+            lines += ["", "[controller.cgmc]"] + [f"{k} = {v!r}" for k, v in cg]
+        return "\n".join(lines) + "\n"
+
+
+def tune(controller: str, *, scenarios: tuple[str, ...] = TUNING_SCENARIOS, max_evals: int = 60,
+         progress=None) -> TuneResult:
+    """Tune ``controller`` (``pi_tuned`` or ``cgmc_ase``) on ``scenarios`` (built-in ids).
+
+    Nelder-Mead on the logarithms of the tuned constants from the controller's design point
+    (initial simplex: each constant x e^0.5), at most ``max_evals`` evaluations of the whole
+    set; the objective is ``sum_s ISE_s / ISE_s(paper PI)``.  ``progress(done, total)`` is
+    told after each evaluation.  Deterministic: the same call gives the same result.
+    """
+    from scipy.optimize import minimize
+
+    from .scenarios import get_scenario
+
+    table = _tunables()
+    if controller not in table:
+        raise ValueError(f"controller = {controller!r} cannot be tuned; choose one of {', '.join(table)}")
+    if not (isinstance(max_evals, int) and not isinstance(max_evals, bool) and 3 <= max_evals <= 10_000):
+        raise ValueError(f"max_evals = {max_evals!r} is outside the allowed range [3, 10000]")
+    scns = [get_scenario(s) for s in scenarios]
+    if not scns:
+        raise ValueError("scenarios: give at least one scenario")
+    for s in scns:
+        if s.kind != "control":
+            raise ValueError(f"scenario {s.id!r} is of kind {s.kind!r}; tuning needs control scenarios")
+    tn = table[controller]
+    ref = {s.id: run_ise(s, "pi") for s in scns}
+    for sid, v in ref.items():
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"scenario {sid!r}: the paper's PI gives ISE {v!r}, which cannot scale the objective")
+    history: list[dict] = []
+
+    def evaluate(z):
+        values = tuple(float(v) for v in np.exp(z))
+        parts = {}
+        for s in scns:
+            try:
+                control = with_constants(s.control, tn.keys, values)
+            except ValueError:  # outside the constants' ranges
+                parts = {s.id: math.inf for s in scns}
+                break
+            parts[s.id] = run_ise(s, tn.run, control)
+        obj = sum(parts[s.id] / ref[s.id] for s in scns)
+        history.append({"constants": dict(zip(tn.keys, values)), "objective": obj, "ise": parts})
+        if progress is not None:
+            progress(len(history), max_evals)
+        return obj if math.isfinite(obj) else 1e300
+
+    z0 = np.log(np.asarray(tn.start, dtype=float))
+    n = len(z0)
+    simplex = np.vstack([z0] + [z0 + 0.5 * np.eye(n)[i] for i in range(n)])
+    minimize(evaluate, z0, method="Nelder-Mead",
+             options={"maxfev": max_evals, "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-9})
+    history = history[:max_evals]
+    best = min(history, key=lambda h: h["objective"])
+    first = history[0]
+    return TuneResult(controller, tuple(s.id for s in scns), tn.keys, first["constants"], best["constants"],
+                      first["objective"], best["objective"], first["ise"], best["ise"], ref, len(history),
+                      history)
+
 
 def pi_ise(scenario: Scenario, gain: float, integral_time: float) -> float:
     """ISE of the PI run of ``scenario`` with |K_c| = ``gain`` and tau_i = ``integral_time``."""
-    from .scenarios.runner import run_scenario
-
-    scn = replace(scenario, controllers=("pi",),
-                  control=replace(scenario.control, pi_gain=gain, pi_integral_time=integral_time))
-    run = run_scenario(scn, figures=False).metrics["runs"]["pi"]
-    return run["ise"] if run["completed"] else math.inf
+    return run_ise(scenario, "pi", replace(scenario.control, pi_gain=gain, pi_integral_time=integral_time))
 
 
 def tune_pi(scenario: Scenario, *, max_evals: int = 60, progress=None) -> dict:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Literal
 
 import numpy as np
 
@@ -62,6 +63,10 @@ class TrayGeometry:
         return self.active_area_fraction * math.pi * self.diameter**2 / 4.0
 
 
+#: Reflux-drum models (see :class:`Column`).
+DRUM_MODELS = ("physical", "paper_eq19")
+
+
 @dataclass(frozen=True)
 class Column:
     """The rigorous batch rectifier (paper section 3).
@@ -91,6 +96,12 @@ class Column:
         A still holding less than this [mol] has run dry: the batch ends.
     pressure : float
         Nominal column pressure [Pa], all stages (paper: atmospheric).
+    drum_model : {"physical", "paper_eq19"}
+        ``"physical"`` (default): the drum's outflows leave at the drum composition, so
+        ``m_D x_D' = V_NT (y_NT - x_D)`` and ethanol is conserved.  ``"paper_eq19"``: a
+        diagnostic plant whose drum obeys the paper's eq. 19 literally,
+        ``x_D' = (V_NT y_NT - (R + D) x_D) / m_D`` with ``m_D`` from the total balance; it drops
+        the ``x_D m_D'`` term and so creates or destroys ethanol (docs/deviations.md).
     """
 
     mixture: Mixture = ethanol_water()
@@ -103,6 +114,7 @@ class Column:
     tray_dry_holdup: float = 0.5
     still_dry_holdup: float = 50.0
     pressure: float = P_ATM
+    drum_model: Literal["physical", "paper_eq19"] = "physical"
 
     def __post_init__(self) -> None:
         if not isinstance(self.n_trays, int) or isinstance(self.n_trays, bool) or not 1 <= self.n_trays <= 200:
@@ -114,6 +126,8 @@ class Column:
         _require(self, "tray_dry_holdup", 0.0, 1e9, low_open=True)
         _require(self, "still_dry_holdup", 0.0, 1e9, low_open=True)
         _require(self, "pressure", 5e3, 1e6)
+        if self.drum_model not in DRUM_MODELS:
+            raise ValueError(f"Column.drum_model = {self.drum_model!r} is not one of {DRUM_MODELS}")
         from ..thermo.vle import check_mixture
 
         check_mixture(self.mixture, self.pressure)

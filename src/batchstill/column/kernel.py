@@ -14,7 +14,10 @@ Per stage n (0 still, 1..NT trays, NT+1 drum), with x = M/m:
   at the drum's bubble point (total condensation, no subcooling);
 * total reflux: ``R = V_NT``, ``D = 0`` (the drum holdup stays constant); production:
   ``R, D`` as demanded, limited so that the drum cannot deliver more than the condensate once
-  it reaches its minimum holdup.
+  it reaches its minimum holdup;
+* the drum: ``d(m_D x_D)/dt = V_NT y_NT - (R + D) x_D`` (physical), or with the diagnostic
+  ``paper_eq19`` drum ``d(m_D x_D)/dt = V_NT y_NT - (R + D) x_D + x_D dm_D/dt``, i.e. the paper's
+  eq. 19 ``m_D x_D' = V_NT y_NT - (R + D) x_D``, which does not conserve ethanol.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import numpy as np
 from ..thermo.kernels import (bubble_T_y, liquid_enthalpy_1, liquid_molar_volume_1,
                               vapor_enthalpy_1)
 from .layout import (I_H, I_HV, I_L, I_T, I_V, I_X, I_Y, I_YSTAR, N_INTERNAL_ROWS, P_AREA, P_CW,
-                     P_HW, P_LW, P_MDBAND, P_MDMIN, P_NT, P_STILLDRY, P_TRAYDRY, S_D, S_DRUM_LIMIT,
+                     P_DRUM_EQ19, P_HW, P_LW, P_MDBAND, P_MDMIN, P_NT, P_STILLDRY, P_TRAYDRY, S_D, S_DRUM_LIMIT,
                      S_KB, S_R, U_D, U_D_END, U_EFF, U_MODE, U_P, U_QR, U_R,
                      U_R_END, U_T0, U_T1)
 
@@ -177,6 +180,8 @@ def rhs_from_internals(y, p, out, scal, dydt):
     # drum
     dydt[drum] = V[nt] - R - D
     dydt[ns + drum] = V[nt] * yv[nt] - (R + D) * x[drum]
+    if p[P_DRUM_EQ19] > 0.5:  # the paper's eq. 19: m_D x_D' without the x_D m_D' term
+        dydt[ns + drum] += x[drum] * dydt[drum]
     # receiver
     dydt[2 * ns] = D
     dydt[2 * ns + 1] = D * x[drum]

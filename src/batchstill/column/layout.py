@@ -47,7 +47,8 @@ P_MDMIN = N_MIX_PARAMS + 5  # drum minimum holdup [mol]
 P_MDBAND = N_MIX_PARAMS + 6  # drum limit band [mol]
 P_TRAYDRY = N_MIX_PARAMS + 7  # tray dry-out holdup [mol]
 P_STILLDRY = N_MIX_PARAMS + 8  # still dry holdup [mol]
-N_PARAMS = N_MIX_PARAMS + 9
+P_DRUM_EQ19 = N_MIX_PARAMS + 9  # 1: the drum obeys the paper's eq. 19 (no x_D m_D' term), 0: physical
+N_PARAMS = N_MIX_PARAMS + 10
 
 # Internal variables returned by the kernel (rows of the `internals` array, per stage).
 I_X, I_T, I_YSTAR, I_Y, I_L, I_V, I_H, I_HV = range(8)
@@ -69,6 +70,7 @@ def pack_parameters(column: Column) -> np.ndarray:
     p[P_MDBAND] = column.drum_limit_band
     p[P_TRAYDRY] = column.tray_dry_holdup
     p[P_STILLDRY] = column.still_dry_holdup
+    p[P_DRUM_EQ19] = 1.0 if column.drum_model == "paper_eq19" else 0.0
     return p
 
 

@@ -78,6 +78,8 @@ class ReferenceModel:
         dm[ns + 1:ns + nt + 1] = Lin * xin + V[below] * yv[below] - L[trays] * x[trays] - V[trays] * yv[trays]
         dm[nt + 1] = V[nt] - R - D
         dm[ns + nt + 1] = V[nt] * yv[nt] - (R + D) * x[nt + 1]
+        if self.column.drum_model == "paper_eq19":
+            dm[ns + nt + 1] += x[nt + 1] * dm[nt + 1]
         dm[2 * ns] = D
         dm[2 * ns + 1] = D * x[nt + 1]
         return dm

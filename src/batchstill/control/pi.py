@@ -30,10 +30,14 @@ class PIController:
         Action direction (see above).
     measured : callable ``Measurement -> float``
         Which measured value is controlled.
+    ceiling : callable ``Measurement -> float`` or None
+        A further upper bound read from the measurement each sample (e.g. the condensate
+        ``m.V_NT``, so that a reflux controller never asks more than the drum receives); the
+        anti-windup knows it.
     """
 
     def __init__(self, *, gain: float, integral_time: float, limits: OutputLimits,
-                 direction: int = 1, measured=lambda m: m.x_D, name: str = "pi"):
+                 direction: int = 1, measured=lambda m: m.x_D, name: str = "pi", ceiling=None):
         if not (math.isfinite(gain) and gain >= 0.0):
             raise ValueError(f"PI gain = {gain!r} must be a non-negative number (its magnitude)")
         if not (math.isfinite(integral_time) and integral_time > 0.0):
@@ -41,7 +45,7 @@ class PIController:
         if direction not in (1, -1):
             raise ValueError(f"PI direction = {direction!r} must be +1 or -1")
         self.gain, self.integral_time, self.limits = gain, integral_time, limits
-        self.direction, self.measured, self.name = direction, measured, name
+        self.direction, self.measured, self.name, self.ceiling = direction, measured, name, ceiling
         self.bias = 0.0
         self.integral = ConditionalIntegrator()
         self.output = float("nan")
@@ -64,6 +68,10 @@ class PIController:
         cand = self.integral.candidate(e, dt)
         raw = self.bias + self.gain * (e + cand / self.integral_time)
         out = self.limits.clamp(raw)
+        if self.ceiling is not None:
+            c = self.ceiling(measurement)
+            if math.isfinite(c) and out > c:
+                out = max(c, self.limits.low)
         self.integral.accept(cand, raw, out, pushes_up=e > 0)
         self.output = out
         return out

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from ..column.config import Charge, Column, Operation
+from ..control.cascade import CascadeTuning
 from ..estimation.ase import ASETuning
 from ..simulation.closed_loop import ACTUATIONS
 from ..simulation.schedule import Schedule
@@ -17,13 +18,17 @@ ScenarioKind = Literal["startup", "estimator", "control"]
 KINDS = ("startup", "estimator", "control")
 
 
+#: (|K_c| [mol/min], tau_i [min]) of ``pi_tuned``: ``batchstill tune pi_tuned`` (docs/cgmc.md).
+PI_TUNED = (20000.0, 0.8)
+
+
 def _positive(name: str, v, high: float = 1e9) -> None:
     check_range(name, v, 0.0, high, low_open=True)
 
 
 @dataclass(frozen=True)
 class ControlSettings:
-    """Tuning of the paper's controllers (section 4).
+    """Controllers and their tuning: the paper's (section 4), the tuned PI and the cascade.
 
     Parameters
     ----------
@@ -42,6 +47,19 @@ class ControlSettings:
         The retuned level PI [mol/min per mol, min].
     distillate_max : float
         Upper bound of the distillate flow [mol/min].
+    pi_direction : {"physical", "paper"}
+        Sign of the composition PIs (``pi``, ``pi_tuned``): ``"physical"`` raises the reflux
+        when the distillate is too lean; ``"paper"`` is the paper's literal K_c = -9997.5 with
+        e = x_Dsp - x_D, which is right only on the ``paper_eq19`` drum (docs/deviations.md).
+    pi_tuned_gain, pi_tuned_integral_time : float
+        |K_c| [mol/min per mole fraction] and tau_i [min] of ``pi_tuned``, tuned with
+        ``batchstill tune pi_tuned`` (docs/cgmc.md).
+    cgmc : CascadeTuning
+        Tuning of ``cgmc_ase``, tuned with ``batchstill tune cgmc_ase`` (docs/cgmc.md).
+    reflux_ceiling : {"bound", "condensate"}
+        ``"bound"``: the reflux is limited to [0, operation.reflux_max] only (the paper);
+        ``"condensate"``: also to the condensate V_NT, so that no controller drains the drum
+        the level loop holds (the benchmark scenarios).  Applied to every run alike.
     """
 
     gmc_K1: float = 5.0
@@ -52,6 +70,11 @@ class ControlSettings:
     level_gain: float = 0.5
     level_integral_time: float = 20.0
     distillate_max: float = 225.0
+    pi_direction: Literal["physical", "paper"] = "physical"
+    pi_tuned_gain: float = PI_TUNED[0]
+    pi_tuned_integral_time: float = PI_TUNED[1]
+    cgmc: CascadeTuning = field(default_factory=CascadeTuning)
+    reflux_ceiling: Literal["bound", "condensate"] = "bound"
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.gmc_K1) and self.gmc_K1 >= 0):
@@ -65,6 +88,15 @@ class ControlSettings:
         _positive("ControlSettings.level_gain", self.level_gain, 1e6)
         _positive("ControlSettings.level_integral_time", self.level_integral_time, 1e7)
         _positive("ControlSettings.distillate_max", self.distillate_max, 1e6)
+        if self.pi_direction not in ("physical", "paper"):
+            raise ValueError(f"ControlSettings.pi_direction = {self.pi_direction!r} is not one of ('physical', 'paper')")
+        _positive("ControlSettings.pi_tuned_gain", self.pi_tuned_gain, 1e8)
+        _positive("ControlSettings.pi_tuned_integral_time", self.pi_tuned_integral_time, 1e6)
+        if not isinstance(self.cgmc, CascadeTuning):
+            raise ValueError(f"ControlSettings.cgmc = {self.cgmc!r} is not a CascadeTuning")
+        if self.reflux_ceiling not in ("bound", "condensate"):
+            raise ValueError(f"ControlSettings.reflux_ceiling = {self.reflux_ceiling!r} is not one of "
+                             "('bound', 'condensate')")
 
     @property
     def level_pi(self) -> tuple[float, float]:
@@ -111,6 +143,10 @@ class Scenario:
         Controller tunings and the level-controller choice.
     actuation : {"ramp", "hold"}
         How a new flow demand is applied over the sample (see simulation.closed_loop).
+    assessment_start : float or None
+        Start of the error metrics (ISE, IAE, max |error|, set-point settling) [min]; None
+        means t_p.  A disturbance scenario starts them after the approach to its operating
+        point, so that they measure the disturbance's rejection, not the first set-point move.
     """
 
     id: str
@@ -130,6 +166,7 @@ class Scenario:
     controllers: tuple[str, ...] = ()
     control: ControlSettings = field(default_factory=ControlSettings)
     actuation: str = "ramp"
+    assessment_start: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -158,6 +195,10 @@ class Scenario:
         if abs(n - round(n)) > 1e-6:
             raise ValueError(f"Scenario.t_end - production_start = {self.t_end - t_p} min is not a whole "
                              f"number of control intervals of {self.control_interval} min")
+        if self.assessment_start is not None and not (
+                isinstance(self.assessment_start, (int, float)) and t_p <= self.assessment_start < self.t_end):
+            raise ValueError(f"Scenario.assessment_start = {self.assessment_start!r} min must lie in "
+                             f"[production_start, t_end) = [{t_p}, {self.t_end}) min")
         allowed = ("open_loop",) if self.kind == "estimator" else CONTROLLERS
         if not self.controllers:
             raise ValueError(f"Scenario.controllers is empty; choose from {allowed}")
@@ -183,5 +224,6 @@ class Scenario:
                                  f"below the azeotrope x = {x_top:.4f} (the column cannot distil past it)")
 
 
-#: Controllers a ``control`` scenario may compare.
-CONTROLLERS = ("gmc_ase", "pi")
+#: Controllers a ``control`` scenario may compare: the paper's GMC-ASE, the cascade GMC, the
+#: paper's PI and the PI tuned like the cascade (docs/cgmc.md).
+CONTROLLERS = ("gmc_ase", "cgmc_ase", "pi", "pi_tuned")

@@ -15,7 +15,7 @@ from ..io import save_figure, write_csv, write_json
 from ..metrics import startup_metrics
 from ..simulation.engine import BatchStopped, Plant, startup_inputs
 from ..simulation.integrators import IntegrationError, Tolerances
-from .base import Scenario
+from .base import CONTROLLERS, Scenario
 
 
 def software_versions() -> dict:
@@ -149,19 +149,28 @@ class RunContext:
 
 
 def builtin_run(name: str, ctx: RunContext):
-    """``(controller, estimator)`` of a built-in run name."""
-    from ..control import GMCController, OutputLimits, PIController
+    """``(controller, estimator)`` of a built-in run name (see :data:`~batchstill.scenarios.CONTROLLERS`)."""
+    from ..control import CascadeGMC, GMCController, OutputLimits, PIController
 
-    c = ctx.scenario.control
-    lim = OutputLimits(0.0, ctx.scenario.operation.reflux_max)
+    scn = ctx.scenario
+    c = scn.control
+    lim = OutputLimits(0.0, scn.operation.reflux_max)
     if name == "open_loop":
         return None, ctx.ase()
     if name == "gmc_ase":
         return GMCController(K1=c.gmc_K1, K2=c.gmc_K2, limits=lim), ctx.ase()
-    if name == "pi":
-        # physically correct direction: more reflux when the distillate is too lean
-        return PIController(gain=c.pi_gain, integral_time=c.pi_integral_time, limits=lim, direction=1), None
-    raise ValueError(f"unknown controller {name!r}; built-in runs are open_loop, gmc_ase, pi")
+    if name == "cgmc_ase":
+        return (CascadeGMC(tuning=c.cgmc, limits=lim),
+                c.cgmc.observer(scn.column.mixture, scn.column.pressure))
+    if name in ("pi", "pi_tuned"):
+        gain, ti = (c.pi_gain, c.pi_integral_time) if name == "pi" else (c.pi_tuned_gain, c.pi_tuned_integral_time)
+        # physical: more reflux when the distillate is too lean; paper: the literal K_c < 0
+        direction = 1 if c.pi_direction == "physical" else -1
+        ceiling = (lambda m: m.V_NT) if c.reflux_ceiling == "condensate" else None
+        return PIController(gain=gain, integral_time=ti, limits=lim, direction=direction, ceiling=ceiling,
+                            name=name), None
+    raise ValueError(f"unknown controller {name!r}; built-in runs are open_loop, "
+                     + ", ".join(CONTROLLERS))
 
 
 def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bool,
@@ -201,13 +210,14 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
         out = run_production(plant, operation=op, schedule=scn.schedule, t_end=scn.t_end,
                              dt=scn.control_interval, level=level, controller=controller,
                              estimator=estimator, open_loop_reflux=R_s, actuation=scn.actuation,
-                             progress=tick)
+                             reflux_ceiling=scn.control.reflux_ceiling == "condensate", progress=tick)
         ts = out.timeseries()
         series[name] = ts
         run = {"completed": out.message is None, "message": out.message,
                "controller_fallbacks": out.controller_fallbacks, "events": out.events[:200]}
         run.update(run_metrics(ts, drum=col.drum, t_p=t_p, dt=scn.control_interval,
-                               reflux_bounds=(0.0, op.reflux_max), m_D_ref=col.drum_holdup))
+                               reflux_bounds=(0.0, op.reflux_max), m_D_ref=col.drum_holdup,
+                               t_assess=scn.assessment_start))
         c = plant.conservation()
         run["conservation_total_rel_error"] = c["total_rel_error"]
         run["conservation_ethanol_rel_error"] = c["ethanol_rel_error"]

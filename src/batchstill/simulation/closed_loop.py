@@ -41,8 +41,8 @@ from .integrators import IntegrationError
 from .schedule import Schedule, value_at
 from .sensors import Sensors
 
-SAMPLE_COLUMNS = ("x_D_sp", "x_D_meas", "x_B_meas", "x_1_meas", "T_D_meas_K", "T_B_meas_K", "T_1_meas_K",
-                  "Vy_hat", "kB_hat", "x_D_hat", "x_B_hat", "estimate_valid", "R_cmd", "D_cmd")
+SAMPLE_COLUMNS = ("x_D_sp", "x_D_meas", "x_B_meas", "x_1_meas", "x_NT_meas", "T_D_meas_K", "T_B_meas_K",
+                  "T_1_meas_K", "T_NT_meas_K", "Vy_hat", "kB_hat", "x_D_hat", "x_B_hat", "estimate_valid", "R_cmd", "D_cmd")
 
 
 @dataclass
@@ -86,12 +86,13 @@ ACTUATIONS = ("ramp", "hold")
 def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_end: float,
                    dt: float, level: PIController, controller: Controller | None = None,
                    estimator: Estimator | None = None, open_loop_reflux: float | None = None,
-                   actuation: str = "ramp", progress=None) -> ProductionOutcome:
+                   actuation: str = "ramp", reflux_ceiling: bool = False, progress=None) -> ProductionOutcome:
     """Run production from the plant's current time (t_p) to ``t_end`` with samples ``dt``.
 
     ``controller`` None means open loop: R held at ``open_loop_reflux``.  The estimator (if
-    any) runs in both cases; its output goes to the controller.  ``progress(fraction)``, if
-    given, is called every 200 samples.
+    any) runs in both cases; its output goes to the controller.  ``reflux_ceiling``: every
+    reflux demand is also limited to the condensate V_NT at the sample (the drum is held).
+    ``progress(fraction)``, if given, is called every 200 samples.
     """
     if actuation not in ACTUATIONS:
         raise ValueError(f"actuation = {actuation!r} is not one of {ACTUATIONS}")
@@ -116,12 +117,12 @@ def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_
     rows = []
 
     def record(meas, sp, est: Estimate | None, cmd=(math.nan, math.nan)):
-        rows.append((meas.t, sp, meas.x_D, meas.x_B, meas.x_1, meas.T_D, meas.T_B, meas.T_1,
+        rows.append((meas.t, sp, meas.x_D, meas.x_B, meas.x_1, meas.x_NT, meas.T_D, meas.T_B, meas.T_1, meas.T_NT,
                      *((est.Vy, est.k_B, est.x_D, est.x_B, float(est.valid)) if est is not None
                        else (np.nan,) * 5), *cmd))
 
     R0 = open_loop_reflux if controller is None else None
-    R_prev, D_prev = plant.last_flows()
+    R_prev, D_prev, V_prev = plant.last_flows()
     demand = None  # flows demanded at the end of the previous sample
     events: list[str] = []
     est_valid = True
@@ -132,7 +133,7 @@ def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_
         if progress is not None and k % 200 == 0:
             progress(k / (len(grid) - 1))
         sp = value_at(schedule.setpoint, t0, math.nan)
-        meas = read(t0).with_flows(R_prev, D_prev)
+        meas = read(t0).with_flows(R_prev, D_prev)._replace(V_NT=V_prev)
         if k == 0:
             est = estimator.start(meas) if estimator is not None else None
             level.start(meas, est, meas.m_D, operation.distillate_flow)
@@ -162,6 +163,8 @@ def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_
             elif in_fallback and not fell_back:
                 events.append(f"t = {t0:.2f} min: {getattr(controller, 'name', 'controller')} back on its law")
             in_fallback = fell_back
+        if reflux_ceiling and R > meas.V_NT:
+            R = meas.V_NT
         record(meas, sp, est, (R, D))
         t1 = grid[k + 1]
         ramped = actuation == "ramp" and demand is not None
@@ -178,7 +181,7 @@ def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_
                 plant.stop_time, plant.stop_reason = err.t, str(err)
             message = str(err)
             break
-        R_prev, D_prev = plant.last_flows()
+        R_prev, D_prev, V_prev = plant.last_flows()
     samples = pd.DataFrame(rows, columns=("t_min",) + SAMPLE_COLUMNS)
     fallbacks = getattr(controller, "fallbacks", 0) if controller is not None else 0
     fallbacks += sum("not a finite number" in e for e in events)

@@ -13,6 +13,9 @@ from ..validation import check_range
 
 Steps = tuple[tuple[float, float], ...]
 
+#: The temperature sensors: reflux drum, still pot, tray 1, top tray (stage n_trays).
+SENSORS = ("T_D", "T_B", "T_1", "T_NT")
+
 
 def _check_steps(name: str, steps: Steps, low: float, high: float, *, low_open=False) -> None:
     last = -math.inf
@@ -46,20 +49,23 @@ def value_at(steps: Steps, t: float, default: float) -> float:
 class Noise:
     """Additive Gaussian measurement noise on the temperatures, seeded.
 
-    Standard deviations [K] of the drum, still and tray-1 temperature sensors.  The paper's
-    "amp T_D = +-0.05" is read as a standard deviation of 0.05 K (docs/deviations.md).  The
-    noise is a sequence of independent values on a fixed time grid of ``interval`` [min]
-    (held in between), so that changing the control interval samples the same noise.
+    Standard deviations [K] of the drum, still, tray-1 and top-tray temperature sensors.  The
+    paper's "amp T_D = +-0.05" is read as a standard deviation of 0.05 K
+    (docs/deviations.md).  The noise is a sequence of independent values on a fixed time grid
+    of ``interval`` [min] (held in between), so that changing the control interval samples the
+    same noise.  The top-tray sensor draws from a stream of its own (same seed), so adding it
+    leaves the other three sequences unchanged.
     """
 
     T_D: float = 0.0
     T_B: float = 0.0
     T_1: float = 0.0
+    T_NT: float = 0.0
     seed: int = 2007
     interval: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("T_D", "T_B", "T_1"):
+        for name in SENSORS:
             check_range(f"Noise.{name}", getattr(self, name), 0.0, 10.0, unit="K")
         if not (isinstance(self.seed, int) and self.seed >= 0):
             raise ValueError(f"Noise.seed = {self.seed!r} must be a non-negative integer")
@@ -67,10 +73,9 @@ class Noise:
 
     @property
     def active(self) -> bool:
-        return self.T_D > 0 or self.T_B > 0 or self.T_1 > 0
+        return any(getattr(self, name) > 0 for name in SENSORS)
 
 
-SENSORS = ("T_D", "T_B", "T_1")
 FAULT_KINDS = ("stuck", "missing", "bias")
 
 

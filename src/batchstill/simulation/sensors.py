@@ -15,9 +15,9 @@ from .schedule import SENSORS, Noise, SensorFault
 class Sensors:
     """Reads a :class:`~batchstill.signals.Measurement` from the plant state.
 
-    Temperatures are the bubble points of the drum, still and tray-1 liquids at the *true*
-    pressure, plus Gaussian noise; compositions come from them through the sensor model at the
-    *nominal* pressure ``column.pressure``.
+    Temperatures are the bubble points of the drum, still, tray-1 and top-tray liquids at the
+    *true* pressure, plus Gaussian noise; compositions come from them through the sensor model
+    at the *nominal* pressure ``column.pressure``.
     """
 
     def __init__(self, column: Column, noise: Noise = Noise(), faults: tuple[SensorFault, ...] = ()):
@@ -28,9 +28,10 @@ class Sensors:
         self.model = SensorModel(column.mixture, column.pressure)
         self._packed = column.mixture.packed()
         self._rng = np.random.default_rng(noise.seed)
+        self._rng_top = np.random.default_rng([noise.seed, 1])  # the top-tray sensor's own stream
         self._sd = np.array([noise.T_D, noise.T_B, noise.T_1])
         self._ends = tuple(reversed(self.model.temperature_range))  # (T at x = 0, T at x_top)
-        self._zero = np.zeros(3)
+        self._zero = np.zeros(len(SENSORS))
         self._t0: float | None = None
         self._draws: list[np.ndarray] = []
 
@@ -62,7 +63,10 @@ class Sensors:
             self._t0 = t
         k = int(np.floor((t - self._t0) / self.noise.interval + 1e-9))
         while len(self._draws) <= k:
-            self._draws.append(self._sd * self._rng.standard_normal(3))
+            d = np.empty(len(SENSORS))
+            d[:3] = self._sd * self._rng.standard_normal(3)
+            d[3] = self.noise.T_NT * self._rng_top.standard_normal()
+            self._draws.append(d)
         return self._draws[k]
 
     def read(self, t: float, y: np.ndarray, pressure: float, Q_R_told: float) -> Measurement:
@@ -72,20 +76,20 @@ class Sensors:
             noise = self._apply_faults(t, y, pressure, noise)
         T_lo, T_hi = self._ends
         r = _read(y, col.n_stages, pressure, col.pressure, noise, self._packed, self.model.x_top, T_lo, T_hi)
-        return Measurement(t, r[0], r[1], r[2], r[3], r[4], r[5], float(y[col.drum]), float(y[0]),
-                           float("nan"), float("nan"), Q_R_told, col.pressure)
+        return Measurement(t, r[0], r[1], r[2], r[4], r[5], r[6], float(y[col.drum]), float(y[0]),
+                           float("nan"), float("nan"), Q_R_told, col.pressure, r[3], r[7])
 
 
 @nb.njit(cache=True)
 def _read(y, ns, P_true, P_sensor, noise, p, x_top, T_lo, T_hi):
-    """(T_D, T_B, T_1, x_D, x_B, x_1): bubble temperatures at the true pressure plus noise, and
-    the sensor model's compositions at the assumed pressure."""
-    out = np.empty(6)
-    stages = (ns - 1, 0, 1)
-    for i in range(3):
+    """(T_D, T_B, T_1, T_NT, x_D, x_B, x_1, x_NT): bubble temperatures at the true pressure plus
+    noise, and the sensor model's compositions at the assumed pressure."""
+    out = np.empty(8)
+    stages = (ns - 1, 0, 1, ns - 2)
+    for i in range(4):
         k = stages[i]
         x = y[ns + k] / y[k]
         T = bubble_T_y(min(max(x, 0.0), 1.0), P_true, p)[0] + noise[i]
         out[i] = T
-        out[3 + i] = composition_from_temperature_ends(T, P_sensor, p, x_top, T_lo, T_hi)
+        out[4 + i] = composition_from_temperature_ends(T, P_sensor, p, x_top, T_lo, T_hi)
     return out

@@ -1,0 +1,149 @@
+"""``cgmc_ase``: a physically consistent adaptive generic model controller (cascade).
+
+The paper's GMC (eq. 20) inverts a drum model in which the reflux acts on x_D with the wrong
+sign on a mass-consistent plant.  This controller keeps the paper's framework (GMC, Lee &
+Sullivan 1988, with lumped unknowns estimated by Farza observers, paper eqs. 1-9) but writes
+the models where the manipulated reflux acts with its true sign.  x_D has relative degree 2 in
+R (R -> top tray -> drum), so the law is a cascade (derivation and tuning: docs/cgmc.md):
+
+* **outer loop, reflux drum** (``m_D x_D' = V_NT (theta_drum + x_NT - x_D)``, theta_drum =
+  y_NT - x_NT): GMC asks ``x_D' = K1 e + K2 int e`` (e = x_Dsp - x_D) and so sets a target
+  for the top tray::
+
+      x_NT* = x_D - theta_drum^ + m_D (K1 e + K2 int e) / V_NT
+
+* **inner loop, top tray** (``m_NT x_NT' = V_NT theta_tray + R (x_D - x_NT)``): GMC asks
+  ``x_NT' = K3 (x_NT* - x_NT)``, which gives the reflux, with the right sign (the reflux is
+  richer than the tray, x_D > x_NT, so more reflux enriches it)::
+
+      R = [m_NT K3 (x_NT* - x_NT) - V_NT theta_tray^] / max(x_D - x_NT, min_difference)
+
+theta_drum, theta_tray, and the filtered compositions x_D, x_NT come from the
+:class:`~batchstill.estimation.CascadeObserver`.  The reflux is bounded by
+``[0, min(R_max, V_NT)]``: more reflux than the condensate V_NT would drain the drum, which
+the level loop is meant to hold; the integral stops while the output is held at a bound the
+error pushes it into (conditional integration).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..signals import Estimate, Measurement
+from ..thermo.mixture import Mixture
+from ..validation import check_range
+from .base import ConditionalIntegrator, OutputLimits
+
+
+@dataclass(frozen=True)
+class CascadeTuning:
+    """Tuning of ``cgmc_ase``: the cascade GMC and its observers (derived in docs/cgmc.md).
+
+    Parameters
+    ----------
+    K1 : float
+        Outer GMC proportional tuning [1/min].
+    K2 : float
+        Outer GMC integral tuning [1/min^2].
+    K3 : float
+        Inner GMC tuning [1/min]: the top tray's desired approach rate to its target.
+    alpha_drum : float
+        Gain of the drum observer [1/min].
+    alpha_tray : float
+        Gain of the top-tray observer [1/min].
+    filter_time : float
+        Time constant of the first-order filter on T_D and T_NT [min] (0: no filter).
+    tray_holdup : float
+        Nominal top-tray holdup m_NT [mol] (not measured).
+    min_difference : float
+        Floor of x_D - x_NT in the inner law [-]: near the azeotrope the inner gain grows as
+        1 / (x_D - x_NT); the floor bounds it.
+    """
+
+    K1: float = 0.5
+    K2: float = 0.005
+    K3: float = 10.0
+    alpha_drum: float = 1.0
+    alpha_tray: float = 3.0
+    filter_time: float = 0.3
+    tray_holdup: float = 27.0
+    min_difference: float = 0.003
+    K1_up: float | None = None
+
+    def __post_init__(self) -> None:
+        check_range("CascadeTuning.K1", self.K1, 0.0, 1e3, low_open=True, unit="1/min")
+        check_range("CascadeTuning.K2", self.K2, 0.0, 1e3, unit="1/min^2")
+        check_range("CascadeTuning.K3", self.K3, 0.0, 1e4, low_open=True, unit="1/min")
+        check_range("CascadeTuning.alpha_drum", self.alpha_drum, 0.0, 1e4, low_open=True, unit="1/min")
+        check_range("CascadeTuning.alpha_tray", self.alpha_tray, 0.0, 1e4, low_open=True, unit="1/min")
+        check_range("CascadeTuning.filter_time", self.filter_time, 0.0, 100.0, unit="min")
+        check_range("CascadeTuning.tray_holdup", self.tray_holdup, 0.0, 1e6, low_open=True, unit="mol")
+        check_range("CascadeTuning.min_difference", self.min_difference, 0.0, 1.0, low_open=True)
+
+    def observer(self, mixture: Mixture, pressure: float):
+        """The :class:`~batchstill.estimation.CascadeObserver` with these gains."""
+        from ..estimation.cascade import CascadeObserver
+
+        return CascadeObserver(mixture, pressure, alpha_drum=self.alpha_drum, alpha_tray=self.alpha_tray,
+                               filter_time=self.filter_time, tray_holdup=self.tray_holdup)
+
+
+#: The design point of docs/cgmc.md (from the column's time scales), where tuning starts.
+CASCADE_DESIGN = CascadeTuning(K1=0.5, K2=0.005, K3=10.0, alpha_drum=1.0, alpha_tray=3.0, filter_time=0.3,
+                               tray_holdup=27.0, min_difference=0.003)
+
+
+class CascadeGMC:
+    """The cascade adaptive GMC of ``cgmc_ase`` (see the module docstring); it needs the
+    estimate of a :class:`~batchstill.estimation.CascadeObserver`.
+
+    Parameters
+    ----------
+    tuning : CascadeTuning
+    limits : OutputLimits
+        Reflux bounds [mol/min]; the condensate V_NT is a further upper bound.
+    """
+
+    name = "cgmc"
+
+    def __init__(self, *, tuning: CascadeTuning = CascadeTuning(), limits: OutputLimits = OutputLimits()):
+        self.tuning, self.limits = tuning, limits
+        self.integral = ConditionalIntegrator()
+        self.output = math.nan
+        self.fallbacks = 0
+        self.target = math.nan
+
+    @staticmethod
+    def usable(measurement: Measurement, estimate: Estimate | None) -> bool:
+        """A valid cascade estimate and usable drum readings."""
+        m = measurement
+        return (estimate is not None and estimate.valid and estimate.theta_drum is not None
+                and estimate.theta_tray is not None
+                and all(map(math.isfinite, (estimate.x_D, estimate.x_NT, estimate.theta_drum, estimate.theta_tray,
+                                            m.m_D, m.V_NT)))
+                and m.V_NT > 0.0)
+
+    def start(self, measurement: Measurement, estimate: Estimate | None, setpoint: float, bias: float) -> None:
+        self.integral = ConditionalIntegrator()
+        self.output = self.limits.clamp(bias)
+        self.fallbacks = 0
+
+    def update(self, measurement: Measurement, estimate: Estimate | None, setpoint: float, dt: float) -> float:
+        m = measurement
+        if not (self.usable(m, estimate) and math.isfinite(setpoint)):
+            self.fallbacks += 1
+            return self.output
+        tn = self.tuning
+        x_D, x_NT = estimate.x_D, estimate.x_NT
+        e = setpoint - x_D
+        cand = self.integral.candidate(e, dt)
+        K1 = tn.K1 if (e <= 0 or tn.K1_up is None) else tn.K1_up
+        self.target = target = x_D - estimate.theta_drum + m.m_D * (K1 * e + tn.K2 * cand) / m.V_NT
+        raw = ((tn.tray_holdup * tn.K3 * (target - x_NT) - m.V_NT * estimate.theta_tray)
+               / max(x_D - x_NT, tn.min_difference))
+        out = min(max(raw, self.limits.low), min(self.limits.high, m.V_NT))
+        # more reflux when the distillate is lean: saturation high is "pushed" by e > 0
+        self.integral.accept(cand, raw, out, pushes_up=e > 0)
+        self.output = out
+        return out

@@ -1,0 +1,55 @@
+"""The benchmark beyond the paper: four scenarios on the physical plant with a level loop that
+holds the drum (docs/cgmc.md).
+
+The paper's level PI (K_cD = 1e-6) does not hold the drum, and a composition controller
+that asks for more reflux than the condensate drains it whatever the level loop does, so
+the comparison of fig8-fig11 mixes composition control with the drum's buffer and its
+minimum-holdup limiter.  Here every run has a level PI that holds the drum (K_cD = 10
+mol/min per mol, tau_D = 2 min) and a reflux ceiling at the condensate V_NT, so that the
+drum stays within the paper's stated +-0.5 % and the limiter stays out of play.  Every
+controller runs on identical conditions: ``gmc_ase`` (the paper's law), ``cgmc_ase`` (the
+cascade), ``pi`` (the paper's gains, physical sign) and ``pi_tuned`` (tuned with the same
+optimiser, budget and objective as ``cgmc_ase``).
+
+The disturbance scenarios hold x_D at 0.83, a set point the column can hold while it draws
+about 35 mol/min of product (0.87, the paper's, is at the total-reflux limit of this charge:
+every controller then sits at total reflux, so that no one can reject a disturbance), and
+their error metrics start at 155 min, after the approach from the startup's 0.869 to 0.83
+(which would otherwise make up almost all of their ISE) and 5 min before the disturbance.
+"""
+
+from ..simulation.schedule import Noise, Schedule
+from .base import CONTROLLERS, ControlSettings, Scenario
+from .control_figs import SERVO
+
+#: Level PI that holds the drum and the reflux ceiling at the condensate.
+HELD_DRUM = ControlSettings(level="retuned", level_gain=10.0, level_integral_time=2.0, reflux_ceiling="condensate")
+#: Set point of the disturbance scenarios [-].
+REGULATION_SETPOINT = ((140.0, 0.83),)
+#: Start of the error metrics of the disturbance scenarios [min].
+REGULATION_ASSESSMENT = 155.0
+
+SERVO_BENCH = Scenario(
+    id="servo", figure="Fig. 8 (benchmark)", kind="control", controllers=CONTROLLERS, control=HELD_DRUM,
+    title="servo: x_Dsp 0.87 -> 0.85 (155 min) -> 0.83 (170 min), drum held",
+    schedule=Schedule(setpoint=SERVO))
+
+HEAT_STEP = Scenario(
+    id="heat-step", figure="Fig. 9 (benchmark)", kind="control", controllers=CONTROLLERS, control=HELD_DRUM,
+    title="unmeasured Q_R 5000 -> 4000 kJ/min at 160.3 min, back at 165, x_Dsp 0.83, drum held",
+    assessment_start=REGULATION_ASSESSMENT,
+    schedule=Schedule(setpoint=REGULATION_SETPOINT, heat_input=((160.3, 4000.0), (165.0, 5000.0))))
+
+EFFICIENCY_STEP = Scenario(
+    id="efficiency-step", figure="Fig. 10 (benchmark)", kind="control", controllers=CONTROLLERS,
+    control=HELD_DRUM,
+    title="tray efficiency 80 % -> 30 % at 160.3 min, back at 165, x_Dsp 0.83, drum held",
+    assessment_start=REGULATION_ASSESSMENT,
+    schedule=Schedule(setpoint=REGULATION_SETPOINT, efficiency=((160.3, 0.3), (165.0, 0.8))))
+
+NOISY_SERVO = Scenario(
+    id="noisy-servo", figure="Fig. 11 (benchmark)", kind="control", controllers=CONTROLLERS, control=HELD_DRUM,
+    title="servo as 'servo' with Gaussian noise on T_D and T_NT (0.05 K), drum held",
+    schedule=Schedule(setpoint=SERVO, noise=Noise(T_D=0.05, T_NT=0.05, seed=2007)))
+
+BENCHMARK = (SERVO_BENCH, HEAT_STEP, EFFICIENCY_STEP, NOISY_SERVO)
