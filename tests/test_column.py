@@ -31,8 +31,10 @@ def _inputs(production, rng):
                        distillate=rng.uniform(0, 80), production=production)
 
 
+@pytest.mark.parametrize("drum_model", ["physical", "paper_eq19"])
 @pytest.mark.parametrize("production", [False, True])
-def test_kernel_matches_numpy_reference(column, rng, production):
+def test_kernel_matches_numpy_reference(rng, production, drum_model):
+    column = Column(drum_model=drum_model)
     ref = ReferenceModel(column)
     p = pack_parameters(column)
     for _ in range(20):
@@ -41,6 +43,53 @@ def test_kernel_matches_numpy_reference(column, rng, production):
         f = np.empty_like(y)
         kernel.rhs(0.0, y, u, p, f)
         assert np.allclose(f, ref(0.0, y, u), rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("drum_model", ["physical", "paper_eq19"])
+def test_kernel_matches_reference_on_the_drum_limit_and_on_ramps(rng, drum_model):
+    # the branches the random states above rarely reach: a drum inside its minimum-holdup band
+    # (the limiter scales R and D) and flows ramping between two demands within a sample
+    column = Column(drum_model=drum_model)
+    ref = ReferenceModel(column)
+    p = pack_parameters(column)
+    limited = 0
+    for _ in range(40):
+        y = _random_state(column, rng)
+        m = rng.uniform(column.drum_min_holdup - 2, column.drum_min_holdup + column.drum_limit_band + 2)
+        y[column.drum + column.n_stages] *= m / y[column.drum]
+        y[column.drum] = m
+        t0 = rng.uniform(140, 150)
+        u = make_inputs(heat_input=5000.0, pressure=101325.0, efficiency=0.8, reflux=rng.uniform(100, 225),
+                        distillate=rng.uniform(20, 80), reflux_end=rng.uniform(0, 225),
+                        distillate_end=rng.uniform(0, 80), ramp=(t0, t0 + 0.05), production=True)
+        t = t0 + rng.uniform(0, 0.05)
+        f = np.empty_like(y)
+        kernel.rhs(t, y, u, p, f)
+        assert np.allclose(f, ref(t, y, u), rtol=1e-9, atol=1e-9)
+        out = np.empty((8, column.n_stages))
+        scal = np.empty(4)
+        kernel.internals(t, y, u, p, out, scal)
+        limited += scal[3] < 1.0
+    assert limited >= 5  # the limiter branch was exercised
+
+
+def test_paper_eq19_drum_is_eq_19_and_does_not_conserve_ethanol(rng):
+    column = Column(drum_model="paper_eq19")
+    p = pack_parameters(column)
+    ns, d = column.n_stages, column.drum
+    y = _random_state(column, rng)
+    u = make_inputs(heat_input=5000.0, pressure=101325.0, efficiency=0.8, reflux=60.0, distillate=40.0,
+                    production=True)
+    f = np.empty_like(y)
+    kernel.rhs(0.0, y, u, p, f)
+    out, scal = np.empty((8, ns)), np.empty(4)
+    kernel.internals(0.0, y, u, p, out, scal)
+    x_D, m_D = y[ns + d] / y[d], y[d]
+    V, yv, R, D = out[I_V, d - 1], out[3, d - 1], scal[0], scal[1]
+    # m_D x_D' = d(m_D x_D)/dt - x_D dm_D/dt = V y_NT - (R + D) x_D  (paper eq. 19)
+    assert f[ns + d] - x_D * f[d] == pytest.approx(V * yv - (R + D) * x_D, rel=1e-12)
+    assert abs(f[:ns].sum() + f[2 * ns]) < 1e-10  # total moles still conserved
+    assert abs(f[ns:2 * ns].sum() + f[2 * ns + 1] - x_D * f[d]) < 1e-10  # ethanol made: x_D dm_D/dt
 
 
 def test_balances_telescope_to_zero(column, rng):

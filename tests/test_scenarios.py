@@ -237,14 +237,15 @@ def test_user_controller_and_estimator_run_on_fig8():
 def test_reproduce_writes_every_file(tmp_path):
     from batchstill.cli import main
 
-    assert main(["reproduce", "--out", str(tmp_path)]) in (0, 1)
+    assert main(["reproduce", "--out", str(tmp_path)]) == 0
     for sid, scn in SCENARIOS.items():
         d = tmp_path / sid
         assert (d / f"{sid}.png").exists()
         m = json.loads((d / "metrics.json").read_text())
         if scn.kind == "control":
-            assert (d / "timeseries_gmc_ase.csv").exists() and (d / "timeseries_pi.csv").exists()
-            assert set(m["runs"]) == {"gmc_ase", "pi"}
+            for run in scn.controllers:
+                assert (d / f"timeseries_{run}.csv").exists()
+            assert set(m["runs"]) == set(scn.controllers)
         elif scn.kind == "estimator":
             assert (d / "timeseries.csv").exists()
             keys = {"ise", "iae", "max_abs_error", "reflux_total_variation", "time_at_reflux_bound_min",
@@ -252,13 +253,19 @@ def test_reproduce_writes_every_file(tmp_path):
                     "conservation_total_rel_error", "conservation_ethanol_rel_error", "estimator"}
             assert keys <= set(m["runs"]["open_loop"])
             assert {"Vy_rmse", "kB_rmse", "Vy_settle_min", "kB_settle_min"} <= set(m["runs"]["open_loop"]["estimator"])
+    for variant in ("fig8_paper_drum", "fig3_ase_corrected", "fig8_level_retuned"):
+        assert (tmp_path / variant / "metrics.json").exists()
     md = (tmp_path / "report.md").read_text()
     html = (tmp_path / "report.html").read_text()
     for text in (md, html):
-        assert "not reproduced" in text and "reproduced" in text
+        assert "**not reproduced**" in text or "<strong>not reproduced</strong>" in text
         assert "Deviations from the paper" in text and "numpy" in text
+        for section in ("Headline", "Glossary", "Our self-checks", "On the paper's own drum model",
+                        "Beyond the paper"):
+            assert section in text
     for i in range(2, 12):
         assert f"fig{i}/fig{i}.png" in md
+    assert "data:image/png;base64," in html and "<img src='fig" not in html  # figures embedded
 
 
 def test_the_integrator_restarts_at_each_input_jump_and_only_there():

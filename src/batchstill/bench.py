@@ -33,15 +33,16 @@ def bubble_point_us_per_stage(n_stages: int = 16, calls: int = 20000) -> float:
     return (time.perf_counter() - t0) / calls / n_stages * 1e6
 
 
-def closed_loop_ms(repeat: int = 5) -> float:
-    """One fig8 GMC-ASE batch (startup and production, metrics, no figure) [ms], best of
-    ``repeat`` after warm-up."""
+def closed_loop_ms(repeat: int = 5, run: str = "gmc_ase") -> float:
+    """One fig8 batch of ``run`` (startup and production, metrics, no figure) [ms], best of
+    ``repeat`` after warm-up (fig8's conditions, so that every run is timed on the same
+    900 samples)."""
     from dataclasses import replace
 
     from .scenarios import get_scenario
     from .scenarios.runner import run_scenario
 
-    scn = replace(get_scenario("fig8"), controllers=("gmc_ase",))
+    scn = replace(get_scenario("fig8"), controllers=(run,))
     run_scenario(scn, figures=False)
     return _best_of(lambda: run_scenario(scn, figures=False), repeat) * 1e3
 
@@ -63,7 +64,8 @@ def reproduce_s(repeat: int = 1) -> float:
 def run_benchmarks(repeat: int = 5, *, full: bool = True) -> dict:
     """``startup_ms`` (fast path, 0 -> t_p, best of ``repeat`` after warm-up),
     ``startup_reference_ms`` (numpy + solve_ivp, same run), their ratio,
-    ``bubble_point_us_per_stage``, and with ``full`` ``closed_loop_ms`` and ``reproduce_s``."""
+    ``bubble_point_us_per_stage``, and with ``full`` ``closed_loop_ms`` (fig8, GMC-ASE),
+    ``closed_loop_cgmc_ms`` (fig8, cgmc_ase), their ratio and ``reproduce_s``."""
     col, ch, op = Column(), Charge(), Operation()
 
     def fast():
@@ -84,6 +86,8 @@ def run_benchmarks(repeat: int = 5, *, full: bool = True) -> dict:
     }
     if full:
         out["closed_loop_ms"] = round(closed_loop_ms(repeat), 3)
+        out["closed_loop_cgmc_ms"] = round(closed_loop_ms(repeat, "cgmc_ase"), 3)
+        out["cgmc_over_gmc"] = round(out["closed_loop_cgmc_ms"] / out["closed_loop_ms"], 3)
         reproduce_s(1)  # warm-up: first figures and file writes
         out["reproduce_s"] = round(reproduce_s(1), 3)
     return out

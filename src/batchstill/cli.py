@@ -232,6 +232,40 @@ def tune_pi_cmd(scenario: str = typer.Argument(..., help="a control scenario: fi
     typer.echo(f"  optimal: |Kc| = {o['gain']:10.2f} mol/min, tau_i = {o['integral_time_min']:8.4f} min, ISE = {o['ise']:.6g}")
 
 
+@app.command("tune")
+def tune_cmd(controller: str = typer.Argument(..., help="pi_tuned or cgmc_ase"),
+             scenarios: str = typer.Option("servo,heat-step,efficiency-step,noisy-servo", "--scenarios",
+                                           help="comma-separated control scenarios (built-in ids or TOML files) the objective sums over"),
+             max_evals: int = typer.Option(400, "--max-evals", min=3, max=10000, help="simulations of the set at most"),
+             as_json: bool = typer.Option(False, "--json", help="print JSON"),
+             write: Optional[Path] = typer.Option(None, "--write", help="also write the constants as a TOML file")):
+    """Tune CONTROLLER's constants on the benchmark (same optimiser, budget and objective for every
+    controller; docs/cgmc.md) and print them as a [controller] TOML block."""
+    from rich.progress import Progress
+
+    from .tuning import tune
+
+    names = [v.strip() for v in scenarios.split(",") if v.strip()]
+    with Progress(transient=True, disable=as_json) as prog:
+        task = prog.add_task(f"tuning {controller}", total=max_evals)
+        res = tune(controller, scenarios=tuple(names), max_evals=max_evals,
+                   progress=lambda n, total: prog.update(task, completed=n))
+    if write is not None:
+        from .io import write_text
+
+        _check_out_dir(write.parent, "--write")
+        write_text(write, res.toml())
+    if as_json:
+        typer.echo(json.dumps(res.as_dict(), indent=2))
+        return
+    typer.echo(f"{controller} tuned on {', '.join(res.scenarios)} ({res.evaluations} evaluations): "
+               f"objective {res.objective_start:.4g} -> {res.objective_best:.4g}")
+    for sid in res.scenarios:
+        typer.echo(f"  {sid:>16}: ISE {res.ise_start[sid]:.4g} -> {res.ise_best[sid]:.4g} "
+                   f"(paper PI {res.reference_ise[sid]:.4g})")
+    typer.echo(res.toml(), nl=False)
+
+
 @app.command()
 def reproduce(out: Path = typer.Option(Path("reproduction"), "--out", help="output directory"),
               integrator: IntegratorName = typer.Option(IntegratorName.cvode, help="cvode (fast) or scipy (reference)")):

@@ -32,6 +32,7 @@ from .estimation.ase import ASETuning
 from .scenarios.base import ControlSettings, Scenario
 from .simulation.schedule import Noise, Schedule, SensorFault
 from .thermo.mixture import Mixture
+from .control.cascade import CascadeTuning  # noqa: F401  (named in messages)
 
 #: One line of documentation per key (description and unit), written as the key's comment.
 FIELD_DOCS: dict[str, str] = {
@@ -44,8 +45,9 @@ FIELD_DOCS: dict[str, str] = {
     "Scenario.t_end": "end of production [min]",
     "Scenario.control_interval": "sample time of estimator and controllers, output interval in production [min]",
     "Scenario.estimator_initial": "initial [V_NT*y_NT mol/min, k_B -] estimates; [] = the true values at t_p",
-    "Scenario.controllers": 'runs to make: "open_loop" (estimator scenarios), "gmc_ase", "pi" (control)',
+    "Scenario.controllers": 'runs: "open_loop" (estimator scenarios); "gmc_ase", "cgmc_ase", "pi", "pi_tuned" (control)',
     "Scenario.actuation": 'how a new flow demand is applied: "ramp" over the sample or "hold"',
+    "Scenario.assessment_start": "start of the error metrics (ISE, IAE, ...) [min]; leave out for t_p",
     "Component.name": "component name",
     "Component.antoine_a": "Antoine A of ln(P/kPa) = A - B/(T/degC + C) [-]",
     "Component.antoine_b": "Antoine B [K]",
@@ -68,6 +70,7 @@ FIELD_DOCS: dict[str, str] = {
     "Column.tray_dry_holdup": "a tray below this holdup has dried out: the batch ends [mol]",
     "Column.still_dry_holdup": "a still below this holdup has run dry: the batch ends [mol]",
     "Column.pressure": "nominal column pressure, also the sensor model's [Pa]",
+    "Column.drum_model": '"physical" (conserves ethanol) or "paper_eq19" (the paper\'s drum, diagnostic)',
     "TrayGeometry.diameter": "column inside diameter [m]",
     "TrayGeometry.active_area_fraction": "tray active area over the cross-section [-]",
     "TrayGeometry.weir_length": "outlet weir length [m], at most the diameter",
@@ -83,9 +86,10 @@ FIELD_DOCS: dict[str, str] = {
     "Noise.T_D": "standard deviation of the drum temperature noise [K]",
     "Noise.T_B": "standard deviation of the still temperature noise [K]",
     "Noise.T_1": "standard deviation of the tray-1 temperature noise [K]",
+    "Noise.T_NT": "standard deviation of the top-tray temperature noise [K]",
     "Noise.seed": "seed of the noise generator [-]",
     "Noise.interval": "the noise holds each value for this long [min]",
-    "SensorFault.sensor": 'faulty sensor: "T_D", "T_B" or "T_1"',
+    "SensorFault.sensor": 'faulty sensor: "T_D", "T_B", "T_1" or "T_NT"',
     "SensorFault.kind": '"stuck" (frozen reading), "missing" (no reading) or "bias"',
     "SensorFault.start": "fault begins [min]",
     "SensorFault.end": "fault ends [min]",
@@ -94,6 +98,7 @@ FIELD_DOCS: dict[str, str] = {
     "ASETuning.alpha2": "gain of the V_NT*y_NT correction [1/min]",
     "ASETuning.alpha3": "gain of the x_B correction [1/min]",
     "ASETuning.alpha4": "gain of the k_B correction [1/min]",
+    "ASETuning.drum_term": '"paper" (eq. 24) or "holdup_corrected" (adds x_D dm_D/dt from the measured holdup)',
     "ControlSettings.gmc_K1": "GMC proportional tuning K1 [1/min]",
     "ControlSettings.gmc_K2": "GMC integral tuning K2 [1/min^2]",
     "ControlSettings.pi_gain": "|Kc| of the composition PI [mol/min per mole fraction]",
@@ -102,6 +107,22 @@ FIELD_DOCS: dict[str, str] = {
     "ControlSettings.level_gain": "Kc_D of the retuned level PI [mol/min per mol]",
     "ControlSettings.level_integral_time": "tau_D of the retuned level PI [min]",
     "ControlSettings.distillate_max": "upper bound of the distillate flow [mol/min]",
+    "ControlSettings.pi_direction": '"physical" (more reflux when x_D is low) or "paper" (the literal K_c < 0)',
+    "ControlSettings.pi_tuned_gain": "|Kc| of pi_tuned [mol/min per mole fraction] (batchstill tune pi_tuned)",
+    "ControlSettings.pi_tuned_integral_time": "tau_i of pi_tuned [min]",
+    "ControlSettings.reflux_ceiling": '"bound" (R <= reflux_max) or "condensate" (also R <= V_NT: the drum is held)',
+    "ControlSettings.level_feedforward": "distillate = V_NT - R plus the level PI's correction (holds the drum)",
+    "CascadeTuning.K1": "cgmc outer (drum) GMC proportional tuning [1/min]",
+    "CascadeTuning.K2": "cgmc outer GMC integral tuning [1/min^2]",
+    "CascadeTuning.K3": "cgmc inner (top tray) GMC tuning [1/min]",
+    "CascadeTuning.alpha_drum": "gain of the drum observer [1/min]",
+    "CascadeTuning.alpha_tray": "gain of the top-tray observer [1/min]",
+    "CascadeTuning.filter_time": "time constant of the filter on T_D and T_NT [min]",
+    "CascadeTuning.tray_holdup": "nominal top-tray holdup [mol]",
+    "CascadeTuning.min_difference": "floor of x_D - x_NT in the inner law [-]",
+    "CascadeTuning.K1_up": "outer proportional tuning while x_D is below its set point [1/min]; leave out for K1",
+    "CascadeTuning.noise_ref": "temperature noise [K] at which a reading's weight halves (drum observer, filters)",
+    "CascadeTuning.noise_ref_tray": "T_NT noise [K] at which the top-tray observer's gain halves; leave out for none",
     "Schedule.setpoint": "[[time min, x_Dsp -], ...] set-point steps",
     "Schedule.heat_input": "[[time min, Q_R kJ/min], ...] heat-input steps",
     "Schedule.efficiency": "[[time min, efficiency -], ...] Murphree-efficiency steps",
@@ -117,7 +138,7 @@ _TOP = ("scenario", "mixture", "column", "charge", "operation", "measurement", "
 _TABLE_OF = {"Scenario": "scenario", "Column": "column", "TrayGeometry": "column.trays", "Charge": "charge",
              "Operation": "operation", "ASETuning": "estimator", "ControlSettings": "controller",
              "Noise": "measurement.noise", "Schedule": "schedule", "WilsonParameters": "mixture.wilson",
-             "SensorFault": "measurement.faults[]"}
+             "SensorFault": "measurement.faults[]", "CascadeTuning": "controller.cgmc"}
 _CLASS_FIELD = re.compile(r"\b(" + "|".join(_TABLE_OF) + r")\.(\w+)")
 
 
@@ -421,11 +442,17 @@ def scenario_from_dict(data: dict, *, source: str = "<config>") -> Scenario:
 
 
 def _default_scenario(kind) -> Scenario:
-    """The defaults of a file that names no built-in scenario: Table 1, and the runs of its kind."""
+    """The defaults of a file that names no built-in scenario: Table 1, and the runs of its kind;
+    a control scenario compares every controller with the benchmark's held drum (the fair
+    comparison of docs/cgmc.md)."""
+    from .scenarios import CONTROLLERS
+    from .scenarios.benchmark import HELD_DRUM
+
     kind = kind if kind in ("startup", "estimator", "control") else "startup"
-    runs = {"startup": (), "estimator": ("open_loop",), "control": ("gmc_ase", "pi")}[kind]
+    runs = {"startup": (), "estimator": ("open_loop",), "control": CONTROLLERS}[kind]
+    control = HELD_DRUM if kind == "control" else ControlSettings()
     return Scenario(id="custom", figure="-", title="custom scenario", kind=kind, controllers=runs,
-                    schedule=Schedule(setpoint=((140.0, 0.87),)))
+                    control=control, schedule=Schedule(setpoint=((140.0, 0.87),)))
 
 
 def load_scenario(path) -> Scenario:

@@ -115,7 +115,9 @@ def _finish_time_grid(fig, axes, title):
     return fig
 
 
-_RUN_STYLE = {"gmc_ase": ("C3", "-", "GMC-ASE"), "pi": ("C0", "--", "PI"), "open_loop": ("0.4", ":", "open loop")}
+_RUN_STYLE = {"gmc_ase": ("C3", "-", "GMC-ASE (paper)"), "cgmc_ase": ("C2", "-", "cascade GMC"),
+              "pi": ("C0", "--", "PI (paper gains)"), "pi_tuned": ("C1", "-.", "PI, tuned"),
+              "pi_physical_sign": ("C4", ":", "PI, physical sign"), "open_loop": ("0.4", ":", "open loop")}
 
 
 def comparison_figure(series: dict, *, drum: int, t_p: float, title: str, reflux_max: float):

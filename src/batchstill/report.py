@@ -1,16 +1,25 @@
-"""The reproduction report: every scenario, its figure, a metrics table, the paper's claims
-marked reproduced or not with the numbers that decide it, the deviations and the versions."""
+"""The reproduction report: a headline, the paper's claims judged on our plant (and our own
+self-checks, counted apart), every scenario with its figure and a metrics table with units,
+the paper's own drum model, the benchmark beyond the paper, the deviations and the versions.
+
+One Markdown document is the source (``report.md``); ``report.html`` is the same document
+rendered by Python-Markdown, with its figures embedded so that the file alone shows
+everything.
+"""
 
 from __future__ import annotations
 
+import base64
 import html
+import re
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
 from .io import write_text
-from .scenarios import SCENARIOS
+from .scenarios import BENCHMARK, PAPER_SCENARIOS, SCENARIOS
+from .scenarios.claims import Verdict, evaluate
 from .scenarios.runner import ScenarioOutcome, run_scenario, software_versions
 
 
@@ -19,117 +28,7 @@ def deviations_text() -> str:
     return (resources.files("batchstill") / "deviations.md").read_text(encoding="utf-8")
 
 
-def _claim(claim: str, paper: str, ours: str, ok: bool | None) -> dict:
-    return {"claim": claim, "paper": paper, "ours": ours,
-            "verdict": "n/a" if ok is None else ("reproduced" if ok else "not reproduced")}
-
-
-def _fmt(v, spec=".3g", none="never", unit=""):
-    return none if v is None else format(v, spec) + unit
-
-
-#: "Bounded": after the first minute of withdrawal (the switch transient the paper mentions),
-#: the estimate stays within this fraction of the truth.
-BOUNDED_REL = 0.5
-
-
-def _estimator_claims(sid: str, est: dict, refs_label: str) -> list[dict]:
-    out = []
-    for q, label in (("Vy", "V_NT·y_NT"), ("kB", "k_B")):
-        each = [d["settle_min"] for d in est[f"{q}_settle_after_each"]]
-        settled = all(v is not None for v in each)
-        worst = est[f"{q}_max_rel_error_after_1min"]
-        bounded = worst is not None and worst <= BOUNDED_REL
-        out.append(_claim(f"{sid}: ASE {label} stays bounded (within {100 * BOUNDED_REL:.0f} % after the first "
-                          f"minute) and settles (5 %) after {refs_label}", "converges / tracks",
-                          "settles after " + ", ".join(_fmt(v, ".1f", unit=" min") for v in each)
-                          + f"; largest error after the first minute {100 * worst:.0f} %; RMSE {est[f'{q}_rmse']:.3g}",
-                          settled and bounded))
-    return out
-
-
-def claims_for(outcome: ScenarioOutcome) -> list[dict]:
-    """The paper's claims that ``outcome`` decides, each with the numbers that decide it."""
-    m = outcome.metrics
-    scn = outcome.scenario
-    sid = scn.id
-    if not m.get("completed"):
-        return [_claim(f"{sid} runs to its end", "yes", m.get("message") or "stopped", False)]
-    out = []
-    if scn.kind == "startup":
-        s = m["startup"]
-        ss = s["steady_state_min"]
-        out.append(_claim("x_D at the end of startup", "0.87 (± 0.01)", f"{s['x_D_end']:.4f}",
-                          abs(s["x_D_end"] - 0.87) <= 0.01))
-        out.append(_claim("startup needs almost 140 min to reach steady state", "~140 min (110-160)",
-                          "never" if ss is None else f"{ss:.0f} min ({s['steady_state_criterion']})",
-                          ss is not None and 110 <= ss <= 160))
-        out.append(_claim("V_NT·y_NT at t_p", "118.12 mol/min (± 15 %)", f"{s['Vy_at_tp']:.2f} mol/min",
-                          abs(s["Vy_at_tp"] / 118.12 - 1) <= 0.15))
-        out.append(_claim("k_B at t_p", "2.395 (± 15 %)", f"{s['kB_at_tp']:.3f}",
-                          abs(s["kB_at_tp"] / 2.395 - 1) <= 0.15))
-        c = m["conservation"]
-        worst = max(c["total_rel_error"], c["ethanol_rel_error"])
-        out.append(_claim(f"{sid}: moles conserved", "≤ 1e-8 relative", f"{worst:.1e}", worst <= 1e-8))
-        return out
-    runs = m["runs"]
-    if scn.kind == "estimator":
-        est = runs["open_loop"]["estimator"]
-        if sid == "fig4":
-            vs, ks = est["Vy_settle_after_each"][0]["settle_min"], est["kB_settle_after_each"][0]["settle_min"]
-            out.append(_claim("fig4: V_NT·y_NT estimate from 80 settles (5 %) within 10 min of t_p",
-                              "fast convergence", _fmt(vs, ".1f", unit=" min"), vs is not None and vs <= 10))
-            out.append(_claim("fig4: k_B estimate from 1 settles (5 %) within 20 min of t_p",
-                              "fast convergence", _fmt(ks, ".1f", unit=" min"), ks is not None and ks <= 20))
-        else:
-            label = "the start of withdrawal" if len(est["Vy_settle_after_each"]) == 1 else "t_p and each step"
-            out += _estimator_claims(sid, est, label)
-    else:
-        g, p = runs.get("gmc_ase"), runs.get("pi")
-        if g is not None and p is not None:
-            out.append(_claim(f"{sid}: GMC-ASE has lower ISE than PI", "GMC-ASE better",
-                              f"GMC-ASE {g['ise']:.3g}, PI {p['ise']:.3g}", g["ise"] < p["ise"]))
-            out.append(_claim(f"{sid}: GMC-ASE has lower IAE than PI", "GMC-ASE better",
-                              f"GMC-ASE {g['iae']:.3g}, PI {p['iae']:.3g}", g["iae"] < p["iae"]))
-            if sid in ("fig8", "fig11"):
-                note = ""
-                if g["time_at_reflux_bound_min"] > 0.5 * (scn.t_end - scn.operation.production_start):
-                    note = (f" (but GMC-ASE sits at a reflux bound for {g['time_at_reflux_bound_min']:.0f} of "
-                            f"{scn.t_end - scn.operation.production_start:.0f} min)")
-                out.append(_claim(f"{sid}: GMC-ASE reflux smoother than PI (total variation)",
-                                  "PI chatters" if sid == "fig11" else "GMC-ASE smoother",
-                                  f"GMC-ASE {g['reflux_total_variation']:.0f}, PI {p['reflux_total_variation']:.0f} mol/min"
-                                  + note, g["reflux_total_variation"] < p["reflux_total_variation"]))
-            if sid == "fig8":
-                out.append(_claim("fig8: PI reaches the reflux bound", "yes (225 mol/min)",
-                                  f"{p['time_at_reflux_bound_min']:.1f} min at a bound (max {p['reflux_max']:.0f})",
-                                  p["time_at_reflux_bound_min"] > 0 and p["reflux_max"] >= scn.operation.reflux_max - 1e-6))
-    worst = max(max(r["conservation_total_rel_error"], r["conservation_ethanol_rel_error"]) for r in runs.values())
-    out.append(_claim(f"{sid}: moles conserved in every run", "≤ 1e-8 relative", f"{worst:.1e}", worst <= 1e-8))
-    return out
-
-
-def metrics_rows(outcome: ScenarioOutcome) -> list[tuple[str, ...]]:
-    """Rows (run, metric, value) of the headline metrics of ``outcome``."""
-    m = outcome.metrics
-    rows = []
-    for k, v in m.get("startup", {}).items():
-        if isinstance(v, float):
-            rows.append(("startup", k, f"{v:.5g}"))
-    for k, v in m.get("conservation", {}).items():
-        rows.append(("startup", k, f"{v:.2e}"))
-    keys = ("ise", "iae", "max_abs_error", "reflux_total_variation", "time_at_reflux_bound_min",
-            "drum_holdup_range_pct", "distillate_mol", "distillate_purity", "x_D_end",
-            "conservation_total_rel_error", "conservation_ethanol_rel_error")
-    for name, run in m.get("runs", {}).items():
-        for k in keys:
-            v = run[k]
-            rows.append((name, k, f"{v:.3e}" if k.startswith("conservation") else f"{v:.4g}"))
-        for k, v in run.get("estimator", {}).items():
-            if not k.endswith("_each"):
-                rows.append((name, k, _fmt(v, ".4g")))
-    return rows
-
+# -- report variants -------------------------------------------------------------------------
 
 def level_retuned(scenario):
     """The scenario with the retuned drum level controller (docs/deviations.md)."""
@@ -137,162 +36,422 @@ def level_retuned(scenario):
                    control=replace(scenario.control, level="retuned"))
 
 
-#: Sensitivity runs reported beside the paper's figures: (base scenario, variant).
-SUPPLEMENTS = (("fig3", level_retuned), ("fig5", level_retuned), ("fig8", level_retuned))
+def ase_corrected(scenario):
+    """The scenario with the holdup-corrected ASE drum predictor (``estimator.drum_term``)."""
+    return replace(scenario, id=f"{scenario.id}_ase_corrected", title=scenario.title + " [holdup-corrected ASE]",
+                   ase=replace(scenario.ase, drum_term="holdup_corrected"))
 
+
+def paper_drum(scenario):
+    """The scenario on the paper's own drum (eq. 19 literally, ``drum_model = "paper_eq19"``)
+    with the paper's GMC-ASE and the paper's literal PI sign."""
+    return replace(scenario, id=f"{scenario.id}_paper_drum", title=scenario.title + " [paper's eq. 19 drum]",
+                   column=replace(scenario.column, drum_model="paper_eq19"),
+                   control=replace(scenario.control, pi_direction="paper"), controllers=("gmc_ase", "pi"))
+
+
+def _physical_sign_pi(ctx):
+    """The physically signed PI (paper gains), for the paper-drum comparison."""
+    from .control import OutputLimits, PIController
+
+    c = ctx.scenario.control
+    return PIController(gain=c.pi_gain, integral_time=c.pi_integral_time,
+                        limits=OutputLimits(0.0, ctx.scenario.operation.reflux_max), direction=1,
+                        name="pi_physical_sign"), None
+
+
+@dataclass(frozen=True)
+class Section:
+    """A group of scenarios the report shows together."""
+
+    key: str
+    title: str
+    intro: str
+    scenarios: tuple
+    extra_runs: dict | None = None
+
+
+SUPPLEMENT_TEXT = ("The paper's level PI (K_cD = 1e-6, τ_D = 10 000 min) does not move the distillate "
+                   "at all, so the drum drains or fills with every change of reflux or boil-up; the "
+                   "paper nevertheless reports a drum holdup within ±0.5 %. These runs repeat three "
+                   "experiments with our retuned level PI (K_cD = 0.5 mol/min per mol, τ_D = 20 min).")
+
+PAPER_DRUM_TEXT = (
+    "On our mass-consistent plant the drum obeys m_D x_D' = V_NT (y_NT − x_D): the reflux does not "
+    "appear, and the paper's GMC (eq. 20), which inverts eq. 19, drives the reflux to zero. Here fig8–fig11 "
+    "run on a plant whose drum obeys eq. 19 literally, x_D' = (V_NT y_NT − (R + D) x_D)/m_D with m_D from "
+    "the total balance (`column.drum_model = \"paper_eq19\"`), with the paper's GMC–ASE and the paper's "
+    "literal PI sign (K_c = −9997.5 with e = x_Dsp − x_D; `controller.pi_direction = \"paper\"`), and, "
+    "for comparison, the physically signed PI (`pi_physical_sign`). This plant drops the x_D·ṁ_D term: "
+    "it creates or destroys ethanol, and the amount is reported below.")
+
+ASE_TEXT = (
+    "The ASE's drum predictor (eq. 24) omits the same x_D·ṁ_D term as eq. 19, so while the drum holdup "
+    "moves θ1 settles on V_NT y_NT − x_D ṁ_D instead of V_NT y_NT. These runs repeat fig3–fig7 with the "
+    "predictor corrected from the measured holdup (`estimator.drum_term = \"holdup_corrected\"`): "
+    "m_D x_D' = θ1 − (R + D) x_D − x_D ṁ_D; the claims are the paper's estimator claims.")
+
+BENCHMARK_TEXT = (
+    "A fair comparison on the physical plant: a level loop that holds the drum within the paper's ±0.5 % "
+    "(the distillate follows the drum's material balance D = V_NT − R, trimmed by a level PI with "
+    "K_cD = 1 mol/min per mol and τ_D = 5 min) and a reflux ceiling at the condensate, so that the "
+    "drum-minimum limiter stays out of play; every controller on identical conditions. Runs: `gmc_ase` (the paper's law), `cgmc_ase` (the "
+    "cascade GMC of docs/cgmc.md, which adds a top-tray thermometer), `pi` (the paper's gains, physical "
+    "sign) and `pi_tuned` (tuned with the same optimiser, budget and objective as `cgmc_ase`: "
+    "`batchstill tune pi_tuned` and `batchstill tune cgmc_ase`). The disturbance scenarios hold "
+    "x_Dsp = 0.83 and judge errors from 155 min (after the approach from 0.869), 5 min before the "
+    "disturbance.")
+
+
+def sections() -> tuple[Section, ...]:
+    paper = tuple(PAPER_SCENARIOS.values())
+    return (
+        Section("paper", "The paper's experiments", "", paper),
+        Section("ase", "The ASE with its drum predictor corrected", ASE_TEXT,
+                tuple(ase_corrected(SCENARIOS[s]) for s in ("fig3", "fig4", "fig5", "fig6", "fig7"))),
+        Section("paper_drum", "On the paper's own drum model", PAPER_DRUM_TEXT,
+                tuple(paper_drum(SCENARIOS[s]) for s in ("fig8", "fig9", "fig10", "fig11")),
+                {"pi_physical_sign": _physical_sign_pi}),
+        Section("benchmark", "Beyond the paper: a controller that works", BENCHMARK_TEXT, BENCHMARK),
+        Section("level", "Sensitivity: retuned level controller", SUPPLEMENT_TEXT,
+                tuple(level_retuned(SCENARIOS[s]) for s in ("fig3", "fig5", "fig8"))),
+    )
+
+
+# -- labels ----------------------------------------------------------------------------------
+
+#: Human label and unit of every metric a table shows.
+METRIC_LABELS = {
+    "x_D_end": ("x_D at the end", "–"), "x_B_end": ("x_B at the end", "–"),
+    "x_D_asymptote": ("x_D at total-reflux steady state", "–"),
+    "steady_state_min": ("time to steady state", "min"), "Vy_at_tp": ("V_NT·y_NT at t_p", "mol/min"),
+    "kB_at_tp": ("k_B at t_p", "–"), "tray_holdup_mean_at_tp": ("mean tray holdup at t_p", "mol"),
+    "total_rel_error": ("total moles, largest relative drift", "–"),
+    "ethanol_rel_error": ("ethanol moles, largest relative drift", "–"),
+    "ise": ("ISE of x_D", "min"), "iae": ("IAE of x_D", "min"), "max_abs_error": ("largest |x_Dsp − x_D|", "–"),
+    "reflux_total_variation": ("reflux total variation Σ|ΔR|", "mol/min"),
+    "time_at_reflux_bound_min": ("time with R at 0 or R_max", "min"),
+    "time_at_total_reflux_min": ("time with R at the condensate (total reflux)", "min"),
+    "drum_holdup_range_pct": ("drum holdup range", "% of nominal"),
+    "drum_at_minimum_min": ("time with the drum at its minimum", "min"),
+    "distillate_mol": ("distillate collected", "mol"), "distillate_purity": ("distillate purity", "–"),
+    "distillate_on_spec_mol": ("distillate on specification (|x_D − x_Dsp| ≤ 0.005)", "mol"),
+    "energy_used_kJ": ("energy used in production", "kJ"),
+    "conservation_ethanol_rel_error": ("ethanol moles, largest relative drift", "–"),
+    "Vy_rmse": ("V_NT·y_NT estimate RMSE", "mol/min"), "kB_rmse": ("k_B estimate RMSE", "–"),
+    "Vy_settle_min": ("V_NT·y_NT estimate settles (5 %) after", "min"),
+    "kB_settle_min": ("k_B estimate settles (5 %) after", "min"),
+}
+PAPER_STARTUP = {"x_D_end": 0.87, "steady_state_min": 140.0, "Vy_at_tp": 118.12, "kB_at_tp": 2.395}
+RUN_KEYS = ("ise", "iae", "max_abs_error", "reflux_total_variation", "time_at_reflux_bound_min",
+            "time_at_total_reflux_min", "drum_holdup_range_pct", "drum_at_minimum_min", "distillate_mol",
+            "distillate_on_spec_mol", "distillate_purity", "energy_used_kJ", "x_D_end",
+            "conservation_ethanol_rel_error")
+RUN_NAMES = {"gmc_ase": "GMC–ASE (paper)", "cgmc_ase": "cascade GMC", "pi": "PI (paper gains)",
+             "pi_tuned": "PI, tuned", "open_loop": "open loop", "pi_physical_sign": "PI, physical sign"}
+
+GLOSSARY = (
+    ("GMC", "generic model control (Lee & Sullivan 1988): a control law that inverts a process model so that "
+            "the controlled variable follows a chosen first-order trajectory, x' = K1 e + K2 ∫e."),
+    ("ASE", "adaptive state estimator: the paper's observer (Farza et al. 1998) that estimates the poorly "
+            "known V_NT·y_NT and k_B from temperatures."),
+    ("GMC–ASE", "the paper's controller: GMC (eq. 20) fed by the ASE."),
+    ("cgmc_ase", "our cascade GMC: an outer GMC on the drum sets a target for the top tray, an inner GMC on "
+                 "the top tray sets the reflux; its unknowns are estimated by Farza observers (docs/cgmc.md)."),
+    ("PI", "proportional-integral controller; `pi` has the paper's gains, `pi_tuned` is tuned like cgmc_ase."),
+    ("V_NT·y_NT", "the ethanol flow in the vapour leaving the top tray [mol/min]: what the condenser receives."),
+    ("k_B", "the still's K-value y_B/x_B [–]."),
+    ("x_D, x_B", "ethanol mole fractions in the reflux drum (distillate) and the still pot."),
+    ("t_p", "the end of the total-reflux startup and the start of production (140 min)."),
+    ("ISE, IAE", "integral of the squared / absolute error of x_D against its set point [min]."),
+    ("total variation", "Σ|ΔR| over the control samples: how much the reflux command moves [mol/min]."),
+    ("drum_model", "`physical`: the drum conserves ethanol; `paper_eq19`: the paper's eq. 19 taken literally."),
+)
+
+
+def _num(v, spec=".4g") -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, bool):
+        return str(v)
+    if isinstance(v, float):
+        if v != v:
+            return "—"
+        if abs(v) >= 1e5 or (v != 0 and abs(v) < 1e-3):
+            return f"{v:.3e}"
+        return format(v, spec)
+    return str(v)
+
+
+def _cell(text) -> str:
+    """A markdown table cell (pipes escaped)."""
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _table(header, rows) -> list[str]:
+    lines = ["| " + " | ".join(_cell(h) for h in header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(_cell(c) for c in r) + " |" for r in rows]
+    return lines + [""]
+
+
+# -- the document ------------------------------------------------------------------------------
+
+@dataclass
+class Entry:
+    outcome: ScenarioOutcome
+    seconds: float
+    files: list
+
+
+def _verdict_rows(verdicts: list[Verdict]):
+    return [(v.claim.text, v.claim.paper, v.ours, f"**{v.label}**") for v in verdicts]
+
+
+def _count(verdicts: list[Verdict]) -> tuple[int, int]:
+    """(holding, decided) counts."""
+    n_ok = sum(v.ok is True for v in verdicts)
+    return n_ok, n_ok + sum(v.ok is False for v in verdicts)
+
+
+def _metrics_table(oc: ScenarioOutcome) -> list[str]:
+    m = oc.metrics
+    if "startup" in m:
+        rows = []
+        for k, v in m["startup"].items():
+            if isinstance(v, (int, float)) and k in METRIC_LABELS:
+                label, unit = METRIC_LABELS[k]
+                rows.append((label, unit, _num(PAPER_STARTUP.get(k)), _num(v)))
+        for k, v in m.get("conservation", {}).items():
+            label, unit = METRIC_LABELS[k]
+            rows.append((label, unit, "—", f"{v:.1e}"))
+        return _table(("metric", "unit", "paper", "ours"), rows)
+    runs = m.get("runs", {})
+    if not runs:
+        return []
+    names = list(runs)
+    rows = []
+    for k in RUN_KEYS:
+        if not any(k in r for r in runs.values()):
+            continue
+        label, unit = METRIC_LABELS[k]
+        fmt = (lambda v: f"{v:.1e}") if k.startswith("conservation") else _num
+        rows.append((label, unit, "—") + tuple(fmt(runs[n].get(k)) for n in names))
+    for k in ("Vy_rmse", "kB_rmse", "Vy_settle_min", "kB_settle_min"):
+        if any("estimator" in r and r["estimator"].get(k) is not None for r in runs.values()):
+            label, unit = METRIC_LABELS[k]
+            rows.append((label, unit, "—") + tuple(_num(runs[n].get("estimator", {}).get(k)) if "estimator" in runs[n]
+                                                   else "—" for n in names))
+    a = oc.scenario.assessment_start
+    note = [f"Error metrics from {a:g} min (`scenario.assessment_start`); the rest over the whole production.", ""] if a else []
+    return note + _table(("metric", "unit", "paper") + tuple(RUN_NAMES.get(n, n) for n in names), rows)
+
+
+def _scenario_md(entry: Entry) -> list[str]:
+    oc = entry.outcome
+    s = oc.scenario
+    lines = [f"### {s.id}: {s.title}", "",
+             f"Reference: {s.figure} of the paper. Run time {entry.seconds:.2f} s."
+             + (f" **Ended early:** {oc.message}" if oc.message else ""), ""]
+    for f in entry.files:
+        if f.suffix in (".png", ".svg"):
+            lines += [f"![{s.id}]({s.id}/{f.name})", ""]
+    data = [f for f in entry.files if f.suffix in (".csv", ".json")]
+    lines += ["Data: " + ", ".join(f"[{f.name}]({s.id}/{f.name})" for f in data), ""]
+    lines += _metrics_table(oc)
+    return lines
+
+
+def _headline(results: dict[str, list[Entry]], verdicts: dict[str, list[Verdict]]) -> list[str]:
+    def runs(sid, key="paper"):
+        for e in results.get(key, []):
+            if e.outcome.scenario.id == sid:
+                return e.outcome.metrics.get("runs", {}), e.outcome.metrics
+        return {}, {}
+
+    paper_v = [v for v in verdicts.get("paper", []) if v.claim.kind == "paper"]
+    lines = ["## Headline", ""]
+    _, m2 = runs("fig2")
+    st = m2.get("startup", {})
+    r8, _ = runs("fig8")
+    rd, _ = runs("fig8_paper_drum", "paper_drum")
+    rb, _ = runs("servo", "benchmark")
+    n_ok, n = _count(paper_v)
+    text = f"**What reproduces.** {n_ok} of the paper's {n} claims reproduce on our plant"
+    if n_ok:
+        text += (f": the total-reflux startup (x_D = {_num(st.get('x_D_end'))} at t_p, steady state after "
+                 f"{_num(st.get('steady_state_min'), '.0f')} min) and the adaptive estimator after the withdrawal "
+                 "transient, under a large initialisation error and through the efficiency steps.")
+    lines += [text + ".", ""] if not n_ok else [text, ""]
+    if r8:
+        text = (f"**What does not, and why.** The paper's GMC–ASE does not beat PI: on a mass-consistent plant its "
+                f"law (eq. 20) drives the reflux to zero (fig8 ISE {_num(r8.get('gmc_ase', {}).get('ise'))} against "
+                f"PI {_num(r8.get('pi', {}).get('ise'))}), because the drum model it inverts (eq. 19) drops the "
+                "x_D·ṁ_D term, which gives the reflux the wrong sign.")
+        if rd:
+            eth = max(r["conservation_ethanol_rel_error"] for r in rd.values())
+            text += (f" On a plant whose drum obeys eq. 19 literally the same law works (fig8 ISE "
+                     f"{_num(rd.get('gmc_ase', {}).get('ise'))}) and so does the paper's literal PI sign, but that "
+                     f"plant creates or destroys up to {100 * eth:.0f} % of the charge's ethanol.")
+        lines += [text, ""]
+    if rb:
+        wins = [v for v in verdicts.get("benchmark", []) if v.claim.kind == "beyond"]
+        w_ok, w_n = _count(wins)
+        lines += [
+            f"**What works instead.** The cascade `cgmc_ase` (docs/cgmc.md) holds {w_ok} of its {w_n} claims on the "
+            f"physical plant with the drum held: servo ISE {_num(rb.get('cgmc_ase', {}).get('ise'))} against "
+            f"{_num(rb.get('pi', {}).get('ise'))} for the paper's PI and {_num(rb.get('pi_tuned', {}).get('ise'))} "
+            "for a PI tuned with the same optimiser, budget and objective; the section \"Beyond the paper\" "
+            "gives every scenario.", ""]
+    return lines
+
+
+def build_markdown(results: dict[str, list[Entry]]) -> str:
+    """The report as Markdown from the run entries of each section."""
+    secs = {s.key: s for s in sections()}
+    verdicts = {k: [v for e in es for v in evaluate(e.outcome)] for k, es in results.items()}
+    lines = ["# batchstill reproduction of Jana (2007)", "",
+             "A.K. Jana, *Synthesis of nonlinear adaptive controller for a batch distillation*, "
+             "ISA Transactions 46 (2007) 49–57, doi:10.1016/j.isatra.2006.05.001. "
+             "Every verdict below is decided by numbers measured on our rigorous plant.", ""]
+    lines += _headline(results, verdicts)
+    lines += ["## Contents", "", "[TOC]", "", "## Glossary", ""]
+    lines += [f"- **{k}**: {v}" for k, v in GLOSSARY] + [""]
+    pv = verdicts.get("paper", [])
+    paper_claims = [v for v in pv if v.claim.kind == "paper"]
+    checks = [v for k in verdicts for v in verdicts[k] if v.claim.kind == "self-check"]
+    n_ok, n = _count(paper_claims)
+    c_ok, c_n = _count(checks)
+    lines += ["## The paper's claims", "",
+              f"{n_ok} of the paper's {n} claims reproduce (our self-checks are counted apart, below).", ""]
+    lines += _table(("claim", "paper", "ours", "verdict"), _verdict_rows(paper_claims))
+    lines += ["## Our self-checks", "",
+              f"Properties of our simulation, not claims of the paper: {c_ok} of {c_n} hold.", ""]
+    lines += _table(("check", "criterion", "measured", "verdict"), _verdict_rows(checks))
+    for key in ("paper", "ase", "paper_drum", "benchmark", "level"):
+        if key not in results:
+            continue
+        sec = secs[key]
+        lines += [f"## {sec.title}", ""]
+        if sec.intro:
+            lines += [sec.intro, ""]
+        if key != "paper":
+            sv = [v for v in verdicts[key] if v.claim.kind != "self-check"]
+            if sv:
+                lines += _table(("claim", "criterion", "ours", "verdict"), _verdict_rows(sv))
+        if key == "benchmark":
+            lines += _benchmark_summary(results[key])
+        for e in results[key]:
+            lines += _scenario_md(e)
+    body = deviations_text().split("\n", 1)[1].strip()
+    body = "\n".join("#" + ln if ln.startswith("## ") else ln for ln in body.splitlines())  # nest under this heading
+    lines += ["## Deviations from the paper", "", body, ""]
+    lines += ["## Software versions", ""] + _table(("package", "version"), list(software_versions().items()))
+    return "\n".join(lines) + "\n"
+
+
+def _benchmark_summary(entries: list[Entry]) -> list[str]:
+    rows = []
+    for e in entries:
+        for name, r in e.outcome.metrics.get("runs", {}).items():
+            rows.append((e.outcome.scenario.id, RUN_NAMES.get(name, name), _num(r["ise"]), _num(r["iae"]),
+                         _num(r["reflux_total_variation"], ".0f"), _num(r["time_at_reflux_bound_min"], ".1f"),
+                         _num(r["distillate_on_spec_mol"], ".0f"), _num(r["drum_holdup_range_pct"], ".2f")))
+    return ["Summary (error metrics from `assessment_start` where a scenario sets one):", ""] + _table(
+        ("scenario", "run", "ISE [min]", "IAE [min]", "reflux TV [mol/min]", "at a bound [min]",
+         "on spec [mol]", "drum range [%]"), rows)
+
+
+# -- HTML ----------------------------------------------------------------------------------------
+
+_STYLE = ("body{font-family:system-ui,sans-serif;max-width:1150px;margin:auto;padding:1em;line-height:1.45}"
+          "table{border-collapse:collapse;margin:0.5em 0;font-size:0.92em}td,th{border:1px solid #bbb;"
+          "padding:3px 8px;vertical-align:top}th{background:#f0f0f0}img{max-width:100%}"
+          "code{background:#f4f4f4;padding:0 3px}.toc{background:#fafafa;border:1px solid #ddd;padding:0.3em 1em}")
+
+
+def markdown_to_html(md: str, base_dir: Path | None = None, *, title: str = "batchstill reproduction") -> str:
+    """A self-contained HTML page of report Markdown ``md``: images under ``base_dir`` are
+    embedded as data URIs, so that the file alone shows every figure."""
+    import markdown
+
+    body = markdown.markdown(md, extensions=["tables", "toc", "fenced_code", "sane_lists"],
+                             extension_configs={"toc": {"toc_depth": "2-3"}}, output_format="html")
+
+    def embed(m):
+        src = html.unescape(m.group(2))
+        if base_dir is None or src.startswith(("data:", "http:", "https:")):
+            return m.group(0)
+        path = (base_dir / src)
+        if not path.is_file():
+            return m.group(0)
+        mime = {".png": "image/png", ".svg": "image/svg+xml"}.get(path.suffix)
+        if mime is None:
+            return m.group(0)
+        data = base64.b64encode(path.read_bytes()).decode("ascii")
+        return f'{m.group(1)}data:{mime};base64,{data}{m.group(3)}'
+
+    body = re.sub(r'(<img[^>]*\bsrc=")([^"]+)(")', embed, body)
+    return ("<!doctype html><html lang='en'><head><meta charset='utf-8'>"
+            f"<meta name='viewport' content='width=device-width, initial-scale=1'><title>{html.escape(title)}</title>"
+            f"<style>{_STYLE}</style></head><body>\n{body}\n</body></html>\n")
+
+
+# -- running ---------------------------------------------------------------------------------------
 
 def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
                   scenario_ids: list[str] | None = None, supplements: bool = True) -> dict:
     """Run the scenarios (all by default) into ``out_dir/<id>/`` and write the report.
 
-    With ``supplements`` the sensitivity variants of :data:`SUPPLEMENTS` run too (into
-    ``out_dir/<id>_<variant>/``) and get a section of their own.
+    With ``supplements`` the report's further sections run too: the paper's drum
+    (``<id>_paper_drum``), the benchmark beyond the paper and the retuned level controller
+    (``<id>_level_retuned``).  ``scenario_ids`` limits the paper's section (and the
+    variants built on those scenarios) to these ids.
     """
     out = Path(out_dir)
-    ids = list(scenario_ids or SCENARIOS)
+    ids = list(scenario_ids or PAPER_SCENARIOS)
     for sid in ids:
         if sid not in SCENARIOS:
             raise ValueError(f"unknown scenario {sid!r}; known scenarios: {', '.join(SCENARIOS)}")
-    todo = [SCENARIOS[sid] for sid in ids]
-    n_main = len(todo)
-    if supplements:
-        todo += [variant(SCENARIOS[b]) for b, variant in SUPPLEMENTS if b in ids]
-    outcomes, timings = [], {}
+    plan: list[tuple[str, object, dict | None]] = []
+    for sec in sections():
+        if sec.key == "paper":
+            chosen = [SCENARIOS[s] for s in ids if s in PAPER_SCENARIOS]
+        elif not supplements:
+            continue
+        elif sec.key == "benchmark":
+            chosen = [s for s in sec.scenarios if scenario_ids is None or s.id in ids]
+        else:
+            chosen = [s for s in sec.scenarios if any(s.id.startswith(b + "_") for b in ids)]
+        plan += [(sec.key, s, sec.extra_runs) for s in chosen]
+    if not plan:
+        raise ValueError("nothing to run: give at least one scenario")
+    results: dict[str, list[Entry]] = {}
     prog = None
     if progress:
-        from rich.progress import Progress
-
         from rich.console import Console
+        from rich.progress import Progress
 
         prog = Progress(console=Console(stderr=True), transient=False)
         prog.start()
-        task = prog.add_task("reproducing", total=len(todo))
+        task = prog.add_task("reproducing", total=len(plan))
     try:
-        for scn in todo:
-            sid = scn.id
+        for key, scn, extra in plan:
             if prog is not None:
-                prog.update(task, description=f"running {sid}")
+                prog.update(task, description=f"running {scn.id}")
             t0 = time.perf_counter()
-            oc = run_scenario(scn, integrator=integrator)
-            timings[sid] = time.perf_counter() - t0
-            oc.write(out / sid)
-            outcomes.append(oc)
+            oc = run_scenario(scn, integrator=integrator, controllers=extra)
+            seconds = time.perf_counter() - t0
+            files = oc.write(out / scn.id)
+            results.setdefault(key, []).append(Entry(oc, seconds, files))
             if prog is not None:
                 prog.advance(task)
     finally:
         if prog is not None:
             prog.stop()
-    main, extra = outcomes[:n_main], outcomes[n_main:]
-    md_path = write_text(out / "report.md", _markdown(main, extra, timings))
-    html_path = write_text(out / "report.html", _html(main, extra, timings))
-    failed = [oc.scenario.id for oc in outcomes if not oc.metrics.get("completed")]
+    md = build_markdown(results)
+    md_path = write_text(out / "report.md", md)
+    html_path = write_text(out / "report.html", markdown_to_html(md, out))
+    entries = [e for es in results.values() for e in es]
+    failed = [e.outcome.scenario.id for e in entries if not e.outcome.metrics.get("completed")]
     return {"markdown": md_path, "html": html_path, "failed": failed,
-            "claims": [c for oc in outcomes for c in claims_for(oc)]}
-
-
-def _figure_names(oc: ScenarioOutcome) -> list[str]:
-    return [f"{oc.scenario.id}.png"]
-
-
-SUPPLEMENT_TEXT = ("The paper's level PI (K_cD = 1e-6, tau_D = 10 000 min) does not move the distillate "
-                   "at all, so the drum drains or fills with every change of reflux or boil-up; the "
-                   "paper nevertheless reports a drum holdup within ±0.5 %. These runs repeat three "
-                   "experiments with our retuned level PI (K_cD = 0.5 mol/min per mol, tau_D = 20 min).")
-
-
-def _scenario_md(oc, timings) -> list[str]:
-    s = oc.scenario
-    lines = [f"### {s.id} — {s.figure}: {s.title}", "",
-             f"Run time {timings[s.id]:.2f} s. Files in `{s.id}/`."
-             + (f" **Ended early:** {oc.message}" if oc.message else ""), ""]
-    for f in _figure_names(oc):
-        lines.append(f"![{s.id}]({s.id}/{f})")
-    lines += ["", "| run | metric | value |", "|---|---|---|"]
-    lines += [f"| {' | '.join(_cell(c) for c in r)} |" for r in metrics_rows(oc)]
-    lines.append("")
-    return lines
-
-
-def _cell(text: str) -> str:
-    """A markdown table cell (pipes escaped)."""
-    return str(text).replace("|", "\\|")
-
-
-def _claims_md(outcomes) -> list[str]:
-    lines = ["| claim | paper | ours | verdict |", "|---|---|---|---|"]
-    for oc in outcomes:
-        for c in claims_for(oc):
-            lines.append(f"| {_cell(c['claim'])} | {_cell(c['paper'])} | {_cell(c['ours'])} | **{c['verdict']}** |")
-    return lines
-
-
-def _markdown(outcomes, extra, timings) -> str:
-    lines = ["# batchstill reproduction of Jana (2007)", "",
-             "A.K. Jana, *Synthesis of nonlinear adaptive controller for a batch distillation*, "
-             "ISA Transactions 46 (2007) 49–57.", "",
-             "Every claim below is decided by numbers measured on our rigorous plant; see the "
-             "deviations section for why some do not reproduce.", ""]
-    lines += ["## Claims of the paper", ""] + _claims_md(outcomes)
-    lines += ["", "## Scenarios", ""]
-    for oc in outcomes:
-        lines += _scenario_md(oc, timings)
-    if extra:
-        lines += ["## Sensitivity: retuned level controller", "", SUPPLEMENT_TEXT, ""] + _claims_md(extra) + [""]
-        for oc in extra:
-            lines += _scenario_md(oc, timings)
-    body = deviations_text().split("\n", 1)[1].strip()
-    body = "\n".join("#" + ln if ln.startswith("## ") else ln for ln in body.splitlines())  # nest under this heading
-    lines += ["## Deviations from the paper", "", body, ""]
-    lines += ["## Software versions", "", "| package | version |", "|---|---|"]
-    lines += [f"| {k} | {v} |" for k, v in software_versions().items()]
-    return "\n".join(lines) + "\n"
-
-
-def _claims_html(outcomes) -> list[str]:
-    e = html.escape
-    parts = ["<table><tr><th>claim</th><th>paper</th><th>ours</th><th>verdict</th></tr>"]
-    for oc in outcomes:
-        for c in claims_for(oc):
-            cls = "ok" if c["verdict"] == "reproduced" else "no"
-            parts.append(f"<tr><td>{e(c['claim'])}</td><td>{e(c['paper'])}</td><td>{e(c['ours'])}</td>"
-                         f"<td class='{cls}'><b>{e(c['verdict'])}</b></td></tr>")
-    parts.append("</table>")
-    return parts
-
-
-def _scenario_html(oc, timings) -> list[str]:
-    e = html.escape
-    s = oc.scenario
-    parts = [f"<h3>{e(s.id)} — {e(s.figure)}: {e(s.title)}</h3><p>Run time {timings[s.id]:.2f} s."
-             + (f" <b>Ended early:</b> {e(oc.message)}" if oc.message else "") + "</p>"]
-    for f in _figure_names(oc):
-        parts.append(f"<img src='{e(s.id)}/{e(f)}' alt='{e(s.id)}'>")
-    parts.append("<table><tr><th>run</th><th>metric</th><th>value</th></tr>")
-    parts += ["<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>" for r in metrics_rows(oc)]
-    parts.append("</table>")
-    return parts
-
-
-def _html(outcomes, extra, timings) -> str:
-    e = html.escape
-    parts = ["<!doctype html><html><head><meta charset='utf-8'><title>batchstill reproduction</title>",
-             "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
-             "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #bbb;padding:3px 8px}"
-             ".ok{color:#070}.no{color:#b00}img{max-width:100%}pre{white-space:pre-wrap;background:#f6f6f6;padding:1em}</style>",
-             "</head><body><h1>batchstill reproduction of Jana (2007)</h1>",
-             "<p>A.K. Jana, <i>Synthesis of nonlinear adaptive controller for a batch distillation</i>, "
-             "ISA Transactions 46 (2007) 49–57.</p><h2>Claims of the paper</h2>"]
-    parts += _claims_html(outcomes)
-    parts.append("<h2>Scenarios</h2>")
-    for oc in outcomes:
-        parts += _scenario_html(oc, timings)
-    if extra:
-        parts.append(f"<h2>Sensitivity: retuned level controller</h2><p>{e(SUPPLEMENT_TEXT)}</p>")
-        parts += _claims_html(extra)
-        for oc in extra:
-            parts += _scenario_html(oc, timings)
-    parts.append(f"<h2>Deviations from the paper</h2><pre>{e(deviations_text())}</pre>")
-    parts.append("<h2>Software versions</h2><table>")
-    parts += [f"<tr><td>{e(k)}</td><td>{e(str(v))}</td></tr>" for k, v in software_versions().items()]
-    parts.append("</table></body></html>")
-    return "\n".join(parts)
+            "claims": [v for e in entries for v in evaluate(e.outcome)]}

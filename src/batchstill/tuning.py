@@ -2,10 +2,17 @@
 controller, so that a comparison of tuned controllers is fair (docs/cgmc.md).
 
 * :func:`tune` tunes ``pi_tuned`` or ``cgmc_ase`` on a set of scenarios: Nelder-Mead on the
-  logarithms of the tuned constants, from the controller's design point, at most
-  ``max_evals`` simulations of the set.  The objective is the sum over the scenarios of the
-  run's ISE divided by the ISE of the paper's PI on the same scenario (a scale-free sum: the
-  scenarios' ISEs differ by orders of magnitude, and a plain sum would tune on one of them).
+  logarithms of the tuned constants, from the controller's design point and from three
+  seeded random points about it (a quarter of the budget each), at most ``max_evals``
+  simulations of the set in all.  The objective counts the paper's two criteria, each
+  relative to the paper's PI on the same scenario (scale-free: the scenarios' ISEs differ by
+  orders of magnitude)::
+
+      J = sum_s ISE_s / ISE_s(paper PI) + TV_WEIGHT * sum_s TV_s / TV_s(paper PI)
+
+  with TV the reflux's total variation (the paper's "smoother reflux").  Without it the
+  ISE-optimal controller of this plant is a relay (a PI with |K_c| ~ 7e6 and tau_i ~ 0.002
+  min), whose results are not converged in the sample time.
 * :func:`tune_pi` is the paper's own procedure (section 4.2): ISE-optimal PI on one scenario.
 """
 
@@ -18,8 +25,12 @@ import numpy as np
 
 from .scenarios.base import Scenario
 
-#: The scenarios ``tune`` uses by default (the noise-free benchmark).
-TUNING_SCENARIOS = ("servo", "heat-step", "efficiency-step")
+#: The scenarios ``tune`` uses by default: the benchmark beyond the paper.
+TUNING_SCENARIOS = ("servo", "heat-step", "efficiency-step", "noisy-servo")
+#: Weight of the reflux total variation in the objective (see the module docstring).
+TV_WEIGHT = 0.2
+#: Nelder-Mead starts (the design point and seeded random points about it).
+STARTS = 4
 
 
 @dataclass(frozen=True)
@@ -37,14 +48,15 @@ def _tunables() -> dict[str, Tunable]:
     from .scenarios.base import ControlSettings
 
     paper = ControlSettings()
-    cg = ("K1", "K2", "K3", "alpha_drum", "alpha_tray")
+    cg = ("K1", "K2", "K3", "alpha_drum", "alpha_tray", "K1_up", "filter_time", "noise_ref", "noise_ref_tray")
     return {
         "pi_tuned": Tunable("pi_tuned", ("pi_tuned_gain", "pi_tuned_integral_time"),
                             (paper.pi_gain, paper.pi_integral_time),
                             "composition PI |K_c| and tau_i, from the paper's values"),
         "cgmc_ase": Tunable("cgmc_ase", tuple(f"cgmc.{k}" for k in cg),
                             tuple(getattr(CASCADE_DESIGN, k) for k in cg),
-                            "cascade GMC K1, K2, K3 and observer gains, from the design point of docs/cgmc.md"),
+                            "cascade GMC gains, observer gains, filter and noise reference, from the design "
+                            "point of docs/cgmc.md"),
     }
 
 
@@ -66,13 +78,21 @@ def with_constants(control, keys, values):
     return replace(control, **top)
 
 
-def run_ise(scenario: Scenario, run: str, control=None) -> float:
-    """ISE of the run ``run`` of ``scenario`` (with ``control`` if given); inf if it fails."""
+def run_metrics(scenario: Scenario, run: str, control=None) -> tuple[float, float]:
+    """(ISE, reflux total variation) of the run ``run`` of ``scenario`` (with ``control`` if
+    given); (inf, inf) if it fails."""
     from .scenarios.runner import run_scenario
 
     scn = replace(scenario, controllers=(run,), control=control or scenario.control)
     r = run_scenario(scn, figures=False).metrics["runs"][run]
-    return r["ise"] if r["completed"] and math.isfinite(r["ise"]) else math.inf
+    if not (r["completed"] and math.isfinite(r["ise"])):
+        return math.inf, math.inf
+    return r["ise"], r["reflux_total_variation"]
+
+
+def run_ise(scenario: Scenario, run: str, control=None) -> float:
+    """ISE of the run ``run`` of ``scenario`` (with ``control`` if given); inf if it fails."""
+    return run_metrics(scenario, run, control)[0]
 
 
 @dataclass
@@ -109,32 +129,52 @@ class TuneResult:
         return "\n".join(lines) + "\n"
 
 
-def tune(controller: str, *, scenarios: tuple[str, ...] = TUNING_SCENARIOS, max_evals: int = 60,
-         progress=None) -> TuneResult:
-    """Tune ``controller`` (``pi_tuned`` or ``cgmc_ase``) on ``scenarios`` (built-in ids).
+def _resolve(item) -> Scenario:
+    """A scenario from a built-in id, a TOML file path, or a Scenario."""
+    from .scenarios import SCENARIOS, get_scenario
 
-    Nelder-Mead on the logarithms of the tuned constants from the controller's design point
-    (initial simplex: each constant x e^0.5), at most ``max_evals`` evaluations of the whole
-    set; the objective is ``sum_s ISE_s / ISE_s(paper PI)``.  ``progress(done, total)`` is
-    told after each evaluation.  Deterministic: the same call gives the same result.
+    if isinstance(item, Scenario):
+        return item
+    if isinstance(item, str) and item in SCENARIOS:
+        return get_scenario(item)
+    if isinstance(item, str) and item.endswith(".toml"):
+        from .configfile import load_scenario
+
+        return load_scenario(item)
+    return get_scenario(item)  # raises with the list of known ids
+
+
+def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
+         progress=None) -> TuneResult:
+    """Tune ``controller`` (``pi_tuned`` or ``cgmc_ase``) on ``scenarios`` (built-in ids,
+    TOML files or :class:`~batchstill.scenarios.Scenario` objects).
+
+    Nelder-Mead on the logarithms of the tuned constants (initial simplex: each constant x
+    e^0.5) from the design point and :data:`STARTS` - 1 seeded points about it, at most
+    ``max_evals`` evaluations of the whole set in all; the objective is the module's ``J``.
+    ``progress(done, total)`` is told after each evaluation.  Deterministic: the same call
+    gives the same result.
     """
     from scipy.optimize import minimize
-
-    from .scenarios import get_scenario
 
     table = _tunables()
     if controller not in table:
         raise ValueError(f"controller = {controller!r} cannot be tuned; choose one of {', '.join(table)}")
     if not (isinstance(max_evals, int) and not isinstance(max_evals, bool) and 3 <= max_evals <= 10_000):
         raise ValueError(f"max_evals = {max_evals!r} is outside the allowed range [3, 10000]")
-    scns = [get_scenario(s) for s in scenarios]
+    scns = [_resolve(s) for s in scenarios]
     if not scns:
         raise ValueError("scenarios: give at least one scenario")
     for s in scns:
         if s.kind != "control":
             raise ValueError(f"scenario {s.id!r} is of kind {s.kind!r}; tuning needs control scenarios")
+    ids = [s.id for s in scns]
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"scenarios: each scenario id may appear once (got {', '.join(ids)})")
     tn = table[controller]
-    ref = {s.id: run_ise(s, "pi") for s in scns}
+    refs = {s.id: run_metrics(s, "pi") for s in scns}
+    ref = {k: v[0] for k, v in refs.items()}
+    ref_tv = {k: max(v[1], 1e-9) for k, v in refs.items()}
     for sid, v in ref.items():
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"scenario {sid!r}: the paper's PI gives ISE {v!r}, which cannot scale the objective")
@@ -142,25 +182,35 @@ def tune(controller: str, *, scenarios: tuple[str, ...] = TUNING_SCENARIOS, max_
 
     def evaluate(z):
         values = tuple(float(v) for v in np.exp(z))
-        parts = {}
+        parts, tvs = {}, {}
         for s in scns:
             try:
                 control = with_constants(s.control, tn.keys, values)
             except ValueError:  # outside the constants' ranges
                 parts = {s.id: math.inf for s in scns}
+                tvs = dict(parts)
                 break
-            parts[s.id] = run_ise(s, tn.run, control)
-        obj = sum(parts[s.id] / ref[s.id] for s in scns)
-        history.append({"constants": dict(zip(tn.keys, values)), "objective": obj, "ise": parts})
+            parts[s.id], tvs[s.id] = run_metrics(s, tn.run, control)
+        obj = sum(parts[s.id] / ref[s.id] + TV_WEIGHT * tvs[s.id] / ref_tv[s.id] for s in scns)
+        history.append({"constants": dict(zip(tn.keys, values)), "objective": obj, "ise": parts, "tv": tvs})
         if progress is not None:
             progress(len(history), max_evals)
         return obj if math.isfinite(obj) else 1e300
 
     z0 = np.log(np.asarray(tn.start, dtype=float))
     n = len(z0)
-    simplex = np.vstack([z0] + [z0 + 0.5 * np.eye(n)[i] for i in range(n)])
-    minimize(evaluate, z0, method="Nelder-Mead",
-             options={"maxfev": max_evals, "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-9})
+    rng = np.random.default_rng(2007)
+    points = [z0] + [z0 + rng.uniform(-1.0, 1.0, n) for _ in range(STARTS - 1)]
+    per = max_evals // STARTS
+    for k, zs in enumerate(points):
+        budget = per if k < STARTS - 1 else max_evals - len(history)
+        if budget < n + 2:
+            break
+        simplex = np.vstack([zs] + [zs + 0.5 * np.eye(n)[i] for i in range(n)])
+        before = len(history)
+        minimize(evaluate, zs, method="Nelder-Mead",
+                 options={"maxfev": budget, "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-9})
+        del history[before + budget:]
     history = history[:max_evals]
     best = min(history, key=lambda h: h["objective"])
     first = history[0]

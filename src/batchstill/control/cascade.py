@@ -4,25 +4,27 @@ The paper's GMC (eq. 20) inverts a drum model in which the reflux acts on x_D wi
 sign on a mass-consistent plant.  This controller keeps the paper's framework (GMC, Lee &
 Sullivan 1988, with lumped unknowns estimated by Farza observers, paper eqs. 1-9) but writes
 the models where the manipulated reflux acts with its true sign.  x_D has relative degree 2 in
-R (R -> top tray -> drum), so the law is a cascade (derivation and tuning: docs/cgmc.md):
+R (R -> top tray -> drum), so the law is a cascade (derivation and tuning: docs/cgmc.md), with
+the top tray's vapour the Murphree blend ``y_NT = theta_drum + E y*(x_NT)`` (``E`` the
+column's nominal efficiency, ``y*`` the equilibrium vapour):
 
-* **outer loop, reflux drum** (``m_D x_D' = V_NT (theta_drum + x_NT - x_D)``, theta_drum =
-  y_NT - x_NT): GMC asks ``x_D' = K1 e + K2 int e`` (e = x_Dsp - x_D) and so sets a target
-  for the top tray::
+* **outer loop, reflux drum** (``m_D x_D' = V_NT (y_NT - x_D)``): GMC asks
+  ``x_D' = K1 e + K2 int e`` (e = x_Dsp - x_D), i.e. the top vapour
+  ``y_NT* = x_D + m_D (K1 e + K2 int e) / V_NT``, and so the top tray's target::
 
-      x_NT* = x_D - theta_drum^ + m_D (K1 e + K2 int e) / V_NT
+      x_NT* = y*^-1((y_NT* - theta_drum^) / E)
 
-* **inner loop, top tray** (``m_NT x_NT' = V_NT theta_tray + R (x_D - x_NT)``): GMC asks
-  ``x_NT' = K3 (x_NT* - x_NT)``, which gives the reflux, with the right sign (the reflux is
-  richer than the tray, x_D > x_NT, so more reflux enriches it)::
+* **inner loop, top tray** (``m_NT x_NT' = R (x_D - x_NT) + V_NT (theta_tray - E y*(x_NT))``):
+  GMC asks ``x_NT' = K3 (x_NT* - x_NT)``, which gives the reflux, with the right sign (the
+  reflux is richer than the tray, x_D > x_NT, so more of it enriches the tray)::
 
-      R = [m_NT K3 (x_NT* - x_NT) - V_NT theta_tray^] / max(x_D - x_NT, min_difference)
+      R = [m_NT K3 (x_NT* - x_NT) - V_NT (theta_tray^ - E y*(x_NT))] / max(x_D - x_NT, min_difference)
 
-theta_drum, theta_tray, and the filtered compositions x_D, x_NT come from the
+theta_drum, theta_tray, and the compositions x_D, x_NT come from the
 :class:`~batchstill.estimation.CascadeObserver`.  The reflux is bounded by
-``[0, min(R_max, V_NT)]``: more reflux than the condensate V_NT would drain the drum, which
-the level loop is meant to hold; the integral stops while the output is held at a bound the
-error pushes it into (conditional integration).
+``[0, min(R_max, V_NT)]``: the controller is designed for a drum that the level loop holds,
+and more reflux than the condensate V_NT would drain it; the integral stops while the output
+is held at a bound the error pushes it into (conditional integration).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ import math
 from dataclasses import dataclass
 
 from ..signals import Estimate, Measurement
+from ..thermo.kernels import bubble_point_1, composition_from_vapour
 from ..thermo.mixture import Mixture
 from ..validation import check_range
 from .base import ConditionalIntegrator, OutputLimits
@@ -38,7 +41,9 @@ from .base import ConditionalIntegrator, OutputLimits
 
 @dataclass(frozen=True)
 class CascadeTuning:
-    """Tuning of ``cgmc_ase``: the cascade GMC and its observers (derived in docs/cgmc.md).
+    """Tuning of ``cgmc_ase``: the cascade GMC and its observers (docs/cgmc.md).  The defaults
+    are ``batchstill tune cgmc_ase`` on the benchmark; :data:`CASCADE_DESIGN` is where it
+    starts.
 
     Parameters
     ----------
@@ -53,23 +58,33 @@ class CascadeTuning:
     alpha_tray : float
         Gain of the top-tray observer [1/min].
     filter_time : float
-        Time constant of the first-order filter on T_D and T_NT [min] (0: no filter).
+        Time constant of the first-order filter on T_D and T_NT under noise [min] (0: none);
+        with ``noise_ref`` it engages with the measured noise.
     tray_holdup : float
         Nominal top-tray holdup m_NT [mol] (not measured).
     min_difference : float
         Floor of x_D - x_NT in the inner law [-]: near the azeotrope the inner gain grows as
         1 / (x_D - x_NT); the floor bounds it.
+    K1_up : float or None
+        Outer proportional tuning while x_D is below its set point [1/min] (None: K1).
+    noise_ref : float or None
+        Temperature noise [K] at which a reading's weight halves; the filter and the drum
+        observer's gain follow the weight (None: no schedule, the filter always on).
+    noise_ref_tray : float or None
+        The same for the top-tray observer's gain (None: not scheduled).
     """
 
-    K1: float = 0.5
-    K2: float = 0.005
-    K3: float = 10.0
-    alpha_drum: float = 1.0
-    alpha_tray: float = 3.0
-    filter_time: float = 0.3
+    K1: float = 0.55031
+    K2: float = 0.0028297
+    K3: float = 8.5649
+    alpha_drum: float = 1.7424
+    alpha_tray: float = 12.230
+    filter_time: float = 0.18105
     tray_holdup: float = 27.0
     min_difference: float = 0.003
-    K1_up: float | None = None
+    K1_up: float | None = 0.51333
+    noise_ref: float | None = 0.0050205
+    noise_ref_tray: float | None = 0.019251
 
     def __post_init__(self) -> None:
         check_range("CascadeTuning.K1", self.K1, 0.0, 1e3, low_open=True, unit="1/min")
@@ -80,18 +95,27 @@ class CascadeTuning:
         check_range("CascadeTuning.filter_time", self.filter_time, 0.0, 100.0, unit="min")
         check_range("CascadeTuning.tray_holdup", self.tray_holdup, 0.0, 1e6, low_open=True, unit="mol")
         check_range("CascadeTuning.min_difference", self.min_difference, 0.0, 1.0, low_open=True)
+        if self.K1_up is not None:
+            check_range("CascadeTuning.K1_up", self.K1_up, 0.0, 1e3, low_open=True, unit="1/min")
+        for name in ("noise_ref", "noise_ref_tray"):
+            if getattr(self, name) is not None:
+                check_range(f"CascadeTuning.{name}", getattr(self, name), 0.0, 10.0, low_open=True, unit="K")
 
-    def observer(self, mixture: Mixture, pressure: float):
-        """The :class:`~batchstill.estimation.CascadeObserver` with these gains."""
+    def observer(self, mixture: Mixture, pressure: float, efficiency: float):
+        """The :class:`~batchstill.estimation.CascadeObserver` with these gains, for a column of
+        nominal Murphree ``efficiency``."""
         from ..estimation.cascade import CascadeObserver
 
-        return CascadeObserver(mixture, pressure, alpha_drum=self.alpha_drum, alpha_tray=self.alpha_tray,
-                               filter_time=self.filter_time, tray_holdup=self.tray_holdup)
+        return CascadeObserver(mixture, pressure, efficiency=efficiency, alpha_drum=self.alpha_drum,
+                               alpha_tray=self.alpha_tray, filter_time=self.filter_time,
+                               tray_holdup=self.tray_holdup, noise_ref=self.noise_ref,
+                               noise_ref_tray=self.noise_ref_tray)
 
 
 #: The design point of docs/cgmc.md (from the column's time scales), where tuning starts.
 CASCADE_DESIGN = CascadeTuning(K1=0.5, K2=0.005, K3=10.0, alpha_drum=1.0, alpha_tray=3.0, filter_time=0.3,
-                               tray_holdup=27.0, min_difference=0.003)
+                               tray_holdup=27.0, min_difference=0.003, K1_up=0.5, noise_ref=0.005,
+                               noise_ref_tray=0.02)
 
 
 class CascadeGMC:
@@ -100,6 +124,12 @@ class CascadeGMC:
 
     Parameters
     ----------
+    mixture : Mixture
+        Thermodynamic data of the equilibrium term.
+    pressure : float
+        Pressure of the equilibrium term [Pa] (the sensor model's).
+    efficiency : float
+        Nominal Murphree efficiency of the top tray [-].
     tuning : CascadeTuning
     limits : OutputLimits
         Reflux bounds [mol/min]; the condensate V_NT is a further upper bound.
@@ -107,7 +137,13 @@ class CascadeGMC:
 
     name = "cgmc"
 
-    def __init__(self, *, tuning: CascadeTuning = CascadeTuning(), limits: OutputLimits = OutputLimits()):
+    def __init__(self, mixture: Mixture, pressure: float, efficiency: float, *,
+                 tuning: CascadeTuning = CascadeTuning(), limits: OutputLimits = OutputLimits()):
+        from ..thermo.sensor import SensorModel
+
+        sm = SensorModel(mixture, pressure)
+        self._packed, self._x_top, self._P = sm._packed, sm.x_top, pressure
+        self.efficiency = efficiency
         self.tuning, self.limits = tuning, limits
         self.integral = ConditionalIntegrator()
         self.output = math.nan
@@ -139,8 +175,12 @@ class CascadeGMC:
         e = setpoint - x_D
         cand = self.integral.candidate(e, dt)
         K1 = tn.K1 if (e <= 0 or tn.K1_up is None) else tn.K1_up
-        self.target = target = x_D - estimate.theta_drum + m.m_D * (K1 * e + tn.K2 * cand) / m.V_NT
-        raw = ((tn.tray_holdup * tn.K3 * (target - x_NT) - m.V_NT * estimate.theta_tray)
+        E = self.efficiency
+        y_target = x_D + m.m_D * (K1 * e + tn.K2 * cand) / m.V_NT
+        self.target = target = composition_from_vapour((y_target - estimate.theta_drum) / E, self._P,
+                                                       self._packed, self._x_top)
+        y_star = bubble_point_1(min(max(x_NT, 0.0), 1.0), self._P, self._packed)[1]
+        raw = ((tn.tray_holdup * tn.K3 * (target - x_NT) - m.V_NT * (estimate.theta_tray - E * y_star))
                / max(x_D - x_NT, tn.min_difference))
         out = min(max(raw, self.limits.low), min(self.limits.high, m.V_NT))
         # more reflux when the distillate is lean: saturation high is "pushed" by e > 0

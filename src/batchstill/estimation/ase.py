@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numba as nb
 import numpy as np
@@ -39,18 +40,31 @@ from ..validation import check_range
 from .farza import FarzaObserver
 
 
+#: Drum predictors of the ASE (see :class:`ASETuning`).
+DRUM_TERMS = ("paper", "holdup_corrected")
+
+
 @dataclass(frozen=True)
 class ASETuning:
-    """Gains of the ASE [1/min] (paper section 4.1.2: 200, 50, 30, 60)."""
+    """Gains of the ASE [1/min] (paper section 4.1.2: 200, 50, 30, 60) and its drum predictor.
+
+    ``drum_term``: ``"paper"`` is eq. 24, ``m_D x_D' = theta1 - (R + D) x_D``, which omits the
+    ``x_D dm_D/dt`` term (on a drum whose holdup moves, theta1 then settles on
+    V_NT y_NT - x_D dm_D/dt); ``"holdup_corrected"`` adds it from the measured holdup,
+    ``m_D x_D' = theta1 - (R + D) x_D - x_D dm_D/dt``, exact on a mass-consistent drum.
+    """
 
     alpha1: float = 200.0
     alpha2: float = 50.0
     alpha3: float = 30.0
     alpha4: float = 60.0
+    drum_term: Literal["paper", "holdup_corrected"] = "paper"
 
     def __post_init__(self) -> None:
         for name in ("alpha1", "alpha2", "alpha3", "alpha4"):
             check_range(f"ASETuning.{name}", getattr(self, name), 0.0, 1e5, low_open=True, unit="1/min")
+        if self.drum_term not in DRUM_TERMS:
+            raise ValueError(f"ASETuning.drum_term = {self.drum_term!r} is not one of {DRUM_TERMS}")
 
 
 @nb.njit(cache=True)
@@ -93,10 +107,11 @@ class AdaptiveStateEstimator:
         self._packed = mixture.packed()
         self.tuning = tuning
         self.Vy0, self.kB0 = float(Vy0), float(kB0)
-        # y = the measured composition, u = the Measurement, d = (V_B, L_1) from still_flows
+        # y = the measured composition, u = the Measurement, d = the drum holdup's rate dm_D/dt
+        # [mol/min] (top; 0 for the paper's eq. 24) or (V_B, L_1) from still_flows (bottom)
         self.top = FarzaObserver(
             1, f=lambda y, m, d: 1.0 / m.m_D,
-            g1=lambda y, m, d: -(m.R + m.D) * m.x_D / m.m_D,
+            g1=lambda y, m, d: -(m.R + m.D + d) * m.x_D / m.m_D,
             alpha=tuning.alpha1, alpha_theta=tuning.alpha2)
         self.bottom = FarzaObserver(
             1, f=lambda y, m, d: -d[0] * m.x_B / m.m_B,
@@ -148,6 +163,8 @@ class AdaptiveStateEstimator:
             return self._estimate()
         self._prev = m1
         self._fresh = True
-        self.z_top = self.top.step(self.z_top, m0.x_D, m0, None, h, end=(m1.x_D, m1, None))
+        # the drum holdup's rate over the interval, from the measured holdups
+        mdot = (m1.m_D - m0.m_D) / h if self.tuning.drum_term == "holdup_corrected" else 0.0
+        self.z_top = self.top.step(self.z_top, m0.x_D, m0, mdot, h, end=(m1.x_D, m1, mdot))
         self.z_bottom = self.bottom.step(self.z_bottom, m0.x_B, m0, d0, h, end=(m1.x_B, m1, d1))
         return self._estimate()

@@ -180,20 +180,22 @@ class FarzaObserver:
             K[n + i, i] = k[1] * (self.alpha_theta[i] / self.alpha[i]) ** 2
         return K
 
-    def gain(self, y, u=None, d=None) -> np.ndarray:
+    def gain(self, y, u=None, d=None, scale: float = 1.0) -> np.ndarray:
         """The observer gain ``Gamma(y)^-1 S^-1 C^T = [2 alpha I; alpha_theta^2 f(y)^-1]``
-        (2n x n), paper eqs. 7-9."""
+        (2n x n), paper eqs. 7-9; ``scale`` multiplies every alpha (a gain schedule)."""
         F = np.atleast_2d(np.asarray(self.f(y, u, d), dtype=float))
         n = self.n
         K = self._S_inv_CT.copy()
+        K[:n] *= scale
+        K[n:] *= scale * scale
         K[n:] = np.linalg.solve(F, K[n:])  # Gamma^-1 = blockdiag(I, f^-1)
         return K
 
-    def linear_system(self, y, u=None, d=None):
+    def linear_system(self, y, u=None, d=None, scale: float = 1.0):
         """``(A, b)`` of the observer ``z^' = A z^ + b`` with ``y, u, d`` held."""
         y = np.atleast_1d(np.asarray(y, dtype=float))
         F, g1, g2 = self._terms(y, u, d)
-        return self._assemble(F, self.gain(y, u, d), g1, g2, y)
+        return self._assemble(F, self.gain(y, u, d, scale), g1, g2, y)
 
     def _assemble(self, F, K, g1, g2, y):
         n = self.n
@@ -206,9 +208,10 @@ class FarzaObserver:
         return (_scalar(self.f(y, u, d)), _scalar(self.g1(y, u, d)),
                 0.0 if self.g2 is None else _scalar(self.g2(y, u, d)))
 
-    def _step_scalar(self, z, y, u, d, h, end):
+    def _step_scalar(self, z, y, u, d, h, end, scale=1.0):
         """:meth:`step` for n = 1 in plain floats (same equations; the closed loop's hot path)."""
-        ax, at = float(self._S_inv_CT[0, 0]), float(self._S_inv_CT[1, 0])  # 2 alpha, alpha_theta^2
+        ax = float(self._S_inv_CT[0, 0]) * scale  # 2 alpha
+        at = float(self._S_inv_CT[1, 0]) * scale * scale  # alpha_theta^2
         y0 = _scalar(y)
         f0, g10, g20 = self._scalar_terms(y, u, d)
         if end is not None:
@@ -232,24 +235,27 @@ class FarzaObserver:
         A, b = self.linear_system(y, u, d)
         return A @ np.asarray(z, dtype=float) + b
 
-    def step(self, z, y, u=None, d=None, h: float = 0.1, end=None) -> np.ndarray:
+    def step(self, z, y, u=None, d=None, h: float = 0.1, end=None, scale: float = 1.0) -> np.ndarray:
         """``z^`` after ``h``: exact, stable for any gain and any ``h``.
 
         With ``end`` None the data ``y, u, d`` are held over the step (zero-order hold).  With
         ``end = (y1, u1, d1)``, the data at the end of the step, the observer's forcing moves
         linearly from its value at the start to its value at the end (first-order hold; ``f``
         and the gain taken at their mean): a high-gain observer then follows a measured signal
-        that changes within the step instead of relaxing towards the held value.
+        that changes within the step instead of relaxing towards the held value.  ``scale``
+        multiplies every alpha over this step (a gain schedule, e.g. on the measurement noise).
         """
         if not h > 0:
             raise ValueError(f"h = {h!r} must be positive")
+        if not (math.isfinite(scale) and scale > 0):
+            raise ValueError(f"scale = {scale!r} must be positive")
         if self.n == 1:
-            out = self._step_scalar(z, y, u, d, h, end)
+            out = self._step_scalar(z, y, u, d, h, end, scale)
             if out is not None:
                 return out
         z = np.asarray(z, dtype=float)
         if end is None:
-            A, b = self.linear_system(y, u, d)
+            A, b = self.linear_system(y, u, d, scale)
             return affine_flow(A, b, z, h)
         # f and the gain frozen at their mean over the step (one gain in A and in b, so that the
         # large terms of K (x^ - y) cancel exactly); y and g1, g2 linear between the two ends
@@ -257,7 +263,7 @@ class FarzaObserver:
         y1 = np.atleast_1d(np.asarray(end[0], dtype=float))
         F0, g10, g20 = self._terms(y0, u, d)
         F1, g11, g21 = self._terms(y1, end[1], end[2])
-        K = 0.5 * (self.gain(y0, u, d) + self.gain(y1, end[1], end[2]))
+        K = 0.5 * (self.gain(y0, u, d, scale) + self.gain(y1, end[1], end[2], scale))
         A, b0 = self._assemble(0.5 * (F0 + F1), K, g10, g20, y0)
         b1 = np.concatenate([g11, g21]) + K @ y1
         return affine_flow(A, b0, z, h, b_end=b1)

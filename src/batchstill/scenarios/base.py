@@ -19,7 +19,7 @@ KINDS = ("startup", "estimator", "control")
 
 
 #: (|K_c| [mol/min], tau_i [min]) of ``pi_tuned``: ``batchstill tune pi_tuned`` (docs/cgmc.md).
-PI_TUNED = (20000.0, 0.8)
+PI_TUNED = (12391.663, 4.2970)
 
 
 def _positive(name: str, v, high: float = 1e9) -> None:
@@ -75,6 +75,7 @@ class ControlSettings:
     pi_tuned_integral_time: float = PI_TUNED[1]
     cgmc: CascadeTuning = field(default_factory=CascadeTuning)
     reflux_ceiling: Literal["bound", "condensate"] = "bound"
+    level_feedforward: bool = False
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.gmc_K1) and self.gmc_K1 >= 0):
@@ -94,6 +95,8 @@ class ControlSettings:
         _positive("ControlSettings.pi_tuned_integral_time", self.pi_tuned_integral_time, 1e6)
         if not isinstance(self.cgmc, CascadeTuning):
             raise ValueError(f"ControlSettings.cgmc = {self.cgmc!r} is not a CascadeTuning")
+        if not isinstance(self.level_feedforward, bool):
+            raise ValueError(f"ControlSettings.level_feedforward = {self.level_feedforward!r} must be true or false")
         if self.reflux_ceiling not in ("bound", "condensate"):
             raise ValueError(f"ControlSettings.reflux_ceiling = {self.reflux_ceiling!r} is not one of "
                              "('bound', 'condensate')")

@@ -4,8 +4,9 @@ holds the drum (docs/cgmc.md).
 The paper's level PI (K_cD = 1e-6) does not hold the drum, and a composition controller
 that asks for more reflux than the condensate drains it whatever the level loop does, so
 the comparison of fig8-fig11 mixes composition control with the drum's buffer and its
-minimum-holdup limiter.  Here every run has a level PI that holds the drum (K_cD = 10
-mol/min per mol, tau_D = 2 min) and a reflux ceiling at the condensate V_NT, so that the
+minimum-holdup limiter.  Here every run has a level loop that holds the drum: the
+distillate follows the drum's material balance, D = V_NT - R, trimmed by a level PI (K_cD = 1
+mol/min per mol, tau_D = 5 min), and the reflux is limited to the condensate V_NT, so that the
 drum stays within the paper's stated +-0.5 % and the limiter stays out of play.  Every
 controller runs on identical conditions: ``gmc_ase`` (the paper's law), ``cgmc_ase`` (the
 cascade), ``pi`` (the paper's gains, physical sign) and ``pi_tuned`` (tuned with the same
@@ -23,7 +24,8 @@ from .base import CONTROLLERS, ControlSettings, Scenario
 from .control_figs import SERVO
 
 #: Level PI that holds the drum and the reflux ceiling at the condensate.
-HELD_DRUM = ControlSettings(level="retuned", level_gain=10.0, level_integral_time=2.0, reflux_ceiling="condensate")
+HELD_DRUM = ControlSettings(level="retuned", level_gain=1.0, level_integral_time=5.0, reflux_ceiling="condensate",
+                            level_feedforward=True)
 #: Set point of the disturbance scenarios [-].
 REGULATION_SETPOINT = ((140.0, 0.83),)
 #: Start of the error metrics of the disturbance scenarios [min].
@@ -31,7 +33,7 @@ REGULATION_ASSESSMENT = 155.0
 
 SERVO_BENCH = Scenario(
     id="servo", figure="Fig. 8 (benchmark)", kind="control", controllers=CONTROLLERS, control=HELD_DRUM,
-    title="servo: x_Dsp 0.87 -> 0.85 (155 min) -> 0.83 (170 min), drum held",
+    title="set point x_Dsp 0.87 -> 0.85 (155 min) -> 0.83 (170 min), drum held",
     schedule=Schedule(setpoint=SERVO))
 
 HEAT_STEP = Scenario(
@@ -49,7 +51,7 @@ EFFICIENCY_STEP = Scenario(
 
 NOISY_SERVO = Scenario(
     id="noisy-servo", figure="Fig. 11 (benchmark)", kind="control", controllers=CONTROLLERS, control=HELD_DRUM,
-    title="servo as 'servo' with Gaussian noise on T_D and T_NT (0.05 K), drum held",
+    title="the servo set points with Gaussian noise on T_D and T_NT (0.05 K), drum held",
     schedule=Schedule(setpoint=SERVO, noise=Noise(T_D=0.05, T_NT=0.05, seed=2007)))
 
 BENCHMARK = (SERVO_BENCH, HEAT_STEP, EFFICIENCY_STEP, NOISY_SERVO)

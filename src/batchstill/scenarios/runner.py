@@ -160,8 +160,9 @@ def builtin_run(name: str, ctx: RunContext):
     if name == "gmc_ase":
         return GMCController(K1=c.gmc_K1, K2=c.gmc_K2, limits=lim), ctx.ase()
     if name == "cgmc_ase":
-        return (CascadeGMC(tuning=c.cgmc, limits=lim),
-                c.cgmc.observer(scn.column.mixture, scn.column.pressure))
+        col = scn.column
+        return (CascadeGMC(col.mixture, col.pressure, col.murphree_efficiency, tuning=c.cgmc, limits=lim),
+                c.cgmc.observer(col.mixture, col.pressure, col.murphree_efficiency))
     if name in ("pi", "pi_tuned"):
         gain, ti = (c.pi_gain, c.pi_integral_time) if name == "pi" else (c.pi_tuned_gain, c.pi_tuned_integral_time)
         # physical: more reflux when the distillate is too lean; paper: the literal K_c < 0
@@ -210,7 +211,8 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
         out = run_production(plant, operation=op, schedule=scn.schedule, t_end=scn.t_end,
                              dt=scn.control_interval, level=level, controller=controller,
                              estimator=estimator, open_loop_reflux=R_s, actuation=scn.actuation,
-                             reflux_ceiling=scn.control.reflux_ceiling == "condensate", progress=tick)
+                             reflux_ceiling=scn.control.reflux_ceiling == "condensate",
+                             level_feedforward=scn.control.level_feedforward, progress=tick)
         ts = out.timeseries()
         series[name] = ts
         run = {"completed": out.message is None, "message": out.message,

@@ -86,12 +86,15 @@ ACTUATIONS = ("ramp", "hold")
 def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_end: float,
                    dt: float, level: PIController, controller: Controller | None = None,
                    estimator: Estimator | None = None, open_loop_reflux: float | None = None,
-                   actuation: str = "ramp", reflux_ceiling: bool = False, progress=None) -> ProductionOutcome:
+                   actuation: str = "ramp", reflux_ceiling: bool = False, level_feedforward: bool = False,
+                   progress=None) -> ProductionOutcome:
     """Run production from the plant's current time (t_p) to ``t_end`` with samples ``dt``.
 
     ``controller`` None means open loop: R held at ``open_loop_reflux``.  The estimator (if
     any) runs in both cases; its output goes to the controller.  ``reflux_ceiling``: every
     reflux demand is also limited to the condensate V_NT at the sample (the drum is held).
+    ``level_feedforward``: the distillate is the drum's material balance, V_NT - R, plus the
+    level PI's correction (D - D_s), so that the drum holds while the reflux moves.
     ``progress(fraction)``, if given, is called every 200 samples.
     """
     if actuation not in ACTUATIONS:
@@ -165,6 +168,8 @@ def run_production(plant: Plant, *, operation: Operation, schedule: Schedule, t_
             in_fallback = fell_back
         if reflux_ceiling and R > meas.V_NT:
             R = meas.V_NT
+        if level_feedforward and math.isfinite(meas.V_NT):
+            D = min(max(D - operation.distillate_flow + meas.V_NT - R, level.limits.low), level.limits.high)
         record(meas, sp, est, (R, D))
         t1 = grid[k + 1]
         ramped = actuation == "ramp" and demand is not None

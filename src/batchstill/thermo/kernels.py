@@ -235,3 +235,35 @@ def composition_from_temperature_ends(T, P, p, x_top, T_lo, T_hi):
         if b - a < 1e-14:
             return x
     return x
+
+
+@nb.njit(**_JIT)
+def composition_from_vapour(y, P, p, x_top):
+    """Liquid composition ``x`` in [0, x_top] whose equilibrium vapour is ``y``: the inverse of
+    ``y*(x)`` on the branch below the azeotrope, where it increases monotonically (``y <= 0``
+    gives 0, ``y >= y*(x_top)`` gives ``x_top``).  Safeguarded Newton (bisection fallback) to
+    ``|dy| < 1e-12``."""
+    if y <= 0.0:
+        return 0.0
+    y_top = bubble_point_1(x_top, P, p)[1]
+    if y >= y_top:
+        return x_top
+    a = 0.0
+    b = x_top
+    x = y / y_top * x_top
+    for _ in range(100):
+        r = bubble_point_1(x, P, p)
+        f = r[1] - y
+        if abs(f) < 1e-12:
+            return x
+        if f < 0.0:
+            a = x
+        else:
+            b = x
+        xn = x - f / r[4] if r[4] > 0.0 else 0.5 * (a + b)
+        if not (a < xn < b):
+            xn = 0.5 * (a + b)
+        x = xn
+        if b - a < 1e-14:
+            return x
+    return x
