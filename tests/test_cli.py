@@ -154,3 +154,26 @@ def test_an_output_path_that_cannot_be_a_directory_is_refused_first(tmp_path, ar
     r = run_cli(*[a.format(f=f) for a in args])
     assert r.returncode == 2 and "is not a directory" in r.stderr and "Traceback" not in r.stderr
     assert r.stdout == "" and f.read_text() == "keep me"
+
+
+def test_tune_reports_constants_and_never_worsens_the_objective(capsys, tmp_path):
+    out = tmp_path / "tuned.toml"
+    assert main(["tune", "pi_tuned", "--scenarios", "heat-step", "--max-evals", "6", "--json",
+                 "--write", str(out)]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["keys"] == ["pi_tuned_gain", "pi_tuned_integral_time"] and res["evaluations"] == 6
+    assert res["objective_best"] <= res["objective_start"]
+    assert res["start"]["pi_tuned_gain"] == pytest.approx(9997.5)  # from the paper's gains
+    text = out.read_text()
+    assert text.startswith("[controller]") and "pi_tuned_gain" in text
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["tune", "pid"], "cannot be tuned"),
+    (["tune", "cgmc_ase", "--scenarios", "fig3"], "kind 'estimator'"),
+    (["tune", "cgmc_ase", "--scenarios", "servo,servo"], "once"),
+    (["tune", "cgmc_ase", "--scenarios", "nowhere"], "unknown scenario"),
+])
+def test_tune_rejects_bad_requests(args, needle, capsys):
+    assert main(args) == 2
+    assert needle in capsys.readouterr().err

@@ -200,12 +200,12 @@ def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
     z0 = np.log(np.asarray(tn.start, dtype=float))
     n = len(z0)
     rng = np.random.default_rng(2007)
+    starts = max(1, min(STARTS, max_evals // (4 * (n + 1))))  # each start needs a few simplex moves
     points = [z0] + [z0 + rng.uniform(-1.0, 1.0, n) for _ in range(STARTS - 1)]
-    per = max_evals // STARTS
+    points = points[:starts]
+    per = max_evals // starts
     for k, zs in enumerate(points):
-        budget = per if k < STARTS - 1 else max_evals - len(history)
-        if budget < n + 2:
-            break
+        budget = per if k < starts - 1 else max_evals - len(history)
         simplex = np.vstack([zs] + [zs + 0.5 * np.eye(n)[i] for i in range(n)])
         before = len(history)
         minimize(evaluate, zs, method="Nelder-Mead",
