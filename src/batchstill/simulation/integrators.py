@@ -71,70 +71,40 @@ class Integrator(Protocol):
         ...
 
 
-def _numba_callbacks():
-    """Python callables for CVODE around the compiled kernels (imported lazily)."""
-    from ..column import kernel
-
-    krhs, kjac, kev = kernel.rhs, kernel.jacobian, kernel.stop_events
-
-    def rhsfn(t, y, yp, ud):
-        krhs(t, y, ud[0], ud[1], yp)
-
-    def jacfn(t, y, yp, JJ, ud):
-        kjac(t, y, ud[0], ud[1], yp, JJ)
-
-    def eventsfn(t, y, g, ud):
-        kev(y, ud[1], g)
-
-    eventsfn.terminal = [True, True]
-    eventsfn.direction = [-1, -1]
-    return rhsfn, jacfn, eventsfn
-
-
 class CvodeIntegrator:
-    """SUNDIALS CVODE (BDF, dense direct solver) with the compiled right-hand side and Jacobian.
+    """SUNDIALS CVODE (BDF, dense direct solver) with the compiled right-hand side, Jacobian
+    and stop events as C callbacks (:mod:`batchstill.simulation.sundials`).
 
-    Re-initialised (``CVodeReInit``) at every segment unless the segment is ``continuous``.
+    Re-initialised at every segment unless the segment is ``continuous``.
     """
 
     name = "cvode"
 
     def __init__(self, column: Column, tolerances: Tolerances = Tolerances(), max_step: float = 0.0):
-        from sksundae.cvode import CVODE
+        from .sundials import Solver
 
         self.params = pack_parameters(column)
-        self.u = np.zeros(N_INPUTS)
-        rhsfn, jacfn, eventsfn = _numba_callbacks()
-        self._solver = CVODE(rhsfn, userdata=(self.u, self.params), method="BDF",
-                             rtol=tolerances.rtol, atol=tolerances.atol, jacfn=jacfn,
-                             eventsfn=eventsfn, num_events=2, max_num_steps=50_000,
+        self.solver = Solver(self.params, 2 * column.n_stages + 2, rtol=tolerances.rtol, atol=tolerances.atol,
                              max_step=max_step)
         self._t_last: float | None = None
         self.restarts = 0
 
     def segment(self, t0, y0, u, t_out, *, continuous=False) -> SegmentResult:
+        from .sundials import flag_message
+
         t_out = np.asarray(t_out, dtype=float)
-        self.u[:] = u
-        if not (continuous and self._t_last == t0):
-            self._solver.init_step(t0, np.asarray(y0, dtype=float))
+        self.solver.set_inputs(np.asarray(u, dtype=float))
+        reinit = not (continuous and self._t_last == t0)
+        if reinit:
             self.restarts += 1
-        ts, ys = [], []
-        stop = None
-        t_end = float(t_out[-1])
-        for t in t_out:
-            r = self._solver.step(float(t), tstop=t_end)
-            if not r.success:
-                self._t_last = None
-                tl = ts[-1] if ts else t0
-                yl = ys[-1] if ys else np.array(y0)
-                raise IntegrationError(f"CVODE failed after t = {tl:.4f} min: {r.message}", tl, yl)
-            ts.append(float(r.t))
-            ys.append(np.array(r.y, dtype=float).ravel())
-            if r.status == 2:  # a stop event
-                stop = int(np.flatnonzero(r.i_events[-1])[0])
-                break
-        self._t_last = None if stop is not None else ts[-1]
-        return SegmentResult(t=np.array(ts), y=ys[0][None, :] if len(ys) == 1 else np.vstack(ys), stop=stop)
+        t, y, stop, flag = self.solver.segment(t0, y0, t_out, reinit)
+        if flag < 0:
+            self._t_last = None
+            tl = float(t[-1]) if len(t) else float(t0)
+            yl = y[-1].copy() if len(t) else np.array(y0, dtype=float)
+            raise IntegrationError(f"CVODE failed after t = {tl:.4f} min: {flag_message(flag)}", tl, yl)
+        self._t_last = None if stop >= 0 else float(t[-1])
+        return SegmentResult(t=t, y=y, stop=None if stop < 0 else stop)
 
 
 class ScipyIntegrator:

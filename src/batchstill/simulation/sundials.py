@@ -1,0 +1,291 @@
+"""SUNDIALS CVODE called from compiled code.
+
+scikit-sundae ships the SUNDIALS libraries; this module loads them and declares the C
+functions it needs to numba, so that CVODE runs with the compiled right-hand side, Jacobian
+and stop events as C callbacks and can be stepped from compiled loops as well as from Python
+(no Python call per right-hand side).  Compiled functions that use these declarations are
+cached like every other kernel: the symbols are resolved by name when the library is loaded.
+
+The solver is the one scikit-sundae's ``CVODE`` class drives (BDF, dense direct linear
+solver, the user's Jacobian, root finding for the stop events), with the same defaults, so
+that the results are identical.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import glob
+import os
+
+import llvmlite.binding as llvm
+import llvmlite.ir as ir
+import numba as nb
+import numpy as np
+from numba import carray, cfunc, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from ..column import kernel
+from ..column.layout import N_INPUTS
+
+_LIBS = ("sundials_core", "sundials_nvecserial", "sundials_sunmatrixdense", "sundials_sunlinsoldense",
+         "sundials_cvode")
+
+
+def _library_paths() -> list[str]:
+    """The SUNDIALS shared libraries: scikit-sundae's own copies, else the system's."""
+    try:
+        import sksundae
+
+        libdir = os.path.join(os.path.dirname(os.path.dirname(sksundae.__file__)), "scikit_sundae.libs")
+    except ImportError:  # pragma: no cover - scikit-sundae is a dependency
+        libdir = ""
+    paths = []
+    for name in _LIBS:
+        found = sorted(glob.glob(os.path.join(libdir, f"lib{name}-*.so*"))) if libdir else []
+        path = found[0] if found else ctypes.util.find_library(name)
+        if not path:
+            raise ImportError(f"the SUNDIALS library lib{name} was not found (it comes with scikit-sundae: "
+                              "pip install scikit-sundae)")
+        paths.append(path)
+    return paths
+
+
+for _path in _library_paths():
+    ctypes.CDLL(_path, mode=ctypes.RTLD_GLOBAL)
+    llvm.load_library_permanently(_path)
+
+vp, f64, i32, i64 = types.voidptr, types.float64, types.int32, types.int64
+dptr = types.CPointer(types.float64)
+EF = types.ExternalFunction
+
+SUNContext_Create = EF("SUNContext_Create", i32(i32, vp))
+SUNContext_ClearErrHandlers = EF("SUNContext_ClearErrHandlers", i32(vp))
+SUNContext_Free = EF("SUNContext_Free", types.void(vp))
+N_VNew_Serial = EF("N_VNew_Serial", vp(i32, vp))
+N_VDestroy = EF("N_VDestroy", types.void(vp))
+N_VGetArrayPointer = EF("N_VGetArrayPointer", dptr(vp))
+SUNDenseMatrix = EF("SUNDenseMatrix", vp(i32, i32, vp))
+SUNDenseMatrix_Data = EF("SUNDenseMatrix_Data", dptr(vp))
+SUNMatDestroy = EF("SUNMatDestroy", types.void(vp))
+SUNLinSol_Dense = EF("SUNLinSol_Dense", vp(vp, vp, vp))
+SUNLinSolFree = EF("SUNLinSolFree", i32(vp))
+CVodeCreate = EF("CVodeCreate", vp(i32, vp))
+CVodeInit = EF("CVodeInit", i32(vp, vp, f64, vp))
+CVodeReInit = EF("CVodeReInit", i32(vp, f64, vp))
+CVodeSStolerances = EF("CVodeSStolerances", i32(vp, f64, f64))
+CVodeSetLinearSolver = EF("CVodeSetLinearSolver", i32(vp, vp, vp))
+CVodeSetJacFn = EF("CVodeSetJacFn", i32(vp, vp))
+CVodeSetUserData = EF("CVodeSetUserData", i32(vp, vp))
+CVodeSetMaxNumSteps = EF("CVodeSetMaxNumSteps", i32(vp, i64))
+CVodeSetMaxStep = EF("CVodeSetMaxStep", i32(vp, f64))
+CVodeSetStopTime = EF("CVodeSetStopTime", i32(vp, f64))
+CVodeRootInit = EF("CVodeRootInit", i32(vp, i32, vp))
+CVodeSetRootDirection = EF("CVodeSetRootDirection", i32(vp, vp))
+CVodeGetRootInfo = EF("CVodeGetRootInfo", i32(vp, vp))
+CVode = EF("CVode", i32(vp, f64, vp, vp, i32))
+CVodeFree = EF("CVodeFree", types.void(vp))
+
+CV_BDF = 2
+CV_NORMAL = 1
+CV_ROOT_RETURN = 2
+
+#: CVODE's failure flags and what they mean.
+CV_FLAGS = {-1: "too much work (the maximum number of steps was reached)",
+            -2: "too much accuracy requested", -3: "repeated error-test failures",
+            -4: "repeated convergence failures", -5: "the linear solver's initialisation failed",
+            -6: "the linear solver's setup failed", -7: "the linear solver failed",
+            -8: "the right-hand side failed", -9: "the right-hand side failed at the first call",
+            -10: "the right-hand side failed repeatedly", -11: "the right-hand side failed unrecoverably",
+            -12: "the stop-event function failed", -27: "the output time is too close to the start"}
+
+
+def flag_message(flag: int) -> str:
+    return CV_FLAGS.get(int(flag), f"CVODE flag {int(flag)}")
+
+
+@intrinsic
+def as_voidptr(typingctx, addr):
+    """An integer address as a ``void*``."""
+    sig = vp(addr)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], cgutils.voidptr_t)
+
+    return sig, codegen
+
+
+@intrinsic
+def voidptr_to_int(typingctx, ptr):
+    """A ``void*`` as an integer address."""
+    sig = i64(ptr)
+
+    def codegen(context, builder, signature, args):
+        return builder.ptrtoint(args[0], ir.IntType(64))
+
+    return sig, codegen
+
+
+# The user data is one float vector: [n, n_params, u (N_INPUTS), p (n_params)].
+NU = N_INPUTS
+UD_U = 2  # offset of the inputs
+
+
+@cfunc(i32(f64, vp, vp, dptr), cache=True)
+def _rhs(t, y, ydot, ud):
+    n = int(ud[0])
+    buf = carray(ud, (UD_U + NU + int(ud[1]),))
+    kernel.rhs(t, carray(N_VGetArrayPointer(y), (n,)), buf[UD_U:UD_U + NU], buf[UD_U + NU:],
+               carray(N_VGetArrayPointer(ydot), (n,)))
+    return 0
+
+
+@cfunc(i32(f64, vp, vp, vp, dptr, vp, vp, vp), cache=True)
+def _jac(t, y, fy, J, ud, tmp1, tmp2, tmp3):
+    n = int(ud[0])
+    buf = carray(ud, (UD_U + NU + int(ud[1]),))
+    # SUNDIALS' dense matrices are column-major: data[j, i] is J[i, j]
+    kernel.jacobian(t, carray(N_VGetArrayPointer(y), (n,)), buf[UD_U:UD_U + NU], buf[UD_U + NU:],
+                    carray(N_VGetArrayPointer(fy), (n,)), carray(SUNDenseMatrix_Data(J), (n, n)).T)
+    return 0
+
+
+@cfunc(i32(f64, vp, dptr, dptr), cache=True)
+def _events(t, y, g, ud):
+    n = int(ud[0])
+    buf = carray(ud, (UD_U + NU + int(ud[1]),))
+    kernel.stop_events(carray(N_VGetArrayPointer(y), (n,)), buf[UD_U + NU:], carray(g, (2,)))
+    return 0
+
+
+RHS_ADDR, JAC_ADDR, EVENTS_ADDR = _rhs.address, _jac.address, _events.address
+
+# handle vector layout (int64): context, cvode memory, state vector, matrix, linear solver
+H_CTX, H_MEM, H_Y, H_A, H_LS, N_HANDLES = range(6)
+
+
+@nb.njit(cache=True)
+def create(n, ud, rtol, atol, max_step, max_num_steps, rhs_addr, jac_addr, events_addr):
+    """A CVODE solver for ``n`` states with user data ``ud``; returns ``(handles, flag)``."""
+    h = np.zeros(N_HANDLES, dtype=np.int64)
+    flag = SUNContext_Create(0, as_voidptr(h.ctypes.data + 8 * H_CTX))
+    ctx = as_voidptr(h[H_CTX])
+    flag |= SUNContext_ClearErrHandlers(ctx)  # report failures by flag, never on stderr
+    mem = CVodeCreate(CV_BDF, ctx)
+    y = N_VNew_Serial(n, ctx)
+    flag |= CVodeInit(mem, as_voidptr(rhs_addr), 0.0, y)
+    flag |= CVodeSStolerances(mem, rtol, atol)
+    A = SUNDenseMatrix(n, n, ctx)
+    LS = SUNLinSol_Dense(y, A, ctx)
+    flag |= CVodeSetLinearSolver(mem, LS, A)
+    flag |= CVodeSetJacFn(mem, as_voidptr(jac_addr))
+    flag |= CVodeSetUserData(mem, as_voidptr(ud.ctypes.data))
+    flag |= CVodeSetMaxNumSteps(mem, max_num_steps)
+    if max_step > 0.0:
+        flag |= CVodeSetMaxStep(mem, max_step)
+    flag |= CVodeRootInit(mem, 2, as_voidptr(events_addr))
+    direction = np.array([-1, -1], dtype=np.int32)
+    flag |= CVodeSetRootDirection(mem, as_voidptr(direction.ctypes.data))
+    h[H_MEM] = voidptr_to_int(mem)
+    h[H_Y] = voidptr_to_int(y)
+    h[H_A] = voidptr_to_int(A)
+    h[H_LS] = voidptr_to_int(LS)
+    return h, flag
+
+
+@nb.njit(cache=True)
+def free(h):
+    """Release everything :func:`create` made."""
+    if h[H_MEM] != 0:
+        CVodeFree(as_voidptr(h.ctypes.data + 8 * H_MEM))
+        SUNLinSolFree(as_voidptr(h[H_LS]))
+        SUNMatDestroy(as_voidptr(h[H_A]))
+        N_VDestroy(as_voidptr(h[H_Y]))
+        SUNContext_Free(as_voidptr(h.ctypes.data + 8 * H_CTX))
+        h[:] = 0
+
+
+@nb.njit(cache=True)
+def segment(h, ud, t0, y0, t_out, reinit, Y, info):
+    """Integrate from ``(t0, y0)`` through the output times ``t_out`` with the inputs in
+    ``ud`` (re-initialised if ``reinit``, else carrying the solver's history on).
+
+    Fills the rows of ``Y`` and returns the number of rows written.  ``info`` receives
+    ``[flag, stop, t_last]``: the CVODE flag of a failure (0 if none), the index of the stop
+    event that ended the segment (-1 if none), and the last time reached.
+    """
+    mem = as_voidptr(h[H_MEM])
+    yv = as_voidptr(h[H_Y])
+    n = y0.shape[0]
+    y = carray(N_VGetArrayPointer(yv), (n,))
+    if reinit:
+        y[:] = y0
+        flag = CVodeReInit(mem, t0, yv)
+        if flag < 0:
+            info[0], info[1], info[2] = flag, -1, t0
+            return 0
+    CVodeSetStopTime(mem, t_out[t_out.shape[0] - 1])
+    tret = np.zeros(1)
+    roots = np.zeros(2, dtype=np.int32)
+    t_last = t0
+    for k in range(t_out.shape[0]):
+        flag = CVode(mem, t_out[k], yv, as_voidptr(tret.ctypes.data), CV_NORMAL)
+        if flag < 0:
+            info[0], info[1], info[2] = flag, -1, t_last
+            return k
+        t_last = tret[0]
+        Y[k, :] = y
+        if flag == CV_ROOT_RETURN:
+            CVodeGetRootInfo(mem, as_voidptr(roots.ctypes.data))
+            stop = 0 if roots[0] != 0 else 1
+            info[0], info[1], info[2] = 0, stop, t_last
+            return k + 1
+    info[0], info[1], info[2] = 0, -1, t_last
+    return t_out.shape[0]
+
+
+class Solver:
+    """A CVODE solver of one column (compiled callbacks), owned by Python.
+
+    ``ud`` holds the inputs and parameters the callbacks read; set the inputs with
+    :meth:`set_inputs` before a segment (compiled loops write ``ud`` directly).
+    """
+
+    def __init__(self, params: np.ndarray, n_states: int, *, rtol: float, atol: float, max_step: float = 0.0,
+                 max_num_steps: int = 50_000):
+        self.n = int(n_states)
+        self.ud = np.zeros(UD_U + NU + len(params))
+        self.ud[0], self.ud[1] = n_states, len(params)
+        self.ud[UD_U + NU:] = params
+        self.h, flag = create(self.n, self.ud, float(rtol), float(atol), float(max_step), int(max_num_steps),
+                              RHS_ADDR, JAC_ADDR, EVENTS_ADDR)
+        if flag != 0:
+            free(self.h)
+            raise RuntimeError(f"CVODE could not be set up (flag {flag})")
+        self.info = np.zeros(3)
+
+    def set_inputs(self, u: np.ndarray) -> None:
+        self.ud[UD_U:UD_U + NU] = u
+
+    def segment(self, t0: float, y0: np.ndarray, t_out: np.ndarray, reinit: bool):
+        """``(times, states, stop, flag)`` of one segment (see :func:`segment`): the rows
+        reached, the stop event's index or -1, and CVODE's failure flag or 0."""
+        Y = np.empty((len(t_out), self.n))
+        k = segment(self.h, self.ud, float(t0), np.ascontiguousarray(y0, dtype=float), t_out, bool(reinit), Y,
+                    self.info)
+        times = t_out[:k].copy()
+        stop = int(self.info[1])
+        if stop >= 0:
+            times[k - 1] = self.info[2]
+        return times, Y[:k], stop, int(self.info[0])
+
+    @property
+    def t_last(self) -> float:
+        """The last time the solver reached."""
+        return float(self.info[2])
+
+    def __del__(self):
+        h = getattr(self, "h", None)
+        if h is not None:
+            free(h)
