@@ -38,6 +38,9 @@ over the sample interval that ends at ``t``.
         Measured temperature of the top tray [K] and its composition from the sensor model [-]:
         the thermometer the cascade controller adds (``cgmc_ase``); the paper's controllers do
         not use it.
+    V_NT : float
+        Condensate flow into the drum [mol/min]: the drum balance R + D + dm_D/dt from the
+        flow meters and the level.
     """
 
     t: float
@@ -85,3 +88,43 @@ class Estimate(NamedTuple):
     x_NT: float | None = None
     theta_drum: float | None = None
     theta_tray: float | None = None
+
+
+# -- the records as float vectors, for compiled code ----------------------------------------------
+
+#: Positions of the :class:`Measurement` fields in its float vector (``np.array(measurement)``).
+(M_T, M_TD, M_TB, M_T1, M_XD, M_XB, M_X1, M_MD, M_MB, M_R, M_D, M_QR, M_P, M_TNT, M_XNT,
+ M_VNT) = range(16)
+N_MEAS = 16
+#: Positions of the :class:`Estimate` fields in its float vector (None as NaN, valid as 0/1).
+E_T, E_VY, E_KB, E_XD, E_XB, E_VALID, E_XNT, E_TD, E_TT = range(9)
+N_EST = 9
+
+
+def measurement_array(m: Measurement):
+    """``m`` as a float vector (positions ``M_*``)."""
+    import numpy as np
+
+    return np.array(m, dtype=float)
+
+
+def estimate_array(e: Estimate | None):
+    """``e`` as a float vector (positions ``E_*``; None fields NaN; no estimate: all NaN)."""
+    import numpy as np
+
+    if e is None:
+        return np.full(N_EST, np.nan)
+    return np.array([np.nan if v is None else float(v) for v in e], dtype=float)
+
+
+def estimate_from_array(a) -> Estimate:
+    """The :class:`Estimate` of a float vector (NaN fields None)."""
+    import math
+
+    def opt(v):
+        v = float(v)
+        return None if math.isnan(v) else v
+
+    return Estimate(float(a[E_T]), opt(a[E_VY]), opt(a[E_KB]), opt(a[E_XD]), opt(a[E_XB]), bool(a[E_VALID] > 0.5),
+                    opt(a[E_XNT]), opt(a[E_TD]), opt(a[E_TT]))
+

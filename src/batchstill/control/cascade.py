@@ -32,9 +32,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..signals import Estimate, Measurement
-from ..thermo.kernels import bubble_point_1, composition_from_vapour
+import numpy as np
+
+from ..signals import Estimate, Measurement, estimate_array, measurement_array
 from ..thermo.mixture import Mixture
+from . import kernels as K
 from ..validation import check_range
 from .base import ConditionalIntegrator, OutputLimits
 
@@ -142,48 +144,30 @@ class CascadeGMC:
         from ..thermo.sensor import SensorModel
 
         sm = SensorModel(mixture, pressure)
-        self._packed, self._x_top, self._P = sm._packed, sm.x_top, pressure
         self.efficiency = efficiency
         self.tuning, self.limits = tuning, limits
-        self.integral = ConditionalIntegrator()
-        self.output = math.nan
-        self.fallbacks = 0
-        self.target = math.nan
+        tn = tuning
+        self.par = np.concatenate([[tn.K1, tn.K2, tn.K3, math.nan if tn.K1_up is None else tn.K1_up,
+                                    tn.tray_holdup, tn.min_difference, limits.low, limits.high, efficiency,
+                                    pressure, sm.x_top], sm._packed])
+        self.state = np.array([0.0, math.nan, 0.0, math.nan])
+
+    output = property(lambda self: float(self.state[K.CG_OUT]))
+    fallbacks = property(lambda self: int(self.state[K.CG_FALLBACKS]))
+    target = property(lambda self: float(self.state[K.CG_TARGET]))
+
+    @property
+    def integral(self) -> ConditionalIntegrator:
+        return ConditionalIntegrator(float(self.state[K.CG_I]))
 
     @staticmethod
     def usable(measurement: Measurement, estimate: Estimate | None) -> bool:
         """A valid cascade estimate and usable drum readings."""
-        m = measurement
-        return (estimate is not None and estimate.valid and estimate.theta_drum is not None
-                and estimate.theta_tray is not None
-                and all(map(math.isfinite, (estimate.x_D, estimate.x_NT, estimate.theta_drum, estimate.theta_tray,
-                                            m.m_D, m.V_NT)))
-                and m.V_NT > 0.0)
+        return bool(K.cascade_usable(measurement_array(measurement), estimate_array(estimate)))
 
     def start(self, measurement: Measurement, estimate: Estimate | None, setpoint: float, bias: float) -> None:
-        self.integral = ConditionalIntegrator()
-        self.output = self.limits.clamp(bias)
-        self.fallbacks = 0
+        K.cascade_start(self.state, self.par, measurement_array(measurement), float(setpoint), float(bias))
 
     def update(self, measurement: Measurement, estimate: Estimate | None, setpoint: float, dt: float) -> float:
-        m = measurement
-        if not (self.usable(m, estimate) and math.isfinite(setpoint)):
-            self.fallbacks += 1
-            return self.output
-        tn = self.tuning
-        x_D, x_NT = estimate.x_D, estimate.x_NT
-        e = setpoint - x_D
-        cand = self.integral.candidate(e, dt)
-        K1 = tn.K1 if (e <= 0 or tn.K1_up is None) else tn.K1_up
-        E = self.efficiency
-        y_target = x_D + m.m_D * (K1 * e + tn.K2 * cand) / m.V_NT
-        self.target = target = composition_from_vapour((y_target - estimate.theta_drum) / E, self._P,
-                                                       self._packed, self._x_top)
-        y_star = bubble_point_1(min(max(x_NT, 0.0), 1.0), self._P, self._packed)[1]
-        raw = ((tn.tray_holdup * tn.K3 * (target - x_NT) - m.V_NT * (estimate.theta_tray - E * y_star))
-               / max(x_D - x_NT, tn.min_difference))
-        out = min(max(raw, self.limits.low), min(self.limits.high, m.V_NT))
-        # more reflux when the distillate is lean: saturation high is "pushed" by e > 0
-        self.integral.accept(cand, raw, out, pushes_up=e > 0)
-        self.output = out
-        return out
+        return float(K.cascade_update(self.state, self.par, measurement_array(measurement),
+                                      estimate_array(estimate), float(setpoint), float(dt)))

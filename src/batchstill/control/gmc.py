@@ -19,7 +19,10 @@ from __future__ import annotations
 
 import math
 
-from ..signals import Estimate, Measurement
+import numpy as np
+
+from ..signals import Estimate, Measurement, estimate_array, measurement_array
+from . import kernels as K
 from .base import ConditionalIntegrator, OutputLimits
 
 
@@ -41,43 +44,30 @@ class GMCController:
     def __init__(self, *, K1: float = 5.0, K2: float = 0.0005, limits: OutputLimits = OutputLimits(),
                  plausible_factor: float = 5.0):
         for label, v in (("K1", K1), ("K2", K2)):
-            if not (math.isfinite(v) and v >= 0.0):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"GMC {label} = {v!r} must be non-negative")
         if not (math.isfinite(plausible_factor) and plausible_factor > 1.0):
             raise ValueError(f"GMC plausible_factor = {plausible_factor!r} must exceed 1")
-        self.K1, self.K2, self.limits = K1, K2, limits
+        self.K1, self.K2, self.limits = float(K1), float(K2), limits
         self.plausible_factor = plausible_factor
-        self.integral = ConditionalIntegrator()
-        self.output = float("nan")
-        self.fallbacks = 0
-        self.Vy_max = math.inf
+        self.par = np.array([self.K1, self.K2, limits.low, limits.high, float(plausible_factor)])
+        self.state = np.array([0.0, math.nan, 0.0, math.inf])
+
+    output = property(lambda self: float(self.state[K.GMC_OUT]))
+    fallbacks = property(lambda self: int(self.state[K.GMC_FALLBACKS]))
+    Vy_max = property(lambda self: float(self.state[K.GMC_VYMAX]))
+
+    @property
+    def integral(self) -> ConditionalIntegrator:
+        return ConditionalIntegrator(float(self.state[K.GMC_I]))
 
     def start(self, measurement: Measurement, estimate: Estimate | None, setpoint: float, bias: float) -> None:
-        self.integral = ConditionalIntegrator()
-        self.output = self.limits.clamp(bias)
-        self.fallbacks = 0
-        ref = (measurement.R + measurement.D) * measurement.x_D
-        if not math.isfinite(ref) or ref <= 0:
-            ref = (bias + (measurement.D if math.isfinite(measurement.D) else 0.0)) * measurement.x_D
-        self.Vy_max = self.plausible_factor * ref if math.isfinite(ref) and ref > 0 else math.inf
+        K.gmc_start(self.state, self.par, measurement_array(measurement), float(setpoint), float(bias))
 
     def usable(self, measurement: Measurement, estimate: Estimate | None) -> bool:
         """Whether the law may be applied: a valid, plausible estimate and a usable x_D."""
-        return (estimate is not None and estimate.valid and estimate.Vy is not None
-                and math.isfinite(estimate.Vy) and abs(estimate.Vy) <= self.Vy_max
-                and math.isfinite(measurement.x_D) and measurement.x_D > 0.0
-                and math.isfinite(measurement.m_D) and math.isfinite(measurement.D))
+        return bool(K.gmc_usable(self.state, measurement_array(measurement), estimate_array(estimate)))
 
     def update(self, measurement: Measurement, estimate: Estimate | None, setpoint: float, dt: float) -> float:
-        m = measurement
-        if not self.usable(m, estimate):
-            self.fallbacks += 1
-            return self.output
-        e = setpoint - m.x_D
-        cand = self.integral.candidate(e, dt)
-        raw = (estimate.Vy - m.m_D * (self.K1 * e + self.K2 * cand)) / m.x_D - m.D
-        out = self.limits.clamp(raw)
-        # a positive error lowers R in this law: saturation at the low bound is "pushed" by e > 0
-        self.integral.accept(cand, raw, out, pushes_up=e < 0)
-        self.output = out
-        return out
+        return float(K.gmc_update(self.state, self.par, measurement_array(measurement), estimate_array(estimate),
+                                  float(setpoint), float(dt)))

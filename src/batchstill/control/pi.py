@@ -5,8 +5,17 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..signals import Estimate, Measurement
+from . import kernels as K
 from .base import ConditionalIntegrator, OutputLimits
+
+
+def _field(name: str):
+    if name not in Measurement._fields:
+        raise ValueError(f"{name!r} is not a Measurement field ({', '.join(Measurement._fields)})")
+    return lambda m: getattr(m, name)
 
 
 class PIController:
@@ -17,6 +26,7 @@ class PIController:
     one (``direction = -1``).  ``K_c`` is the magnitude of the gain.  The start is bumpless:
     the integral is initialised so that the first output equals the bias.  Without a usable
     reading (NaN) the output is held and the integral left alone (counted in ``fallbacks``).
+    The law is the compiled :func:`batchstill.control.kernels.pi_update`.
 
     Parameters
     ----------
@@ -28,53 +38,54 @@ class PIController:
         Output bounds.
     direction : {+1, -1}
         Action direction (see above).
-    measured : callable ``Measurement -> float``
-        Which measured value is controlled.
-    ceiling : callable ``Measurement -> float`` or None
+    measured : str or callable ``Measurement -> float``
+        Which measured value is controlled: a :class:`~batchstill.signals.Measurement` field
+        name (``"x_D"``) or a function.
+    ceiling : str, callable ``Measurement -> float`` or None
         A further upper bound read from the measurement each sample (e.g. the condensate
-        ``m.V_NT``, so that a reflux controller never asks more than the drum receives); the
+        ``"V_NT"``, so that a reflux controller never asks more than the drum receives); the
         anti-windup knows it.
     """
 
     def __init__(self, *, gain: float, integral_time: float, limits: OutputLimits,
-                 direction: int = 1, measured=lambda m: m.x_D, name: str = "pi", ceiling=None):
+                 direction: int = 1, measured="x_D", name: str = "pi", ceiling=None):
+        for label, v in (("gain", gain), ("integral_time", integral_time)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ValueError(f"PI {label} = {v!r} must be a number")
         if not (math.isfinite(gain) and gain >= 0.0):
             raise ValueError(f"PI gain = {gain!r} must be a non-negative number (its magnitude)")
         if not (math.isfinite(integral_time) and integral_time > 0.0):
             raise ValueError(f"PI integral_time = {integral_time!r} min must be positive")
-        if direction not in (1, -1):
+        if direction not in (1, -1) or isinstance(direction, bool):
             raise ValueError(f"PI direction = {direction!r} must be +1 or -1")
-        self.gain, self.integral_time, self.limits = gain, integral_time, limits
-        self.direction, self.measured, self.name, self.ceiling = direction, measured, name, ceiling
-        self.bias = 0.0
-        self.integral = ConditionalIntegrator()
-        self.output = float("nan")
-        self.fallbacks = 0
+        self.gain, self.integral_time, self.limits = float(gain), float(integral_time), limits
+        self.direction, self.name = direction, name
+        self.measured_field = measured if isinstance(measured, str) else None
+        self.measured = _field(measured) if isinstance(measured, str) else measured
+        self.ceiling_field = ceiling if isinstance(ceiling, str) else None
+        self.ceiling = _field(ceiling) if isinstance(ceiling, str) else ceiling
+        self.par = np.array([self.gain, self.integral_time, limits.low, limits.high, float(direction)])
+        self.state = np.array([0.0, 0.0, math.nan, 0.0])
+
+    bias = property(lambda self: float(self.state[K.PI_BIAS]))
+    output = property(lambda self: float(self.state[K.PI_OUT]))
+    fallbacks = property(lambda self: int(self.state[K.PI_FALLBACKS]))
+
+    @property
+    def integral(self) -> ConditionalIntegrator:
+        """The integral of the error (a copy)."""
+        return ConditionalIntegrator(float(self.state[K.PI_I]))
 
     def error(self, measurement: Measurement, setpoint: float) -> float:
         return self.direction * (setpoint - self.measured(measurement))
 
     def start(self, measurement: Measurement, estimate: Estimate | None, setpoint: float, bias: float) -> None:
-        self.bias = bias
-        # bumpless: e0 + I0 / tau_i = 0
-        self.integral = ConditionalIntegrator(-self.error(measurement, setpoint) * self.integral_time)
-        self.output = self.limits.clamp(bias)
+        K.pi_start(self.state, self.par, float(self.measured(measurement)), float(setpoint), float(bias))
 
     def update(self, measurement: Measurement, estimate: Estimate | None, setpoint: float, dt: float) -> float:
-        e = self.error(measurement, setpoint)
-        if not math.isfinite(e):  # no usable reading: hold the output, leave the integral alone
-            self.fallbacks += 1
-            return self.output
-        cand = self.integral.candidate(e, dt)
-        raw = self.bias + self.gain * (e + cand / self.integral_time)
-        out = self.limits.clamp(raw)
-        if self.ceiling is not None:
-            c = self.ceiling(measurement)
-            if math.isfinite(c) and out > c:
-                out = max(c, self.limits.low)
-        self.integral.accept(cand, raw, out, pushes_up=e > 0)
-        self.output = out
-        return out
+        c = math.nan if self.ceiling is None else float(self.ceiling(measurement))
+        return float(K.pi_update(self.state, self.par, float(self.measured(measurement)), c, float(setpoint),
+                                 float(dt)))
 
 
 def level_controller(*, gain: float, integral_time: float, limits: OutputLimits) -> PIController:
@@ -84,4 +95,4 @@ def level_controller(*, gain: float, integral_time: float, limits: OutputLimits)
     is too full; we use the physically correct direction (see docs/deviations.md).
     """
     return PIController(gain=gain, integral_time=integral_time, limits=limits, direction=-1,
-                        measured=lambda m: m.m_D, name="level")
+                        measured="m_D", name="level")

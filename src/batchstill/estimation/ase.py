@@ -33,11 +33,13 @@ from typing import Literal
 import numba as nb
 import numpy as np
 
-from ..signals import Estimate, Measurement
+from ..signals import N_EST, Estimate, Measurement, estimate_from_array, measurement_array
 from ..thermo.kernels import bubble_T_y, liquid_enthalpy_1, vapor_enthalpy_1
 from ..thermo.mixture import Mixture
 from ..validation import check_range
 from .farza import FarzaObserver
+from .kernels import ASE_N_STATE, ASE_PREV, ASE_TH1, ASE_TH2, ASE_XB, ASE_XD, ase_start, ase_update
+from .kernels import still_flows as _still_flows_kernel
 
 
 #: Drum predictors of the ASE (see :class:`ASETuning`).
@@ -67,21 +69,10 @@ class ASETuning:
             raise ValueError(f"ASETuning.drum_term = {self.drum_term!r} is not one of {DRUM_TERMS}")
 
 
-@nb.njit(cache=True)
-def _still_flows(x_B, x_1, T_B, T_1, D, Q_R, P, packed):
-    x_B = min(max(x_B, 0.0), 1.0)
-    y_B = bubble_T_y(x_B, P, packed)[1]
-    h_B = liquid_enthalpy_1(x_B, T_B, packed)
-    h_1 = liquid_enthalpy_1(min(max(x_1, 0.0), 1.0), T_1, packed)
-    H_B = vapor_enthalpy_1(y_B, T_B, packed)
-    V_B = (Q_R - D * (h_1 - h_B)) / (H_B - h_1)
-    return V_B, V_B - D
-
-
 def still_flows(mixture: Mixture, packed: np.ndarray, m: Measurement) -> tuple[float, float]:
     """``(V_B, L_1)`` [mol/min] from the still energy balance at the heat input ``m.Q_R``
     (``mixture`` packed as ``packed``), the vapour in equilibrium with the measured x_B."""
-    return _still_flows(m.x_B, m.x_1, m.T_B, m.T_1, m.D, m.Q_R, m.pressure, packed)
+    return _still_flows_kernel(m.x_B, m.x_1, m.T_B, m.T_1, m.D, m.Q_R, m.pressure, packed)
 
 
 class AdaptiveStateEstimator:
@@ -117,54 +108,38 @@ class AdaptiveStateEstimator:
             1, f=lambda y, m, d: -d[0] * m.x_B / m.m_B,
             g1=lambda y, m, d: (d[1] * (m.x_1 - m.x_B) + d[0] * m.x_B) / m.m_B,
             alpha=tuning.alpha3, alpha_theta=tuning.alpha4)
-        self.z_top = np.zeros(2)
-        self.z_bottom = np.zeros(2)
-        self.t = float("nan")
-        self._prev: Measurement | None = None
-        self._fresh = True  # False while readings are missing (the estimate is only held)
+        # the compiled step (one source with the compiled closed loop): two one-dimensional
+        # Farza observers with these instances' gains [2 alpha, alpha_theta^2]
+        self.par = np.concatenate([[self.top._S_inv_CT[0, 0], self.top._S_inv_CT[1, 0],
+                                    self.bottom._S_inv_CT[0, 0], self.bottom._S_inv_CT[1, 0],
+                                    1.0 if tuning.drum_term == "holdup_corrected" else 0.0], self._packed])
+        self.state = np.full(ASE_N_STATE, np.nan)
+        self._est = np.full(N_EST, np.nan)
+        self._started = False
 
-    def _estimate(self) -> Estimate:
-        (xd, vy), (xb, kb) = self.z_top.tolist(), self.z_bottom.tolist()
-        # finite (not diverged) and computed from the latest readings; a noisy estimate may
-        # stray below zero for a moment and is still the observer's output
-        ok = all(map(math.isfinite, (xd, vy, xb, kb))) and self._fresh
-        return Estimate(self.t, vy, kb, xd, xb, ok)
+    @property
+    def z_top(self) -> np.ndarray:
+        """(x_D^, theta1^ = V_NT·y_NT^)."""
+        return self.state[ASE_XD:ASE_TH1 + 1].copy()
+
+    @property
+    def z_bottom(self) -> np.ndarray:
+        """(x_B^, theta2^ = k_B^)."""
+        return self.state[ASE_XB:ASE_TH2 + 1].copy()
 
     @property
     def estimate(self) -> Estimate:
-        return self._estimate()
+        return estimate_from_array(self._est)
 
     def start(self, measurement: Measurement) -> Estimate:
-        self.t = measurement.t
-        self.z_top = np.array([measurement.x_D, self.Vy0])
-        self.z_bottom = np.array([measurement.x_B, self.kB0])
-        self._prev = measurement
-        return self._estimate()
+        ase_start(self.state, self.par, measurement_array(measurement), self.Vy0, self.kB0, self._est)
+        self._started = True
+        return estimate_from_array(self._est)
 
     def update(self, measurement: Measurement) -> Estimate:
-        if self._prev is None:
+        if not self._started:
             raise RuntimeError("AdaptiveStateEstimator.update called before start")
-        m1 = measurement
-        h = m1.t - self._prev.t
-        if not h > 0:
-            raise ValueError(f"measurement time {m1.t} is not after the previous one {self._prev.t}")
-        self.t = m1.t
-        used = (m1.x_D, m1.x_B, m1.x_1, m1.T_B, m1.T_1, m1.m_D, m1.m_B, m1.R, m1.D, m1.Q_R)
-        if not all(map(math.isfinite, used)) or min(m1.x_B, m1.m_B, m1.m_D) <= 0.0:
-            # a reading is missing, or f(y) is singular: hold the estimate (marked invalid) and
-            # integrate from the last good reading when the readings return
-            self._fresh = False
-            return self._estimate()
-        m0 = self._prev.with_flows(m1.R, m1.D)  # the flows metered over the interval
-        d0 = still_flows(self.mixture, self._packed, m0)
-        d1 = still_flows(self.mixture, self._packed, m1)
-        if not (d0[0] > 0.0 and d1[0] > 0.0 and math.isfinite(d0[1]) and math.isfinite(d1[1])):
-            self._fresh = False  # no boil-up: k_B is not observable; hold
-            return self._estimate()
-        self._prev = m1
-        self._fresh = True
-        # the drum holdup's rate over the interval, from the measured holdups
-        mdot = (m1.m_D - m0.m_D) / h if self.tuning.drum_term == "holdup_corrected" else 0.0
-        self.z_top = self.top.step(self.z_top, m0.x_D, m0, mdot, h, end=(m1.x_D, m1, mdot))
-        self.z_bottom = self.bottom.step(self.z_bottom, m0.x_B, m0, d0, h, end=(m1.x_B, m1, d1))
-        return self._estimate()
+        if ase_update(self.state, self.par, measurement_array(measurement), self._est) < 0:
+            raise ValueError(f"measurement time {measurement.t} is not after the previous one "
+                             f"{self.state[ASE_PREV]}")
+        return estimate_from_array(self._est)

@@ -167,7 +167,7 @@ def builtin_run(name: str, ctx: RunContext):
         gain, ti = (c.pi_gain, c.pi_integral_time) if name == "pi" else (c.pi_tuned_gain, c.pi_tuned_integral_time)
         # physical: more reflux when the distillate is too lean; paper: the literal K_c < 0
         direction = 1 if c.pi_direction == "physical" else -1
-        ceiling = (lambda m: m.V_NT) if c.reflux_ceiling == "condensate" else None
+        ceiling = "V_NT" if c.reflux_ceiling == "condensate" else None
         return PIController(gain=gain, integral_time=ti, limits=lim, direction=direction, ceiling=ceiling,
                             name=name), None
     raise ValueError(f"unknown controller {name!r}; built-in runs are open_loop, "
