@@ -176,19 +176,18 @@ def builtin_run(name: str, ctx: RunContext):
 
 def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bool,
                     extra: dict, progress=None) -> ScenarioOutcome:
-    from ..control import OutputLimits, level_controller
     from ..metrics import estimator_metrics, run_metrics
-    from ..simulation.closed_loop import run_production
+    from ..simulation.simulator import Simulator, run_closed_loop
 
     col, op = scn.column, scn.operation
     t_p = op.production_start
-    base = Plant(col, scn.charge, integrator=integrator, tolerances=tol)
+    sim = Simulator(scn, integrator=integrator, tolerances=tol)
     metrics = {"meta": _meta(scn, integrator, tol), "runs": {}}
     metrics["meta"]["schedule"] = describe(scn.schedule)
     metrics["meta"]["control_interval_min"] = scn.control_interval
     metrics["meta"]["actuation"] = scn.actuation
     try:
-        base.advance(t_p, startup_inputs(col, op), scn.output_interval)
+        base = sim.startup()
     except (BatchStopped, IntegrationError) as err:
         metrics.update(completed=False, message=f"startup: {err}")
         return ScenarioOutcome(scn, {}, metrics, {}, metrics["message"])
@@ -199,24 +198,18 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
     metrics["meta"]["at_t_p"] = {"reflux_bias": R_s, "true_Vy": ctx.true_Vy, "true_kB": ctx.true_kB,
                                  "Vy0": Vy0, "kB0": kB0}
     names = list(scn.controllers) + [n for n in extra if n not in scn.controllers]
-    K_cD, tau_D = scn.control.level_pi
     series, messages = {}, []
     for i, name in enumerate(names):
         controller, estimator = extra[name](ctx) if name in extra else builtin_run(name, ctx)
         tick = None if progress is None else (
             lambda f, i=i, name=name: progress(name, (i + f) / len(names)))
-        level = level_controller(gain=K_cD, integral_time=tau_D,
-                                 limits=OutputLimits(0.0, scn.control.distillate_max))
-        plant = base.clone()
-        out = run_production(plant, operation=op, schedule=scn.schedule, t_end=scn.t_end,
-                             dt=scn.control_interval, level=level, controller=controller,
-                             estimator=estimator, open_loop_reflux=R_s, actuation=scn.actuation,
-                             reflux_ceiling=scn.control.reflux_ceiling == "condensate",
-                             level_feedforward=scn.control.level_feedforward, progress=tick)
+        sim.reset()
+        out = run_closed_loop(sim, controller=controller, estimator=estimator, open_loop_reflux=R_s, progress=tick)
+        plant = out.plant
         ts = out.timeseries()
         series[name] = ts
         run = {"completed": out.message is None, "message": out.message,
-               "controller_fallbacks": out.controller_fallbacks, "events": out.events[:200]}
+               "controller_fallbacks": out.controller_fallbacks, "events": [str(e) for e in out.events[:200]]}
         run.update(run_metrics(ts, drum=col.drum, t_p=t_p, dt=scn.control_interval,
                                reflux_bounds=(0.0, op.reflux_max), m_D_ref=col.drum_holdup,
                                t_assess=scn.assessment_start))

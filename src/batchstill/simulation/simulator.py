@@ -1,0 +1,484 @@
+"""A batch you can step: the production phase of a scenario, one control sample at a time.
+
+In the spirit of do-mpc's simulator::
+
+    sim = Simulator(get_scenario("fig8"))
+    meas = sim.reset()                       # the total-reflux startup to t_p
+    while not sim.done:
+        R = my_controller(meas)              # anything: a PI, an MPC, an RL policy ...
+        meas = sim.step(reflux=R)            # the level loop sets the distillate
+
+:meth:`Simulator.step` applies the demanded flows over one sample (a ramp from the previous
+demand or a hold, as the scenario says; the scenario's disturbances at their own times),
+and returns what the instruments read at its end (:class:`~batchstill.signals.Measurement`).
+The scenario's basic layer stays in the plant: the drum level loop sets the distillate unless
+the caller does, and, where the scenario holds the drum, no reflux above the condensate is
+applied.  :attr:`Simulator.data` is everything so far as one table; :meth:`true_state` is
+the plant's true state, for analysis only.
+
+:func:`run_closed_loop` is the built-in loop over a simulator (estimator, level loop,
+controller with safe fallbacks, events); :mod:`batchstill.simulation.compiled` runs the same
+loop in compiled code for the built-in controllers.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import pandas as pd
+
+from ..column.kernel import internals
+from ..column.layout import I_V, I_X, N_INTERNAL_ROWS, S_D, S_KB, S_R, make_inputs
+from ..signals import Estimate, Measurement
+from .engine import BatchStopped, Plant, startup_inputs
+from .integrators import IntegrationError, Tolerances
+from .sensors import Sensors
+
+#: The per-sample columns of the time series (besides the plant's).
+SAMPLE_COLUMNS = ("x_D_sp", "x_D_meas", "x_B_meas", "x_1_meas", "x_NT_meas", "T_D_meas_K", "T_B_meas_K",
+                  "T_1_meas_K", "T_NT_meas_K", "Vy_hat", "kB_hat", "x_D_hat", "x_B_hat", "estimate_valid",
+                  "R_cmd", "D_cmd")
+ACTUATIONS = ("ramp", "hold")
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happened during production, at time ``t`` [min].
+
+    ``kind``: ``"estimate_invalid"``, ``"estimate_valid"``, ``"fallback"`` (a controller holds a
+    safe output), ``"recovered"`` (it is back on its law), ``"not_finite"`` (a demand that is
+    not a number was held), ``"stopped"`` (a physical stop event ended the batch) or
+    ``"failed"`` (the solver failed).
+    """
+
+    t: float
+    kind: str
+    source: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"t = {self.t:.2f} min: {self.message}"
+
+
+class Steps:
+    """A schedule's steps with O(log n) look-up of the value in force (the last step at or
+    before ``t``, within 1e-9 min)."""
+
+    def __init__(self, steps, default: float):
+        self.times = [float(t) for t, _ in steps]
+        self.values = [float(v) for _, v in steps]
+        self.default = float(default)
+
+    def at(self, t: float) -> float:
+        i = bisect.bisect_right(self.times, t + 1e-9)
+        return self.values[i - 1] if i else self.default
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """What the production phase needs besides the plant (all from a scenario)."""
+
+    t_end: float
+    dt: float
+    level_gain: float
+    level_integral_time: float
+    distillate_max: float
+    reflux_max: float
+    reflux_ceiling: bool = False
+    level_feedforward: bool = False
+    actuation: str = "ramp"
+
+    @classmethod
+    def of(cls, scenario) -> "LoopSettings":
+        c = scenario.control
+        K, tau = c.level_pi
+        return cls(t_end=scenario.t_end, dt=scenario.control_interval, level_gain=K, level_integral_time=tau,
+                   distillate_max=c.distillate_max, reflux_max=scenario.operation.reflux_max,
+                   reflux_ceiling=c.reflux_ceiling == "condensate", level_feedforward=c.level_feedforward,
+                   actuation=scenario.actuation)
+
+
+class Simulator:
+    """The production phase of ``scenario`` as a plant you can step (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A production scenario (``kind`` "estimator" or "control"); its startup runs at
+        :meth:`reset`.
+    integrator : {"cvode", "scipy"}
+        The fast path or the reference path.
+    tolerances : Tolerances
+    """
+
+    def __init__(self, scenario, *, integrator: str = "cvode", tolerances: Tolerances = Tolerances()):
+        from ..control import OutputLimits, level_controller
+
+        self.scenario = scenario
+        self.column, self.charge, self.operation = scenario.column, scenario.charge, scenario.operation
+        self.schedule = scenario.schedule
+        self.settings = LoopSettings.of(scenario)
+        self.integrator, self.tolerances = integrator, tolerances
+        self._level_factory = lambda: level_controller(
+            gain=self.settings.level_gain, integral_time=self.settings.level_integral_time,
+            limits=OutputLimits(0.0, self.settings.distillate_max))
+        self._startup: Plant | None = None
+        self.plant: Plant | None = None
+        self._init_schedule()
+
+    @classmethod
+    def from_plant(cls, plant: Plant, *, operation, schedule, settings: LoopSettings, level) -> "Simulator":
+        """A simulator that continues ``plant`` (already at t_p) with these settings."""
+        sim = cls.__new__(cls)
+        sim.scenario = None
+        sim.column, sim.charge, sim.operation, sim.schedule = plant.column, plant.charge, operation, schedule
+        sim.settings = settings
+        sim.integrator, sim.tolerances = plant._integrator_name, plant._tolerances
+        sim._level_factory = lambda: level
+        sim._startup = None
+        sim._init_schedule()
+        sim._begin(plant, schedule.noise.seed)
+        return sim
+
+    def _init_schedule(self) -> None:
+        s, op, col = self.schedule, self.operation, self.column
+        if self.settings.actuation not in ACTUATIONS:
+            raise ValueError(f"actuation = {self.settings.actuation!r} is not one of {ACTUATIONS}")
+        self._sp = Steps(s.setpoint, math.nan)
+        self._heat = Steps(s.heat_input, op.heat_input)
+        self._eff = Steps(s.efficiency, col.murphree_efficiency)
+        self._press = Steps(s.pressure, col.pressure)
+        self._changes = s.change_times()
+
+    # -- the startup and the start of production ---------------------------------------------------
+    def startup(self) -> Plant:
+        """The plant at t_p after the total-reflux startup (computed once)."""
+        if self._startup is None:
+            plant = Plant(self.column, self.charge, integrator=self.integrator, tolerances=self.tolerances)
+            interval = self.scenario.output_interval if self.scenario is not None else 1.0
+            plant.advance(self.operation.production_start, startup_inputs(self.column, self.operation), interval)
+            self._startup = plant
+        return self._startup
+
+    def reset(self, seed: int | None = None) -> Measurement:
+        """Run (or reuse) the startup and start production at t_p; returns the first reading.
+
+        ``seed`` replaces the scenario's noise seed (the same seed gives the same readings).
+        Raises :class:`~batchstill.simulation.engine.BatchStopped` or
+        :class:`~batchstill.simulation.integrators.IntegrationError` if the startup does not
+        reach t_p.
+        """
+        if seed is not None and not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
+            raise ValueError(f"seed = {seed!r} must be a non-negative integer")
+        self._begin(self.startup().clone(), self.schedule.noise.seed if seed is None else seed)
+        return self.measurement
+
+    def _begin(self, plant: Plant, seed: int) -> None:
+        self.plant = plant
+        noise = replace(self.schedule.noise, seed=seed)
+        self.sensors = Sensors(self.column, noise, self.schedule.faults)
+        self.t_p = plant.t
+        n = int(round((self.settings.t_end - self.t_p) / self.settings.dt))
+        if not math.isclose(self.t_p + n * self.settings.dt, self.settings.t_end, rel_tol=0, abs_tol=1e-9) or n < 1:
+            raise ValueError(f"production from {self.t_p} to {self.settings.t_end} min is not a whole number of "
+                             f"samples of {self.settings.dt} min")
+        self.n_samples = n
+        self.k = 0
+        self.level = self._level_factory()
+        self.events: list[Event] = []
+        self.message: str | None = None
+        self._demand: tuple[float, float] | None = None
+        self._rows: list[tuple] = []
+        self._level_cache: tuple | None = None
+        R, D, V = plant.last_flows()
+        self.measurement = self._read(self.t_p, R, D, V)
+        self._level_sp = self.measurement.m_D
+        self.level.start(self.measurement, None, self._level_sp, self.operation.distillate_flow)
+        self._row = [self.measurement, None, (math.nan, math.nan)]
+
+    # -- state -------------------------------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        """Current time [min]."""
+        return self.measurement.t
+
+    @property
+    def dt(self) -> float:
+        """The scenario's control interval [min]."""
+        return self.settings.dt
+
+    @property
+    def t_end(self) -> float:
+        return self.settings.t_end
+
+    @property
+    def done(self) -> bool:
+        """True at the end of production, or after a stop event or a solver failure."""
+        return self.plant is None or self.message is not None or self.t >= self.settings.t_end - 1e-9
+
+    @property
+    def setpoint(self) -> float:
+        """The distillate set point x_Dsp in force now [-]."""
+        return self._sp.at(self.t)
+
+    def disturbances(self, t: float) -> tuple[float, float, float]:
+        """(heat input [kJ/min], efficiency [-], pressure [Pa]) in force at ``t``."""
+        return self._heat.at(t), self._eff.at(t), self._press.at(t)
+
+    def _read(self, t: float, R: float, D: float, V: float) -> Measurement:
+        q_true = self._heat.at(t)
+        m = self.sensors.read(t, self.plant.y, self._press.at(t),
+                              q_true if self.schedule.heat_input_told else self.operation.heat_input)
+        return m._replace(R=R, D=D, V_NT=V)
+
+    def level_demand(self, dt: float | None = None) -> float:
+        """The distillate [mol/min] the level loop demands for the next interval (computed once
+        per sample; what :meth:`step` applies when it is not given a distillate), before the
+        material-balance feedforward of a held drum."""
+        dt = self.settings.dt if dt is None else dt
+        key = (self.k, dt)
+        if self._level_cache is None or self._level_cache[0] != key:
+            self._level_cache = (key, self.level.update(self.measurement, None, self._level_sp, dt))
+        return self._level_cache[1]
+
+    # -- stepping ------------------------------------------------------------------------------------
+    def step(self, reflux: float, distillate: float | None = None, dt: float | None = None, *,
+             estimate: Estimate | None = None) -> Measurement:
+        """Apply ``reflux`` (and ``distillate``, else the level loop's) [mol/min] for ``dt``
+        [min] (default: the scenario's control interval); returns the reading at its end.
+
+        ``estimate`` is recorded with this sample (the estimate the demand was computed from).
+        A physical stop event ends the batch (:attr:`done`, :attr:`message`); a solver failure
+        ends it and raises :class:`~batchstill.simulation.integrators.IntegrationError`.
+        """
+        if self.plant is None:
+            raise RuntimeError("call reset() before step()")
+        if self.done:
+            raise RuntimeError(f"the batch has ended at t = {self.t:.4f} min"
+                               + (f" ({self.message})" if self.message else ""))
+        dt = self.settings.dt if dt is None else dt
+        if isinstance(dt, bool) or not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt = {dt!r} min must be a positive number")
+        dt = min(float(dt), self.settings.t_end - self.t)
+        for label, v in (("reflux", reflux), ("distillate", distillate)):
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float, np.floating))
+                                  or not math.isfinite(v)):
+                raise ValueError(f"{label} = {v!r} must be a finite number [mol/min]")
+        m = self.measurement
+        R = float(reflux)
+        if self.settings.reflux_ceiling and R > m.V_NT:
+            R = m.V_NT
+        if distillate is None:
+            D = self.level_demand(dt)
+            if self.settings.level_feedforward and math.isfinite(m.V_NT):
+                lim = self.level.limits
+                D = min(max(D - self.operation.distillate_flow + m.V_NT - R, lim.low), lim.high)
+        else:
+            D = float(distillate)
+        self._row[1], self._row[2] = estimate, (R, D)
+        self._rows.append(tuple(self._row))
+        self._advance(R, D, dt)
+        return self.measurement
+
+    def annotate(self, estimate: Estimate | None) -> None:
+        """Record ``estimate`` with the current (last) reading."""
+        self._row[1] = estimate
+
+    def _advance(self, R: float, D: float, dt: float) -> None:
+        t0 = self.t
+        if dt == self.settings.dt and abs(t0 - (self.t_p + self.k * dt)) < 1e-9:
+            t1 = self.t_p + (self.k + 1) * dt  # on the sample grid (no drift from repeated sums)
+        else:
+            t1 = t0 + dt
+        if abs(t1 - self.settings.t_end) < 1e-9:
+            t1 = self.settings.t_end
+        ramped = self.settings.actuation == "ramp" and self._demand is not None
+        start = self._demand if ramped else (R, D)
+        self._demand = (R, D)
+        changes = self._changes
+        jump_at_t0 = any(abs(c - t0) < 1e-9 for c in changes)  # a disturbance on the sample grid
+        plant = self.plant
+        try:
+            t, continuous = t0, ramped and not jump_at_t0
+            for tc in [c for c in changes if t0 < c < t1] + [t1]:
+                heat, eff, press = self.disturbances(t)
+                u = make_inputs(heat_input=heat, pressure=press, efficiency=eff, reflux=start[0],
+                                distillate=start[1], reflux_end=R, distillate_end=D, ramp=(t0, t1), production=True)
+                plant.advance(tc, u, tc - t, continuous=continuous)
+                t, continuous = tc, False  # a disturbance is a jump: restart after it
+        except BatchStopped as err:
+            self.message = str(err)
+            self.events.append(Event(plant.t, "stopped", "plant", str(err)))
+        except IntegrationError as err:
+            plant.stop_time, plant.stop_reason = err.t, str(err)
+            self.message = str(err)
+            self.events.append(Event(err.t, "failed", "solver", str(err)))
+            self.k += 1
+            self.measurement = self._read(plant.t, *plant.last_flows())
+            self._row = [self.measurement, None, (math.nan, math.nan)]
+            raise
+        self.k += 1
+        self.measurement = self._read(plant.t, *plant.last_flows())
+        self._row = [self.measurement, None, (math.nan, math.nan)]
+
+    # -- results ----------------------------------------------------------------------------------------
+    def samples(self) -> pd.DataFrame:
+        """One row per control sample: the set point, the readings, the estimate recorded with
+        it and the demands made from it (the last reading too, without demands)."""
+        rows = []
+        for meas, est, cmd in self._rows + [tuple(self._row)]:
+            rows.append((meas.t, self._sp.at(meas.t), meas.x_D, meas.x_B, meas.x_1, meas.x_NT, meas.T_D, meas.T_B,
+                         meas.T_1, meas.T_NT,
+                         *((_num(est.Vy), _num(est.k_B), _num(est.x_D), _num(est.x_B), float(est.valid))
+                           if est is not None else (np.nan,) * 5), *cmd))
+        return pd.DataFrame(rows, columns=("t_min",) + SAMPLE_COLUMNS)
+
+    @property
+    def data(self) -> pd.DataFrame:
+        """Everything so far as one table: the plant's rows (startup included) with the sample
+        columns joined on time, and named aliases of the drum and still (``x_D``, ``x_B``,
+        ``m_D``, ``m_B``, ``T_D``, ``T_B``)."""
+        ts = join_samples(self.plant.result().timeseries, self.samples())
+        d = self.column.drum
+        for alias, col in (("x_D", f"x_{d}"), ("x_B", "x_0"), ("m_D", f"m_{d}"), ("m_B", "m_0"),
+                           ("T_D", f"T_{d}"), ("T_B", "T_0")):
+            ts[alias] = ts[col]
+        return ts
+
+    def true_state(self) -> dict:
+        """The plant's true state now (for analysis: a controller must use the readings).
+
+        Keys: ``t`` [min], ``holdups`` and ``compositions`` per stage (0 still .. drum), ``x_D``,
+        ``x_B``, ``m_D``, ``m_B``, ``R``, ``D``, ``V_NT`` [mol/min], ``Vy`` (V_NT·y_NT), ``k_B``,
+        ``receiver_mol``, ``receiver_x``, ``state`` (the raw state vector).
+        """
+        plant = self.plant
+        col = self.column
+        ns = col.n_stages
+        u = plant._u[-1][-1] if plant._u else startup_inputs(col, self.operation)
+        out = np.empty((N_INTERNAL_ROWS, ns))
+        scal = np.empty(4)
+        internals(plant.t, plant.y, u, plant._params, out, scal)
+        y = plant.y
+        rec = y[2 * ns]
+        return {"t": plant.t, "holdups": y[:ns].copy(), "compositions": out[I_X].copy(),
+                "x_D": float(out[I_X, col.drum]), "x_B": float(out[I_X, 0]), "m_D": float(y[col.drum]),
+                "m_B": float(y[0]), "R": float(scal[S_R]), "D": float(scal[S_D]),
+                "V_NT": float(out[I_V, col.n_trays]),
+                "Vy": float(out[I_V, col.n_trays] * out[3, col.n_trays]), "k_B": float(scal[S_KB]),
+                "receiver_mol": float(rec), "receiver_x": float(y[2 * ns + 1] / rec) if rec > 0 else 0.0,
+                "state": y.copy()}
+
+
+def _num(v) -> float:
+    return np.nan if v is None else float(v)
+
+
+def join_samples(ts: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
+    """Plant rows with the sample columns joined on time (NaN where there is no sample)."""
+    if len(samples) == 0:
+        for c in SAMPLE_COLUMNS:
+            ts[c] = np.nan
+        return ts
+    s = samples.set_index("t_min")
+    key = ts["t_min"].round(9)
+    s.index = s.index.round(9)
+    s = s[~s.index.duplicated(keep="last")]
+    for c in SAMPLE_COLUMNS:
+        ts[c] = key.map(s[c]).to_numpy(dtype=float)
+    return ts
+
+
+# -- the built-in loop -----------------------------------------------------------------------------------
+
+@dataclass
+class ProductionOutcome:
+    """A production run: the plant (with every recorded row), the per-sample records and how
+    it ended."""
+
+    plant: Plant
+    samples: pd.DataFrame
+    message: str | None = None
+    controller_fallbacks: int = 0
+    events: list = field(default_factory=list)
+    meta: dict = field(default_factory=dict)
+
+    def timeseries(self) -> pd.DataFrame:
+        """Plant rows with the sample columns joined on time (NaN before production)."""
+        return join_samples(self.plant.result().timeseries, self.samples)
+
+
+def _guard(value, fallback: float, who: str, t: float, events: list) -> float:
+    """A flow demand that is a finite number, else ``fallback`` (noted in ``events``)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = math.nan
+    if math.isfinite(v):
+        return v
+    events.append(Event(t, "not_finite", who, f"{who} output {value!r} is not a finite number; held "
+                                               f"{fallback:.2f} mol/min"))
+    return fallback
+
+
+def run_closed_loop(sim: Simulator, *, controller=None, estimator=None, open_loop_reflux: float | None = None,
+                    progress=None) -> ProductionOutcome:
+    """The built-in loop over ``sim`` (started with :meth:`Simulator.reset`) to its end.
+
+    At every sample: the estimator advances to the reading, the level loop sets the
+    distillate, the controller the reflux (``controller`` None: open loop at
+    ``open_loop_reflux``); a demand that is not a number is held, a controller that falls
+    back is reported (events).  ``progress(fraction)`` is called every 200 samples.
+    """
+    events = sim.events
+    meas = sim.measurement
+    est = estimator.start(meas) if estimator is not None else None
+    sp = sim.setpoint
+    if controller is not None:
+        controller.start(meas, est, sp, open_loop_reflux if open_loop_reflux is not None else 0.0)
+    est_valid, in_fallback = True, False
+    name = getattr(controller, "name", "controller")
+    n = sim.n_samples
+    try:
+        while not sim.done:
+            k = sim.k
+            if progress is not None and k % 200 == 0:
+                progress(k / n)
+            t0 = meas.t
+            if k > 0 and estimator is not None:
+                est = estimator.update(meas)
+            if est is not None and est.valid != est_valid:
+                est_valid = est.valid
+                events.append(Event(t0, "estimate_valid" if est_valid else "estimate_invalid", "estimator",
+                                    "estimate valid again" if est_valid else
+                                    "estimate invalid (missing reading or diverged)"))
+            sp = sim.setpoint
+            D = _guard(sim.level_demand(), sim._demand[1] if sim._demand else sim.operation.distillate_flow,
+                       "level controller", t0, events)
+            if sim._level_cache is not None:
+                sim._level_cache = (sim._level_cache[0], D)
+            if controller is None:
+                R = open_loop_reflux
+            else:
+                before = getattr(controller, "fallbacks", 0)
+                R = _guard(controller.update(meas.with_flows(meas.R, D), est, sp, sim.dt),
+                           sim._demand[0] if sim._demand else open_loop_reflux, "reflux controller", t0, events)
+                fell_back = getattr(controller, "fallbacks", 0) > before
+                if fell_back and not in_fallback:
+                    events.append(Event(t0, "fallback", name, f"{name} fell back to a safe reflux of {R:.2f} mol/min "
+                                                              "(estimate or reading not usable)"))
+                elif in_fallback and not fell_back:
+                    events.append(Event(t0, "recovered", name, f"{name} back on its law"))
+                in_fallback = fell_back
+            meas = sim.step(R, estimate=est)
+        if estimator is not None and sim.message is None:
+            est = estimator.update(meas)
+        sim.annotate(est if sim.message is None else None)
+    except IntegrationError:
+        pass
+    fallbacks = getattr(controller, "fallbacks", 0) if controller is not None else 0
+    fallbacks += sum(e.kind == "not_finite" for e in events)
+    return ProductionOutcome(sim.plant, sim.samples(), sim.message, fallbacks, list(events))
