@@ -123,7 +123,7 @@ BAD_FILES = [
     (_sub(r"^level = .*$", 'level = "tight"'), "controller.level"),
     (_sub(r"^gmc_K1 = .*$", "gmc_K1 = nan"), "controller.gmc_K1"),
     (_sub(r"^a12 = .*$", 'a12 = "x"'), "mixture.wilson.a12"),
-    (_sub(r"^antoine_b = 3795.17 .*$", "antoine_b = 99999.0"), "mixture: the bubble point"),
+    (_sub(r"^antoine_b = 3795.17 .*$", "antoine_b = 99999.0"), "mixture.light.antoine_b"),
     (_sub(r"^t_crit = 513.9 .*$", "t_crit = 300.0"), "t_crit"),
     (lambda t: t + '\n[[measurement.faults]]\nsensor = "T_X"\n', "measurement.faults[0].sensor"),
     (lambda t: t + '\n[[measurement.faults]]\nkind = "stuck"\nstart = 170.0\nend = 160.0\n', "measurement.faults[0]"),

@@ -1,17 +1,26 @@
 """The ``batchstill`` command line: a thin layer over the library.
 
-Every bad input ends with one line ``error: ...`` on stderr and exit status 2 (no traceback).
+Exit status (README, docs/robustness.md): 0 done (a batch that ends at a physical event is a
+result, with a ``warning:``); 1 a failure during a run (``error:`` naming the time and the cause;
+everything up to then kept); 2 bad input, found before anything is computed (``error:`` naming
+the key or option and what is allowed); 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
+Never a traceback (``BATCHSTILL_DEBUG=1`` shows one for an internal error).
 """
 
 from __future__ import annotations
 
 import json
+import os
+import signal
 import sys
+from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
 from typing import Optional
 
 import typer
+
+from . import __version__
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Simulate, estimate and control batch distillation columns "
@@ -19,16 +28,64 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
 
 
 class UserError(Exception):
-    """A bad input, reported as one line."""
+    """A bad input, reported as one line (exit 2)."""
+
+
+class RunFailed(Exception):
+    """A failure during a run, reported as one line (exit 1)."""
+
+
+_STATE = {"running": False, "signal": None, "quiet": False}
+
+
+@contextmanager
+def running():
+    """Inputs are validated: an exception from here on is a failure of the run (exit 1), not
+    bad input (exit 2)."""
+    _STATE["running"] = True
+    try:
+        yield
+    finally:
+        _STATE["running"] = False
+
+
+def _version(value: bool):
+    if value:
+        typer.echo(f"batchstill {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="print the version and exit"),
+          quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bars and no notes on stderr "
+                                                                 "(warnings and errors are still printed)")):
+    """Simulate, estimate and control batch distillation columns (reproduction of Jana 2007)."""
+    _STATE["quiet"] = quiet
 
 
 def _check_out_dir(path: Path, option: str = "--out") -> None:
-    """Refuse an output directory that cannot be one, before anything is computed."""
-    p = Path(path)
-    for q in [p, *p.parents]:
+    """Refuse an output folder that cannot be one, before anything is computed."""
+    from .io import check_output_folder
+
+    try:
+        check_output_folder(path, option)
+    except ValueError as err:
+        raise UserError(str(err)) from None
+
+
+def _check_file_target(path: Path, option: str, suffixes: tuple[str, ...]) -> None:
+    """Refuse a file path that cannot be written (a folder, an unknown suffix), before computing."""
+    if str(path) in ("", "."):
+        raise UserError(f"{option} is empty: name the file")
+    if path.is_dir():
+        raise UserError(f"{option} {path} is a folder; name a file")
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise UserError(f"{option} {path}: the file name must end in one of {', '.join(suffixes)}")
+    for q in path.parents:
         if q.exists():
             if not q.is_dir():
-                raise UserError(f"{option} {p}: {q} exists and is not a directory")
+                raise UserError(f"{option} {path}: {q} exists and is not a directory")
             break
 
 
@@ -75,6 +132,8 @@ def run(scenario: Optional[str] = typer.Argument(None, help="scenario id (see `b
     from .scenarios.runner import run_scenario
     from .simulation.integrators import STOP_REASONS, Tolerances
 
+    from .io import FolderBusy, folder_lock
+
     if (scenario is None) == (config is None):
         raise UserError("give either a scenario id or --config FILE.toml (not both)")
     tol = Tolerances(rtol, atol)
@@ -84,20 +143,32 @@ def run(scenario: Optional[str] = typer.Argument(None, help="scenario id (see `b
     from rich.progress import Progress
 
     console = Console(stderr=True)
-    with Progress(console=console, transient=True, disable=not console.is_terminal) as prog:
-        task = prog.add_task(f"running {scn.id}", total=1.0)
-        outcome = run_scenario(scn, integrator=integrator.value, tolerances=tol,
-                               progress=lambda name, f: prog.update(task, completed=f,
-                                                                    description=f"{scn.id}: {name}"))
-    paths = outcome.write(out)
+    try:
+        lock = folder_lock(out)
+        lock.__enter__()
+    except FolderBusy as err:
+        raise UserError(str(err)) from None
+    try:
+        with running():
+            with Progress(console=console, transient=True,
+                          disable=_STATE["quiet"] or not console.is_terminal) as prog:
+                task = prog.add_task(f"running {scn.id}", total=1.0)
+                outcome = run_scenario(scn, integrator=integrator.value, tolerances=tol,
+                                       progress=lambda name, f: prog.update(task, completed=f,
+                                                                            description=f"{scn.id}: {name}"))
+            paths = outcome.write(out, lock=False)
+    finally:
+        lock.__exit__(None, None, None)
     for p in paths:
         typer.echo(str(p))
-    for name, r in outcome.metrics.get("runs", {}).items():
-        for ev in r.get("events", [])[:5]:
-            typer.echo(f"note: {name}: {ev}", err=True)
+    if not _STATE["quiet"]:
+        for name, r in outcome.metrics.get("runs", {}).items():
+            for ev in r.get("events", [])[:5]:
+                typer.echo(f"note: {name}: {ev}", err=True)
     if outcome.message:
-        typer.echo(f"warning: {outcome.message} (everything up to then is written)", err=True)
         physical = all(any(reason in part for reason in STOP_REASONS) for part in outcome.message.split("; "))
+        kind = "warning" if physical else "error"
+        typer.echo(f"{kind}: {outcome.message} (everything up to then is written)", err=True)
         if not physical:
             raise typer.Exit(1)
 
@@ -130,18 +201,25 @@ def vle(x: str = typer.Option("0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1", "--x",
         pressure: float = typer.Option(101325.0, "--pressure", help="pressure [Pa], 1e3..1e7"),
         fmt: Fmt = typer.Option(Fmt.table, "--format", help="json, csv or table"),
         wilson: WilsonSet = typer.Option(WilsonSet.fitted, "--wilson", help="Wilson parameter set"),
-        plot: Optional[Path] = typer.Option(None, "--plot", help="also draw the T-x-y diagram into this PNG")):
+        plot: Optional[Path] = typer.Option(None, "--plot", help="also draw the T-x-y diagram into this file (.png, .svg or .pdf)")):
     """Bubble temperature [K] and vapour composition for each liquid composition."""
     from .thermo.mixture import ethanol_water
-    from .thermo.vle import bubble_point
+    from .thermo.vle import bubble_point, check_mixture
+
+    from .io import FIGURE_FORMATS
 
     xs = _parse_x(x)
     if plot is not None:
-        _check_out_dir(plot.parent, "--plot")
+        _check_file_target(plot, "--plot", tuple("." + f for f in FIGURE_FORMATS))
     if not 1e3 <= pressure <= 1e7:
         raise UserError(f"--pressure {pressure} Pa is outside the allowed range [1000, 1e7] Pa")
     mix = ethanol_water(wilson.value)
-    bp = bubble_point(mix, xs, pressure)
+    try:
+        check_mixture(mix, pressure)
+    except ValueError as err:
+        raise UserError(f"--pressure {pressure:g} Pa: {err}") from None
+    with running():
+        bp = bubble_point(mix, xs, pressure)
     rows = [{"x": xi, "T_K": float(t), "y": float(yi)} for xi, t, yi in zip(xs, bp.T, bp.y)]
     if fmt is Fmt.json:
         typer.echo(json.dumps(rows))
@@ -159,8 +237,10 @@ def vle(x: str = typer.Option("0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1", "--x",
         from .thermo.fit import perry_ethanol_water
 
         data = perry_ethanol_water() if abs(pressure - 101325.0) < 1.0 else None
-        save_figure(plot, txy_figure(mix, pressure, data, label=f"(Wilson {wilson.value})"))
-        typer.echo(f"wrote {plot}", err=True)
+        with running():
+            save_figure(plot, txy_figure(mix, pressure, data, label=f"(Wilson {wilson.value})"))
+        if not _STATE["quiet"]:
+            typer.echo(f"wrote {plot}", err=True)
 
 
 @app.command("fit-wilson")
@@ -219,7 +299,7 @@ def tune_pi_cmd(scenario: str = typer.Argument(..., help="a control scenario: fi
     from .tuning import tune_pi
 
     scn = get_scenario(scenario)
-    with Progress(transient=True) as prog:
+    with running(), Progress(transient=True, disable=_STATE["quiet"]) as prog:
         task = prog.add_task(f"tuning PI on {scenario}", total=max_evals)
         res = tune_pi(scn, max_evals=max_evals, progress=lambda n, total: prog.update(task, completed=n))
     if as_json:
@@ -246,14 +326,15 @@ def tune_cmd(controller: str = typer.Argument(..., help="pi_tuned or cgmc_ase"),
     from .tuning import tune
 
     names = [v.strip() for v in scenarios.split(",") if v.strip()]
-    with Progress(transient=True, disable=as_json) as prog:
+    if write is not None:
+        _check_file_target(write, "--write", (".toml",))
+    with running(), Progress(transient=True, disable=as_json or _STATE["quiet"]) as prog:
         task = prog.add_task(f"tuning {controller}", total=max_evals)
         res = tune(controller, scenarios=tuple(names), max_evals=max_evals,
                    progress=lambda n, total: prog.update(task, completed=n))
     if write is not None:
         from .io import write_text
 
-        _check_out_dir(write.parent, "--write")
         write_text(write, res.toml())
     if as_json:
         typer.echo(json.dumps(res.as_dict(), indent=2))
@@ -270,40 +351,118 @@ def tune_cmd(controller: str = typer.Argument(..., help="pi_tuned or cgmc_ase"),
 def reproduce(out: Path = typer.Option(Path("reproduction"), "--out", help="output directory"),
               integrator: IntegratorName = typer.Option(IntegratorName.cvode, help="cvode (fast) or scipy (reference)")):
     """Run every scenario into OUT/<id>/ and write OUT/report.md and OUT/report.html."""
+    from .io import FolderBusy, folder_lock
     from .report import reproduce_all
 
     _check_out_dir(out)
-    report = reproduce_all(out, integrator=integrator.value, progress=True)
+    try:
+        lock = folder_lock(out)
+        lock.__enter__()
+    except FolderBusy as err:
+        raise UserError(str(err)) from None
+    try:
+        with running():
+            report = reproduce_all(out, integrator=integrator.value, progress=not _STATE["quiet"], lock=False)
+    finally:
+        lock.__exit__(None, None, None)
     typer.echo(f"wrote {report['markdown']} and {report['html']}")
     if report["failed"]:
-        typer.echo(f"warning: {len(report['failed'])} scenario(s) ended early: {', '.join(report['failed'])}", err=True)
+        typer.echo(f"error: {len(report['failed'])} scenario(s) ended early: {', '.join(report['failed'])} "
+                   "(see the report)", err=True)
         raise typer.Exit(1)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point: run the app, turning bad input into a one-line error and exit status 2."""
+def _interrupted_code() -> int | None:
+    sig = _STATE["signal"]
+    return None if sig is None else 128 + sig
+
+
+def _on_signal(signum, frame):
+    if _STATE["signal"] is None:
+        _STATE["signal"] = signum
+        raise KeyboardInterrupt
+    # a second signal while unwinding: the first one is being handled
+
+
+def _say(lines) -> None:
+    for line in lines:
+        try:
+            sys.stderr.write(line + "\n")
+        except (OSError, ValueError):
+            pass
     try:
-        app(args=argv, standalone_mode=False)
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        pass
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: run the app and turn every outcome into an exit status (module docstring)."""
+    _STATE.update(running=False, signal=None, quiet=False)
+    handlers = {}
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            handlers[sig] = signal.signal(sig, _on_signal)
+    except ValueError:  # not the main thread (called from a library): leave signals alone
+        pass
+    try:
+        code = _main(argv)
+        try:
+            sys.stdout.flush()
+        except BrokenPipeError:
+            code = _broken_pipe()
+        return code
+    finally:
+        for sig, h in handlers.items():
+            signal.signal(sig, h)
+
+
+def _broken_pipe() -> int:
+    # stdout was closed by the reader (e.g. `| head`): say so once, and keep Python's exit-time
+    # flush from failing again
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+    _say(["error: standard output was closed before everything was printed"])
+    return 1
+
+
+def _main(argv) -> int:
+    from .configfile import ConfigError
+
+    try:
+        rv = app(args=argv, standalone_mode=False)
+        return rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
     except typer.Exit as e:
         return e.exit_code
-    except (UserError, ValueError, OSError) as e:
-        for line in str(e).splitlines() or [type(e).__name__]:
-            typer.echo(f"error: {line}", err=True)
-        return 2
-    except KeyboardInterrupt:
-        typer.echo("error: interrupted", err=True)
-        return 130
-    except Exception as e:
-        # click's usage errors (unknown command, bad option value) carry format_message/exit_code
-        if hasattr(e, "format_message") and getattr(e, "exit_code", None) == 2:
-            msg = " ".join(e.format_message().split())
-            typer.echo(f"error: {msg}", err=True)
+    except BaseException as e:  # noqa: BLE001 - every outcome becomes an exit status
+        code = _interrupted_code()
+        if code is not None or isinstance(e, KeyboardInterrupt) or type(e).__name__ == "Abort":
+            _say(["error: interrupted" if code in (None, 130) else "error: terminated"])
+            return code or 130
+        if isinstance(e, BrokenPipeError):
+            return _broken_pipe()
+        if isinstance(e, SystemExit):
+            return e.code if isinstance(e.code, int) else 1
+        if hasattr(e, "format_message") and isinstance(getattr(e, "exit_code", None), int):
+            # the command-line parser's usage errors (unknown command or option, bad value)
+            _say([f"error: {' '.join(e.format_message().split())}"])
+            return 2 if e.exit_code == 2 else 1
+        during = _STATE["running"]
+        if isinstance(e, (UserError, ConfigError)) or (not during and isinstance(e, (ValueError, OSError))):
+            _say([f"error: {line}" for line in (str(e).splitlines() or [type(e).__name__])])
             return 2
-        if type(e).__name__ == "Abort":
-            typer.echo("error: aborted", err=True)
+        if isinstance(e, (RunFailed, ValueError, OSError, ArithmeticError, RuntimeError)) and not isinstance(
+                e, (NotImplementedError, RecursionError)):
+            _say([f"error: {line}" for line in (str(e).splitlines() or [type(e).__name__])])
             return 1
-        raise
-    return 0
+        if os.environ.get("BATCHSTILL_DEBUG"):
+            raise
+        _say([f"error: internal error ({type(e).__name__}: {' '.join(str(e).split())[:300]}); "
+              "please report it (BATCHSTILL_DEBUG=1 shows the traceback)"])
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -451,8 +451,9 @@ def _default_scenario(kind) -> Scenario:
     kind = kind if kind in ("startup", "estimator", "control") else "startup"
     runs = {"startup": (), "estimator": ("open_loop",), "control": CONTROLLERS}[kind]
     control = HELD_DRUM if kind == "control" else ControlSettings()
+    schedule = Schedule() if kind == "startup" else Schedule(setpoint=((140.0, 0.87),))
     return Scenario(id="custom", figure="-", title="custom scenario", kind=kind, controllers=runs,
-                    control=control, schedule=Schedule(setpoint=((140.0, 0.87),)))
+                    control=control, schedule=schedule)
 
 
 def load_scenario(path) -> Scenario:
@@ -467,5 +468,12 @@ def load_scenario(path) -> Scenario:
         raise ConfigError([f"{p}: not UTF-8 text ({err.reason})"]) from None
     except tomllib.TOMLDecodeError as err:
         raise ConfigError([f"{p}: malformed TOML: {err}"]) from None
-    return scenario_from_dict(data, source=str(p))
+    except RecursionError:
+        raise ConfigError([f"{p}: arrays or tables are nested too deeply to be a scenario"]) from None
+    except OSError as err:
+        raise ConfigError([f"{p}: cannot be read ({err.strerror or err})"]) from None
+    try:
+        return scenario_from_dict(data, source=str(p))
+    except RecursionError:
+        raise ConfigError([f"{p}: arrays or tables are nested too deeply to be a scenario"]) from None
 

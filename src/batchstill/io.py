@@ -1,13 +1,54 @@
-"""Atomic file output: a file is either written whole or not at all."""
+"""Atomic output: a file is written whole or not at all, and a run's folder appears whole or not
+at all.
+
+The folder contract (:func:`output_folder`): a run builds its files in a hidden sibling
+``.<name>.batchstill-<random>`` and, once every file is written, adds ``manifest.json`` (every
+file with its size and SHA-256) and swaps the folder in.  A run that fails or is interrupted
+leaves the earlier contents of the folder untouched (and removes its staging folder; one left by
+a killed process is removed by the next run into the folder).  A folder is only replaced if it
+is empty or holds an earlier batchstill run (a ``manifest.json`` of ours, or a staging leftover);
+a folder with other files is refused.  Two runs into one folder at once: the second is refused
+(:class:`FolderBusy`) before it computes anything.  Files and folders are created with the
+permissions the umask allows (as ``open`` would), not private ones.
+"""
 
 from __future__ import annotations
 
+import errno
+import hashlib
 import json
 import os
+import re
+import shutil
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
+
+#: What a run's file names may contain (a user string never chooses where a file goes).
+_SAFE = re.compile(r"[^A-Za-z0-9_.\-]")
+MANIFEST = "manifest.json"
+_STAGING = ".batchstill-"
+
+
+def _umask() -> int:
+    m = os.umask(0o022)
+    os.umask(m)
+    return m
+
+
+def safe_name(name: str) -> str:
+    """``name`` as one harmless file name: characters other than letters, digits, ``_``, ``-``
+    and ``.`` become ``_``, and it never starts with a dot (so it is never ``..``).
+
+    >>> safe_name("../../x.png")
+    '_.._.._x.png'
+    """
+    out = _SAFE.sub("_", str(name))[:200]
+    if not out or out.startswith("."):
+        out = "_" + out
+    return out
 
 
 def _atomic(path: Path, write) -> Path:
@@ -15,6 +56,7 @@ def _atomic(path: Path, write) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; honour the umask like open()
         with os.fdopen(fd, "wb") as fh:
             write(fh)
             fh.flush()
@@ -84,13 +126,178 @@ def write_csv(path, frame) -> Path:
     return write_text(path, text)
 
 
+#: Figure formats by file suffix.
+FIGURE_FORMATS = ("png", "svg", "pdf")
+
+
 def save_figure(path, fig) -> Path:
-    """Save a matplotlib figure as PNG atomically and close it."""
+    """Save a matplotlib figure atomically in the format its suffix names (``.png``, ``.svg``,
+    ``.pdf``) and close it."""
     import io
 
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
     import matplotlib.pyplot as plt
 
-    plt.close(fig)
+    path = Path(path)
+    fmt = path.suffix.lower().lstrip(".")
+    try:
+        if fmt not in FIGURE_FORMATS:
+            raise ValueError(f"{path}: a figure file must end in one of "
+                             + ", ".join("." + f for f in FIGURE_FORMATS))
+        buf = io.BytesIO()
+        fig.savefig(buf, format=fmt, dpi=110, metadata={"CreationDate": None} if fmt == "pdf" else
+                    ({"Date": None} if fmt == "svg" else None))
+    finally:
+        plt.close(fig)
     return write_bytes(path, buf.getvalue())
+
+
+# ------------------------------------------------------------------------------------------
+# the output folder
+# ------------------------------------------------------------------------------------------
+
+class FolderBusy(ValueError):
+    """Another batchstill run is writing into this folder."""
+
+
+def check_output_folder(out, option: str = "--out") -> Path:
+    """``out`` if a run may write there (see the module docstring), else ``ValueError``."""
+    if str(out) == "":
+        raise ValueError(f"{option} is empty: name the output folder")
+    p = Path(out)
+    for q in [p, *p.parents]:
+        if q.exists():
+            if not q.is_dir():
+                raise ValueError(f"{option} {p}: {q} exists and is not a directory")
+            break
+    if p.is_dir() and not _replaceable(p):
+        raise ValueError(f"{option} {p}: the folder holds files that are not a batchstill run's; "
+                         "choose a new or empty folder")
+    return p
+
+
+def _replaceable(p: Path) -> bool:
+    try:
+        entries = [e.name for e in os.scandir(p)]
+    except OSError:
+        return False
+    if not entries:
+        return True
+    try:
+        return "batchstill" in json.loads((p / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError, TypeError):
+        return False
+
+
+def _tidy(p: Path) -> None:
+    """Remove staging folders left by a killed run into ``p``."""
+    for e in p.parent.glob(f".{p.name}{_STAGING}*"):
+        shutil.rmtree(e, ignore_errors=True)
+
+
+@contextmanager
+def folder_lock(out):
+    """Hold the lock of output folder ``out`` (:class:`FolderBusy` at once if another run holds
+    it).  The lock file, a hidden sibling, is removed when the lock is released."""
+    import fcntl
+
+    p = Path(out)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    lock = p.parent / f".{p.name}.batchstill-lock"
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as err:
+            os.close(fd)
+            if err.errno in (errno.EAGAIN, errno.EACCES):
+                raise FolderBusy(f"--out {p}: another batchstill run is writing into this folder") from None
+            raise
+        try:  # the file may have been removed by the previous holder between open and lock
+            same = os.fstat(fd).st_ino == os.stat(lock).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
+        yield p
+    finally:
+        try:
+            os.unlink(lock)
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def write_manifest(folder: Path, extra: dict | None = None) -> Path:
+    """``folder/manifest.json``: every file below ``folder`` with its size and SHA-256."""
+    from . import __version__
+
+    folder = Path(folder)
+    files = {}
+    for f in sorted(folder.rglob("*")):
+        if f.is_file() and f != folder / MANIFEST:
+            files[f.relative_to(folder).as_posix()] = {"bytes": f.stat().st_size, "sha256": _sha256(f)}
+    return write_json(folder / MANIFEST, {"batchstill": __version__, "complete": True, **(extra or {}),
+                                          "files": files})
+
+
+def verify_folder(folder) -> list[str]:
+    """Problems of a finished output folder (empty list: complete and intact)."""
+    folder = Path(folder)
+    try:
+        man = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        return [f"{folder / MANIFEST}: {err}"]
+    problems = []
+    for name, info in man.get("files", {}).items():
+        f = folder / name
+        if not f.is_file():
+            problems.append(f"{name}: missing")
+        elif f.stat().st_size != info["bytes"] or _sha256(f) != info["sha256"]:
+            problems.append(f"{name}: differs from the manifest")
+    listed = set(man.get("files", {})) | {MANIFEST}
+    problems += [f"{f.relative_to(folder).as_posix()}: not in the manifest"
+                 for f in folder.rglob("*") if f.is_file() and f.relative_to(folder).as_posix() not in listed]
+    return problems
+
+
+@contextmanager
+def output_folder(out, *, lock: bool = True, extra: dict | None = None):
+    """Build a run's files in a staging folder (yielded) and swap it in as ``out`` on success,
+    with a manifest (see the module docstring).  On an exception (an interrupt included) the
+    staging folder is removed and ``out`` keeps its earlier contents."""
+    p = check_output_folder(out)
+    cm = folder_lock(p) if lock else _nolock(p)
+    with cm:
+        _tidy(p)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{p.name}{_STAGING}", dir=p.parent))
+        os.chmod(staging, 0o777 & ~_umask())
+        try:
+            yield staging
+            write_manifest(staging, extra)
+            check_output_folder(p)  # still ours to replace
+            if p.exists():
+                old = Path(tempfile.mkdtemp(prefix=f".{p.name}{_STAGING}old-", dir=p.parent))
+                os.replace(p, old / "x")
+                os.replace(staging, p)
+                shutil.rmtree(old, ignore_errors=True)
+            else:
+                os.replace(staging, p)
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
+
+
+@contextmanager
+def _nolock(p):
+    yield p

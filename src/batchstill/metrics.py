@@ -104,7 +104,8 @@ def setpoint_settling(t, x, sp, band: float = STEADY_STATE_BAND) -> list[dict]:
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
     sp = np.asarray(sp, dtype=float)
-    starts = [0] + [i for i in range(1, len(sp)) if sp[i] != sp[i - 1]]
+    starts = [0] + [i for i in range(1, len(sp))
+                    if np.isfinite(sp[i]) and np.isfinite(sp[i - 1]) and sp[i] != sp[i - 1]]
     out = []
     for j, i0 in enumerate(starts):
         i1 = starts[j + 1] if j + 1 < len(starts) else len(sp)
@@ -187,8 +188,11 @@ def run_metrics(ts, *, drum: int, t_p: float, dt: float, reflux_bounds: tuple[fl
     w = t >= t_assess - 1e-9
     tw, xw, spw = t[w], x[w], sp[w]
     m_D = pr[f"m_{drum}"].to_numpy()
-    cmd = pr["R_cmd"].to_numpy()
-    condensate = pr["V_NT"].to_numpy()
+    # per-sample sums (time at a bound, total variation) over the sample grid only: a disturbance
+    # off the grid adds a plant row between two samples
+    grid = np.abs((t - t_p) / dt - np.round((t - t_p) / dt)) < 1e-6
+    cmd = pr["R_cmd"].to_numpy()[grid]
+    condensate = pr["V_NT"].to_numpy()[grid]
     heat = pr["Q_R"].to_numpy()
     return {
         "assessment_start_min": float(t_assess),
@@ -201,7 +205,7 @@ def run_metrics(ts, *, drum: int, t_p: float, dt: float, reflux_bounds: tuple[fl
         "time_at_total_reflux_min": float(np.sum(cmd[:-1] >= condensate[:-1] - 1e-6) * dt),
         "reflux_min": float(np.nanmin(cmd)), "reflux_max": float(np.nanmax(cmd)),
         "drum_holdup_range_pct": float((m_D.max() - m_D.min()) / m_D_ref * 100.0),
-        "drum_at_minimum_min": float(np.sum(pr["drum_limit"].to_numpy()[1:] < 1.0) * dt),
+        "drum_at_minimum_min": float(np.sum(pr["drum_limit"].to_numpy()[grid][1:] < 1.0) * dt),
         "distillate_mol": float(pr["receiver_mol"].iloc[-1] - pr["receiver_mol"].iloc[0]),
         "distillate_purity": float(pr["receiver_x"].iloc[-1]),
         "distillate_on_spec_mol": distillate_on_spec(t, pr["D"].to_numpy(), x, sp),

@@ -11,6 +11,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+def plain(text) -> str:
+    """A user's string shown as typed: matplotlib would read ``$...$`` as mathtext (and fail on
+    bad TeX after the whole run has computed), so dollar signs are escaped."""
+    return str(text).replace("$", r"\$")
+
+
 def startup_figure(ts, *, n_stages: int, t_p: float, steady_state_min: float | None, title: str):
     """Paper Fig. 2: x_D and x_B against time at total reflux, and the stage profile at t_p."""
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), gridspec_kw=dict(width_ratios=[1.2, 1.2, 1]))
@@ -40,7 +46,7 @@ def startup_figure(ts, *, n_stages: int, t_p: float, steady_state_min: float | N
     ax3.set_ylabel("stage")
     ax3.set_title(f"profile at t = {t[i]:.0f} min", fontsize=9)
     ax3.grid(alpha=0.3)
-    fig.suptitle(title, fontsize=10)
+    fig.suptitle(plain(title), fontsize=10)
     fig.tight_layout()
     return fig
 
@@ -62,7 +68,7 @@ def txy_figure(mixture, P: float, data=None, *, label: str = ""):
         ax.plot([az[0]], [az[1] - 273.15], "k*", label=f"azeotrope x = {az[0]:.4f}")
     ax.set_xlabel("mole fraction of " + mixture.light.name)
     ax.set_ylabel("temperature [°C]")
-    ax.set_title(f"{mixture.light.name}/{mixture.heavy.name} at {P:.0f} Pa {label}".strip(), fontsize=10)
+    ax.set_title(plain(f"{mixture.light.name}/{mixture.heavy.name} at {P:.0f} Pa {label}".strip()), fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -110,7 +116,7 @@ def _finish_time_grid(fig, axes, title):
         a.legend(fontsize=8)
     for a in axes[1]:
         a.set_xlabel("time [min]")
-    fig.suptitle(title, fontsize=10)
+    fig.suptitle(plain(title), fontsize=10)
     fig.tight_layout()
     return fig
 
@@ -125,7 +131,7 @@ def comparison_figure(series: dict, *, drum: int, t_p: float, title: str, reflux
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     first = True
     for i, (name, ts) in enumerate(series.items()):
-        color, ls, label = _RUN_STYLE.get(name, (f"C{i + 4}", "-.", name))
+        color, ls, label = _RUN_STYLE.get(name, (f"C{i + 4}", "-.", plain(name)))
         pr = ts[ts["t_min"] >= t_p - 1e-9]
         t = pr["t_min"].to_numpy()
         if first:

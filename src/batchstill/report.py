@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
-from .io import write_text
+from .io import check_output_folder, output_folder, write_manifest, write_text
 from .scenarios import BENCHMARK, PAPER_SCENARIOS, SCENARIOS
 from .scenarios.claims import Verdict, evaluate
 from .scenarios.runner import ScenarioOutcome, run_scenario, software_versions
@@ -399,15 +399,18 @@ def markdown_to_html(md: str, base_dir: Path | None = None, *, title: str = "bat
 # -- running ---------------------------------------------------------------------------------------
 
 def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
-                  scenario_ids: list[str] | None = None, supplements: bool = True) -> dict:
+                  scenario_ids: list[str] | None = None, supplements: bool = True, lock: bool = True) -> dict:
     """Run the scenarios (all by default) into ``out_dir/<id>/`` and write the report.
 
     With ``supplements`` the report's further sections run too: the paper's drum
     (``<id>_paper_drum``), the benchmark beyond the paper and the retuned level controller
     (``<id>_level_retuned``).  ``scenario_ids`` limits the paper's section (and the
     variants built on those scenarios) to these ids.
+
+    The folder appears whole or not at all (:func:`batchstill.io.output_folder`); ``lock=False``
+    when the caller holds its lock already.
     """
-    out = Path(out_dir)
+    out = check_output_folder(out_dir)
     ids = list(scenario_ids or PAPER_SCENARIOS)
     for sid in ids:
         if sid not in SCENARIOS:
@@ -425,6 +428,18 @@ def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
         plan += [(sec.key, s, sec.extra_runs) for s in chosen]
     if not plan:
         raise ValueError("nothing to run: give at least one scenario")
+    with output_folder(out, lock=lock, extra={"report": "report.html"}) as staging:
+        results = _run_plan(plan, staging, integrator, progress)
+        md = build_markdown(results)
+        write_text(staging / "report.md", md)
+        write_text(staging / "report.html", markdown_to_html(md, staging))
+    entries = [e for es in results.values() for e in es]
+    failed = [e.outcome.scenario.id for e in entries if not e.outcome.metrics.get("completed")]
+    return {"markdown": out / "report.md", "html": out / "report.html", "failed": failed,
+            "claims": [v for e in entries for v in evaluate(e.outcome)]}
+
+
+def _run_plan(plan, staging: Path, integrator: str, progress: bool) -> dict[str, list[Entry]]:
     results: dict[str, list[Entry]] = {}
     prog = None
     if progress:
@@ -441,17 +456,13 @@ def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
             t0 = time.perf_counter()
             oc = run_scenario(scn, integrator=integrator, controllers=extra)
             seconds = time.perf_counter() - t0
-            files = oc.write(out / scn.id)
+            folder = staging / scn.id
+            files = oc.write_into(folder)
+            write_manifest(folder, {"scenario": scn.id})
             results.setdefault(key, []).append(Entry(oc, seconds, files))
             if prog is not None:
                 prog.advance(task)
     finally:
         if prog is not None:
             prog.stop()
-    md = build_markdown(results)
-    md_path = write_text(out / "report.md", md)
-    html_path = write_text(out / "report.html", markdown_to_html(md, out))
-    entries = [e for es in results.values() for e in es]
-    failed = [e.outcome.scenario.id for e in entries if not e.outcome.metrics.get("completed")]
-    return {"markdown": md_path, "html": html_path, "failed": failed,
-            "claims": [v for e in entries for v in evaluate(e.outcome)]}
+    return results

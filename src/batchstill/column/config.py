@@ -13,7 +13,7 @@ from typing import Literal
 import numpy as np
 
 from ..thermo.mixture import P_ATM, Mixture, ethanol_water
-from ..validation import check_range
+from ..validation import check_range, check_types
 
 
 def _require(obj, name: str, low: float, high: float, *, low_open=False, high_open=False) -> None:
@@ -51,6 +51,7 @@ class TrayGeometry:
     weir_coefficient: float = 1.84
 
     def __post_init__(self) -> None:
+        check_types(self)
         _require(self, "diameter", 0.0, 20.0, low_open=True)
         _require(self, "active_area_fraction", 0.0, 1.0, low_open=True)
         _require(self, "weir_length", 0.0, self.diameter, low_open=True)
@@ -117,6 +118,7 @@ class Column:
     drum_model: Literal["physical", "paper_eq19"] = "physical"
 
     def __post_init__(self) -> None:
+        check_types(self)
         if not isinstance(self.n_trays, int) or isinstance(self.n_trays, bool) or not 1 <= self.n_trays <= 200:
             raise ValueError(f"Column.n_trays = {self.n_trays!r} must be an integer in [1, 200]")
         _require(self, "murphree_efficiency", 0.0, 1.0, low_open=True)
@@ -162,6 +164,7 @@ class Charge:
     tray_holdup: float = 30.0
 
     def __post_init__(self) -> None:
+        check_types(self)
         _require(self, "total", 0.0, 1e9, low_open=True)
         _require(self, "composition", 0.0, 1.0)
         _require(self, "tray_holdup", 0.0, 1e7)
@@ -207,6 +210,7 @@ class Operation:
     reflux_max: float = 225.0
 
     def __post_init__(self) -> None:
+        check_types(self)
         _require(self, "heat_input", 0.0, 1e6)
         _require(self, "distillate_flow", 0.0, 1e6)
         _require(self, "production_start", 0.0, 5000.0, low_open=True)
@@ -214,13 +218,20 @@ class Operation:
 
 
 def describe(obj) -> dict:
-    """A plain dict of a configuration dataclass (nested), for reports and metadata."""
-    out = {}
-    for f in fields(obj):
-        v = getattr(obj, f.name)
-        if hasattr(v, "__dataclass_fields__"):
-            v = describe(v)
-        elif isinstance(v, np.ndarray):
-            v = v.tolist()
-        out[f.name] = v
-    return out
+    """A plain dict of a configuration dataclass (nested, also inside tuples and dicts), for
+    reports and metadata: every value is a JSON type."""
+    return {f.name: _plain(getattr(obj, f.name)) for f in fields(obj)}
+
+
+def _plain(v):
+    if hasattr(v, "__dataclass_fields__"):
+        return describe(v)
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (tuple, list)):
+        return [_plain(x) for x in v]
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, np.generic):
+        return v.item()
+    return v

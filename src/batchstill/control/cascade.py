@@ -37,7 +37,7 @@ import numpy as np
 from ..signals import Estimate, Measurement, estimate_array, measurement_array
 from ..thermo.mixture import Mixture
 from . import kernels as K
-from ..validation import check_range
+from ..validation import check_range, check_types
 from .base import ConditionalIntegrator, OutputLimits
 
 
@@ -89,6 +89,7 @@ class CascadeTuning:
     noise_ref_tray: float | None = 0.019251
 
     def __post_init__(self) -> None:
+        check_types(self)
         check_range("CascadeTuning.K1", self.K1, 0.0, 1e3, low_open=True, unit="1/min")
         check_range("CascadeTuning.K2", self.K2, 0.0, 1e3, unit="1/min^2")
         check_range("CascadeTuning.K3", self.K3, 0.0, 1e4, low_open=True, unit="1/min")

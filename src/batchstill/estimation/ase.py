@@ -36,7 +36,7 @@ import numpy as np
 from ..signals import N_EST, Estimate, Measurement, estimate_from_array, measurement_array
 from ..thermo.kernels import bubble_T_y, liquid_enthalpy_1, vapor_enthalpy_1
 from ..thermo.mixture import Mixture
-from ..validation import check_range
+from ..validation import check_range, check_types
 from .farza import FarzaObserver
 from .kernels import ASE_N_STATE, ASE_PREV, ASE_TH1, ASE_TH2, ASE_XB, ASE_XD, ase_start, ase_update
 from .kernels import still_flows as _still_flows_kernel
@@ -63,6 +63,7 @@ class ASETuning:
     drum_term: Literal["paper", "holdup_corrected"] = "paper"
 
     def __post_init__(self) -> None:
+        check_types(self)
         for name in ("alpha1", "alpha2", "alpha3", "alpha4"):
             check_range(f"ASETuning.{name}", getattr(self, name), 0.0, 1e5, low_open=True, unit="1/min")
         if self.drum_term not in DRUM_TERMS:

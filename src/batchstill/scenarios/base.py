@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -12,7 +13,7 @@ from ..estimation.ase import ASETuning
 from ..simulation.closed_loop import ACTUATIONS
 from ..simulation.schedule import Schedule
 from ..thermo.sensor import SensorModel
-from ..validation import check_range
+from ..validation import check_range, check_types
 
 ScenarioKind = Literal["startup", "estimator", "control"]
 KINDS = ("startup", "estimator", "control")
@@ -78,6 +79,7 @@ class ControlSettings:
     level_feedforward: bool = False
 
     def __post_init__(self) -> None:
+        check_types(self)
         if not (math.isfinite(self.gmc_K1) and self.gmc_K1 >= 0):
             raise ValueError(f"ControlSettings.gmc_K1 = {self.gmc_K1!r} must be non-negative [1/min]")
         if not (math.isfinite(self.gmc_K2) and self.gmc_K2 >= 0):
@@ -172,6 +174,10 @@ class Scenario:
     assessment_start: float | None = None
 
     def __post_init__(self) -> None:
+        check_types(self)
+        if not _ID.fullmatch(self.id):
+            raise ValueError(f"Scenario.id = {self.id!r} must be 1 to 64 letters, digits, '_', '-' or '.', "
+                             "starting with a letter or digit (it names the scenario's files)")
         if self.kind not in KINDS:
             raise ValueError(f"Scenario.kind = {self.kind!r} is not one of {KINDS}")
         if not (isinstance(self.output_interval, (int, float)) and 0.01 <= self.output_interval <= 1.0):
@@ -184,6 +190,7 @@ class Scenario:
         if self.actuation not in ACTUATIONS:
             raise ValueError(f"Scenario.actuation = {self.actuation!r} is not one of {ACTUATIONS}")
         if self.kind == "startup":
+            self._check_startup()
             return
         t_p = self.operation.production_start
         if not (isinstance(self.control_interval, (int, float)) and 0.001 <= self.control_interval <= 1.0):
@@ -208,6 +215,10 @@ class Scenario:
         for c in self.controllers:
             if c not in allowed:
                 raise ValueError(f"unknown controller {c!r} for a {self.kind} scenario; allowed: {allowed}")
+        dup = sorted({c for c in self.controllers if self.controllers.count(c) > 1})
+        if dup:
+            raise ValueError(f"Scenario.controllers lists {', '.join(dup)} more than once (each run is made once)")
+        self._check_production_schedule()
         if self.estimator_initial is not None:
             if len(self.estimator_initial) != 2:
                 raise ValueError("Scenario.estimator_initial must be (V_NT·y_NT [mol/min], k_B [-])")
@@ -226,6 +237,58 @@ class Scenario:
                 raise ValueError(f"Schedule.setpoint x_Dsp = {sp} at t = {t} min is infeasible: it must lie "
                                  f"below the azeotrope x = {x_top:.4f} (the column cannot distil past it)")
 
+    def _check_startup(self) -> None:
+        """A startup runs at total reflux with the operation's inputs: a schedule or runs would
+        be ignored, so they are refused."""
+        s = self.schedule
+        for name in ("setpoint", "heat_input", "efficiency", "pressure"):
+            if getattr(s, name):
+                raise ValueError(f"Schedule.{name} is not used by a startup scenario (total reflux with "
+                                 "the operation's inputs); remove it, or choose kind = \"estimator\" or \"control\"")
+        if s.faults:
+            raise ValueError("measurement.faults are not used by a startup scenario (no sensor is read); remove "
+                             "them, or choose kind = \"estimator\" or \"control\"")
+        if self.controllers:
+            raise ValueError(f"Scenario.controllers = {self.controllers!r}: a startup scenario runs no controller; "
+                             "leave it empty, or choose kind = \"estimator\" or \"control\"")
+
+    def _check_production_schedule(self) -> None:
+        """Steps before t_p would act only as a jump at t_p: refused; a control scenario needs
+        a set point in force from t_p; the charge must hold the ethanol the set points ask for."""
+        s, t_p = self.schedule, self.operation.production_start
+        for name in ("heat_input", "efficiency", "pressure"):
+            for i, (t, _) in enumerate(getattr(s, name)):
+                if t < t_p - 1e-9:
+                    raise ValueError(f"Schedule.{name}[{i}] at t = {t} min is before operation.production_start "
+                                     f"= {t_p} min: disturbances act in production; the startup runs with the "
+                                     "operation's inputs")
+        for i, f in enumerate(s.faults):
+            if f.end <= t_p + 1e-9:
+                raise ValueError(f"measurement.faults[{i}] ends at {f.end} min, before production starts at "
+                                 f"{t_p} min (no sensor is read in the startup)")
+        if not 0.0 < self.charge.composition < 1.0:
+            raise ValueError(f"Charge.composition = {self.charge.composition!r} must lie in (0, 1) for a "
+                             "production scenario (the charge must hold both components)")
+        if self.kind != "control":
+            return
+        sp = s.setpoint
+        if not sp:
+            raise ValueError("Schedule.setpoint is empty: a control scenario needs a set point in force from "
+                             f"operation.production_start = {t_p} min, e.g. [[{t_p}, 0.87]]")
+        if sp[0][0] > t_p + 1e-9:
+            raise ValueError(f"Schedule.setpoint[0] at t = {sp[0][0]} min is after operation.production_start = "
+                             f"{t_p} min: the controllers need a set point from t_p; start with [{t_p}, ...]")
+        if len(sp) > 1 and sp[1][0] <= t_p + 1e-9:
+            raise ValueError(f"Schedule.setpoint[1] at t = {sp[1][0]} min is at or before operation.production_start "
+                             f"= {t_p} min: only the last set point before t_p would count; give one")
+        ethanol = self.charge.total * self.charge.composition
+        for i, (t, v) in enumerate(sp):
+            if v * self.column.drum_holdup > ethanol:
+                raise ValueError(f"Schedule.setpoint[{i}] x_Dsp = {v} at t = {t} min is infeasible: the drum "
+                                 f"({self.column.drum_holdup} mol) would hold {v * self.column.drum_holdup:.0f} mol "
+                                 f"of ethanol, more than the charge's {ethanol:.0f} mol")
+
+_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.\-]{0,63}")
 
 #: Controllers a ``control`` scenario may compare: the paper's GMC-ASE, the cascade GMC, the
 #: paper's PI and the PI tuned like the cascade (docs/cgmc.md).

@@ -11,7 +11,7 @@ import pandas as pd
 
 from .. import __version__
 from ..column.config import describe
-from ..io import save_figure, write_csv, write_json
+from ..io import output_folder, safe_name, save_figure, write_csv, write_json
 from ..metrics import startup_metrics
 from ..simulation.engine import BatchStopped, Plant, startup_inputs
 from ..simulation.integrators import IntegrationError, Tolerances
@@ -41,13 +41,32 @@ class ScenarioOutcome:
     figures: dict = field(default_factory=dict)
     message: str | None = None
 
-    def write(self, out_dir) -> list[Path]:
-        """Write every file into ``out_dir`` (each atomically); returns the paths."""
+    def write(self, out_dir, *, lock: bool = True) -> list[Path]:
+        """Write every file into ``out_dir`` as one folder (built aside and swapped in with a
+        ``manifest.json``; see :func:`batchstill.io.output_folder`); returns the final paths.
+
+        File names come from the run names and the scenario id made safe
+        (:func:`batchstill.io.safe_name`): they never leave ``out_dir``.  ``lock=False`` when
+        the caller already holds the folder's lock.
+        """
         out = Path(out_dir)
-        paths = [write_csv(out / name, df) for name, df in self.timeseries.items()]
-        paths.append(write_json(out / "metrics.json", self.metrics))
-        paths += [save_figure(out / name, fig) for name, fig in self.figures.items()]
+        names = []
+        with output_folder(out, lock=lock, extra={"scenario": self.scenario.id}) as staging:
+            self.write_into(staging, names)
+        return [out / n for n in names]
+
+    def write_into(self, folder, names: list | None = None) -> list[Path]:
+        """Write every file into ``folder`` directly (each file atomically)."""
+        folder = Path(folder)
+        names = [] if names is None else names
+        paths = []
+        for name, df in self.timeseries.items():
+            paths.append(write_csv(folder / safe_name(name), df))
+        paths.append(write_json(folder / "metrics.json", self.metrics))
+        for name, fig in list(self.figures.items()):
+            paths.append(save_figure(folder / safe_name(name), fig))
         self.figures = {}
+        names += [p.name for p in paths]
         return paths
 
 
@@ -64,6 +83,12 @@ def run_scenario(scenario: Scenario, *, integrator: str = "cvode",
     if scenario.kind == "startup":
         return _run_startup(scenario, integrator, tolerances, figures)
     return _run_production(scenario, integrator, tolerances, figures, controllers or {}, progress)
+
+
+def _title(scn: Scenario) -> str:
+    """A figure's title: the scenario's own, with the paper's figure as a reference."""
+    ref = f" (cf. Jana 2007, {scn.figure})" if scn.figure not in ("", "-") else ""
+    return f"batchstill, scenario {scn.id}: {scn.title}{ref}"
 
 
 def _meta(scenario: Scenario, integrator: str, tolerances: Tolerances) -> dict:
@@ -114,7 +139,7 @@ def _run_startup(scn: Scenario, integrator: str, tol: Tolerances, figures: bool)
 
         ss = metrics.get("startup", {}).get("steady_state_min")
         figs[f"{scn.id}.png"] = startup_figure(ts, n_stages=col.n_stages, t_p=t_p, steady_state_min=ss,
-                                               title=f"{scn.figure} (Jana 2007): {scn.title}")
+                                               title=_title(scn))
     return ScenarioOutcome(scn, {"timeseries.csv": ts}, metrics, figs, message)
 
 
@@ -189,8 +214,20 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
     try:
         base = sim.startup()
     except (BatchStopped, IntegrationError) as err:
+        # the startup did not reach t_p: keep its time series and figure up to the event
         metrics.update(completed=False, message=f"startup: {err}")
-        return ScenarioOutcome(scn, {}, metrics, {}, metrics["message"])
+        partial = sim.startup_record
+        files, figs = {}, {}
+        if partial is not None:
+            res = partial.result()
+            metrics["conservation"] = res.conservation()
+            files["timeseries_startup.csv"] = res.timeseries
+            if figures:
+                from ..plots import startup_figure
+
+                figs[f"{scn.id}.png"] = startup_figure(res.timeseries, n_stages=col.n_stages, t_p=t_p,
+                                                       steady_state_min=None, title=_title(scn) + " (startup only)")
+        return ScenarioOutcome(scn, files, metrics, figs, metrics["message"])
     start = base.result().timeseries.iloc[-1]
     R_s = float(start["V_NT"]) - op.distillate_flow
     Vy0, kB0 = scn.estimator_initial or (float(start["Vy"]), float(start["k_B"]))
@@ -233,7 +270,7 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
     if figures:
         from ..plots import comparison_figure, estimator_figure
 
-        title = f"{scn.figure} (Jana 2007): {scn.title}"
+        title = _title(scn)
         if scn.kind == "estimator":
             figs[f"{scn.id}.png"] = estimator_figure(series[names[0]], drum=col.drum, t_p=t_p, title=title,
                                                      schedule=scn.schedule)

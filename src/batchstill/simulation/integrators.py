@@ -138,11 +138,12 @@ class ScipyIntegrator:
         sol = solve_ivp(self.model, (t0, t_out[-1]), np.asarray(y0, dtype=float), method="BDF",
                         t_eval=t_out, args=(u,), rtol=self.tol.rtol, atol=self.tol.atol,
                         events=(tray_dry, still_dry), max_step=self.max_step)
+        # solve_ivp leaves t and y as empty lists when it fails before the first output time
+        t, y = np.asarray(sol.t, dtype=float), np.asarray(sol.y, dtype=float).reshape(len(y0), -1).T
         if sol.status == -1:
-            tl = float(sol.t[-1]) if sol.t.size else t0
-            yl = sol.y[:, -1] if sol.t.size else np.array(y0)
-            raise IntegrationError(f"solve_ivp failed at t = {tl:.4f} min: {sol.message}", tl, yl)
-        t, y = sol.t, sol.y.T
+            tl = float(t[-1]) if t.size else float(t0)
+            yl = y[-1].copy() if t.size else np.array(y0, dtype=float)
+            raise IntegrationError(f"solve_ivp failed after t = {tl:.4f} min: {sol.message}", tl, yl)
         stop = None
         if sol.status == 1:
             stop = next(i for i, te in enumerate(sol.t_events) if te.size)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ..validation import check_range
+from ..validation import check_range, check_types
 
 Steps = tuple[tuple[float, float], ...]
 
@@ -65,6 +65,7 @@ class Noise:
     interval: float = 0.1
 
     def __post_init__(self) -> None:
+        check_types(self)
         for name in SENSORS:
             check_range(f"Noise.{name}", getattr(self, name), 0.0, 10.0, unit="K")
         if not (isinstance(self.seed, int) and self.seed >= 0):
@@ -94,6 +95,7 @@ class SensorFault:
     value: float = 0.0
 
     def __post_init__(self) -> None:
+        check_types(self)
         if self.sensor not in SENSORS:
             raise ValueError(f"SensorFault.sensor = {self.sensor!r} is not one of {SENSORS}")
         if self.kind not in FAULT_KINDS:
@@ -134,6 +136,7 @@ class Schedule:
     faults: tuple[SensorFault, ...] = ()
 
     def __post_init__(self) -> None:
+        check_types(self)
         _check_steps("setpoint", self.setpoint, 0.0, 1.0, low_open=True)
         _check_steps("heat_input", self.heat_input, 0.0, 1e6)
         _check_steps("efficiency", self.efficiency, 0.0, 1.0, low_open=True)

@@ -126,6 +126,7 @@ class Simulator:
             gain=self.settings.level_gain, integral_time=self.settings.level_integral_time,
             limits=OutputLimits(0.0, self.settings.distillate_max))
         self._startup: Plant | None = None
+        self.startup_record: Plant | None = None
         self.plant: Plant | None = None
         self._init_schedule()
 
@@ -139,6 +140,7 @@ class Simulator:
         sim.integrator, sim.tolerances = plant._integrator_name, plant._tolerances
         sim._level_factory = lambda: level
         sim._startup = None
+        sim.startup_record = None
         sim._init_schedule()
         sim._begin(plant, schedule.noise.seed)
         return sim
@@ -158,6 +160,7 @@ class Simulator:
         """The plant at t_p after the total-reflux startup (computed once)."""
         if self._startup is None:
             plant = Plant(self.column, self.charge, integrator=self.integrator, tolerances=self.tolerances)
+            self.startup_record = plant  # kept when the startup ends early (its rows up to the event)
             interval = self.scenario.output_interval if self.scenario is not None else 1.0
             plant.advance(self.operation.production_start, startup_inputs(self.column, self.operation), interval)
             self._startup = plant
@@ -389,6 +392,14 @@ def join_samples(ts: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
     s = s[~s.index.duplicated(keep="last")]
     for c in SAMPLE_COLUMNS:
         ts[c] = key.map(s[c]).to_numpy(dtype=float)
+    # rows between samples (a disturbance off the sample grid splits an interval): the set point
+    # and the demands in force are the last sample's; readings and estimates were not taken
+    t0 = float(s.index.min())
+    prod = (ts["t_min"] >= t0 - 1e-9).to_numpy()
+    for c in ("x_D_sp", "R_cmd", "D_cmd"):
+        col = ts[c].copy()
+        col[prod] = col[prod].ffill()
+        ts[c] = col
     return ts
 
 
@@ -479,6 +490,10 @@ def run_closed_loop(sim: Simulator, *, controller=None, estimator=None, open_loo
         sim.annotate(est if sim.message is None else None)
     except IntegrationError:
         pass
+    except Exception as err:  # a failure in a controller or estimator: the run ends here, its data kept
+        msg = f"run failed at t = {sim.t:.4f} min: {type(err).__name__}: {err}"
+        sim.message = msg
+        events.append(Event(sim.t, "failed", name if controller is not None else "loop", msg))
     fallbacks = getattr(controller, "fallbacks", 0) if controller is not None else 0
     fallbacks += sum(e.kind == "not_finite" for e in events)
     return ProductionOutcome(sim.plant, sim.samples(), sim.message, fallbacks, list(events))

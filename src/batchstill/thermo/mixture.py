@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..validation import check_range
+from ..validation import check_range, check_types
 
 #: Gas constant [cal/(mol K)] (Wilson energies are in cal/mol, as in ChemSep and Gmehling).
 R_CAL = 1.98720425864083
@@ -70,12 +70,25 @@ class Component:
     sources: dict = field(default_factory=dict, compare=False, hash=False)
 
     def __post_init__(self) -> None:
+        check_types(self)
         _check(f"{self.name}.antoine_b", self.antoine_b, 0.0, 1e5)
         _check(f"{self.name}.molar_volume", self.molar_volume, 0.0, 1e4)
         _check(f"{self.name}.cp_liquid", self.cp_liquid, 0.0, 1e4)
-        _check(f"{self.name}.dh_vap_nbp", self.dh_vap_nbp, 0.0, 1e3)
+        _check(f"{self.name}.antoine_a", self.antoine_a, -1e3, 1e3)
+        _check(f"{self.name}.antoine_c", self.antoine_c, -1e4, 1e4)
+        _check(f"{self.name}.dh_vap_nbp", self.dh_vap_nbp, 1.0, 1e3)  # kJ/mol: real liquids 5..100
         _check(f"{self.name}.t_boil", self.t_boil, 0.0, 5000.0)
         _check(f"{self.name}.t_crit", self.t_crit, self.t_boil, 1e4)
+        # the normal boiling point must agree with the vapour-pressure curve (within 10 % in P)
+        den = self.t_boil - T0_C + self.antoine_c
+        if not den > 0.0:
+            raise ValueError(f"{self.name}.t_boil = {self.t_boil} K: the Antoine denominator T/degC + C = {den:.4g} "
+                             "there is not positive; the constants do not describe this boiling point")
+        ln_p = self.antoine_a - self.antoine_b / den
+        if not abs(ln_p - np.log(P_ATM / 1000.0)) <= 0.1:
+            p = np.exp(min(ln_p, 700.0))
+            raise ValueError(f"{self.name}.t_boil = {self.t_boil} K contradicts the Antoine constants: they give "
+                             f"{p:.4g} kPa there, not 101.3 kPa (a normal boiling point; 10 % allowed)")
 
 
 @dataclass(frozen=True)
@@ -100,6 +113,7 @@ class WilsonParameters:
     source: str = ""
 
     def __post_init__(self) -> None:
+        check_types(self)
         _check("wilson.a12", self.a12, -1e5, 1e5)
         _check("wilson.a21", self.a21, -1e5, 1e5)
         if self.volume_ratio is not None:
@@ -126,6 +140,13 @@ class Mixture:
     light: Component
     heavy: Component
     wilson: WilsonParameters
+
+    def __post_init__(self) -> None:
+        check_types(self)
+        if not self.light.t_boil < self.heavy.t_boil:
+            raise ValueError(f"Mixture: the light component {self.light.name!r} boils at {self.light.t_boil} K, not below "
+                             f"the heavy {self.heavy.name!r} at {self.heavy.t_boil} K; component 1 (light) must be "
+                             "the more volatile (light and heavy swapped?)")
 
     @property
     def volume_ratio(self) -> float:
