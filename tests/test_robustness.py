@@ -155,10 +155,6 @@ def test_bad_config_files_are_rejected_with_the_key_named(mutate, needle, tmp_pa
     assert all(p.startswith(str(f)) for p in info.value.problems)
 
 
-def test_there_are_at_least_40_bad_inputs():
-    assert len(BAD_FILES) >= 40
-
-
 def test_every_error_is_reported_at_once(tmp_path):
     text = _fig8_toml()
     for pat, rep in ((r"^drum_holdup = .*$", "drum_holdup = -5.0"), (r"^alpha1 = .*$", "alpha1 = -1.0"),

@@ -4,6 +4,7 @@ our plant (including the ones that do not reproduce), and discretisation converg
 import dataclasses
 import functools
 import json
+import re
 
 import numpy as np
 import pytest
@@ -39,12 +40,33 @@ def test_every_run_completes_and_conserves_moles(sid):
         assert r["conservation_total_rel_error"] <= 1e-8, name
         assert r["conservation_ethanol_rel_error"] <= 1e-8, name
     for ts in oc.timeseries.values():
-        xs = ts[[f"x_{k}" for k in range(16)]].to_numpy()
-        assert np.all((xs >= 0) & (xs <= 1))
         assert (ts[[f"m_{k}" for k in range(16)]].to_numpy() > 0).all()
         assert (ts[["R", "D"]].to_numpy() >= 0).all()
         prod = ts[ts.t_min >= 140]
         assert np.max(np.diff(prod.t_min)) <= 0.1 + 1e-9  # at most 0.1 min apart in production
+
+
+@pytest.mark.parametrize("sid", ["fig3", "fig8", "fig10"])
+def test_the_raw_state_keeps_every_composition_physical(sid):
+    # on the integrated state itself (ethanol moles over holdup), not on the time series, whose
+    # compositions the kernel clips to [0, 1] and so could never fail
+    from batchstill.scenarios.runner import RunContext, builtin_run
+    from batchstill.simulation.simulator import Simulator, run_closed_loop
+
+    scn = get_scenario(sid)
+    sim = Simulator(scn)
+    sim.reset()
+    start = sim.true_state()
+    ctx = RunContext(scn, start["V_NT"] - scn.operation.distillate_flow, start["Vy"], start["k_B"],
+                     start["Vy"], start["k_B"])
+    controller, estimator = builtin_run(scn.controllers[0], ctx)
+    out = run_closed_loop(sim, controller=controller, estimator=estimator, open_loop_reflux=ctx.reflux_bias)
+    y = np.vstack(out.plant._y)
+    ns = scn.column.n_stages
+    m, ethanol = y[:, :ns], y[:, ns:2 * ns]
+    assert (m > 0).all()
+    assert ethanol.min() >= -1e-9 and (ethanol - m).max() <= 1e-9  # 0 <= M_k <= m_k
+    assert y[:, 2 * ns].min() >= 0 and (y[:, 2 * ns + 1] - y[:, 2 * ns]).max() <= 1e-9  # the receiver
 
 
 def test_identical_conditions_for_both_controllers():
@@ -61,8 +83,13 @@ def test_fig4_estimates_converge_after_a_large_initialisation_error():
     est = runs("fig4")["open_loop"]["estimator"]
     assert est["Vy_settle_min"] is not None and est["Vy_settle_min"] <= 10
     assert est["kB_settle_min"] is not None and est["kB_settle_min"] <= 20
+    # the run really starts from the declared error (the runner passes estimator_initial on) ...
     ts = outcome("fig4").timeseries["timeseries.csv"]
-    assert ts[ts.t_min == 140].Vy_hat.iloc[0] == pytest.approx(80.0)
+    first = ts[ts.t_min >= 140].iloc[0]
+    assert abs(first.Vy_hat - first.Vy) / first.Vy > 0.25 and abs(first.kB_hat - first.k_B) / first.k_B > 0.4
+    # ... and ends within 2 % of the truth
+    last = ts.iloc[-1]
+    assert abs(last.Vy_hat - last.Vy) / last.Vy < 0.02 and abs(last.kB_hat - last.k_B) / last.k_B < 0.02
 
 
 @pytest.mark.parametrize("sid", ["fig3", "fig6"])
@@ -258,7 +285,9 @@ def test_reproduce_writes_every_file(tmp_path):
     md = (tmp_path / "report.md").read_text()
     html = (tmp_path / "report.html").read_text()
     for text in (md, html):
+        # both verdicts appear, as verdicts (a bare "reproduced" would match inside "not reproduced")
         assert "**not reproduced**" in text or "<strong>not reproduced</strong>" in text
+        assert re.search(r"(?<!not )(\*\*|<strong>)reproduced(\*\*|</strong>)", text)
         assert "Deviations from the paper" in text and "numpy" in text
         for section in ("Headline", "Glossary", "Our self-checks", "On the paper's own drum model",
                         "Beyond the paper"):

@@ -243,34 +243,68 @@ def vle(x: str = typer.Option("0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1", "--x",
             typer.echo(f"wrote {plot}", err=True)
 
 
+class FitFormat(str, Enum):
+    text = "text"
+    json = "json"
+    toml = "toml"
+
+
 @app.command("fit-wilson")
-def fit_wilson_cmd(data: Path = typer.Argument(..., help="CSV with columns T_C (or T_K), x, y"),
-                   pressure: float = typer.Option(101325.0, "--pressure", help="pressure of the data [Pa]"),
+def fit_wilson_cmd(data: str = typer.Argument(..., metavar="DATA",
+                                              help="CSV with columns T_C (or T_K), x, y; or 'perry' for the shipped "
+                                                   "Perry 1 atm ethanol/water table"),
+                   pressure: float = typer.Option(101325.0, "--pressure", help="pressure of the data [Pa], 1e3..1e7"),
                    start: WilsonSet = typer.Option(WilsonSet.fitted, "--start", help="starting parameter set (its volume ratio is kept)"),
-                   as_json: bool = typer.Option(False, "--json", help="print JSON")):
+                   fmt: FitFormat = typer.Option(FitFormat.text, "--format",
+                                                 help="text, json, or toml (a [mixture.wilson] block for a config file)"),
+                   as_json: bool = typer.Option(False, "--json", help="print JSON (same as --format json)")):
     """Fit Wilson a12, a21 [cal/mol] to isobaric VLE data (least squares on bubble T and y)."""
-    from .thermo.fit import fit_statistics, fit_wilson, read_vle_csv
+    from .thermo.fit import fit_statistics, fit_warnings, fit_wilson, perry_ethanol_water, read_vle_csv
     from .thermo.mixture import ethanol_water
 
     if not 1e3 <= pressure <= 1e7:
         raise UserError(f"--pressure {pressure} Pa is outside the allowed range [1000, 1e7] Pa")
-    d = read_vle_csv(data, P=pressure)
+    if data == "perry":
+        if abs(pressure - 101325.0) > 1.0:
+            raise UserError(f"--pressure {pressure:g} Pa: the Perry table is at 101325 Pa")
+        d = perry_ethanol_water()
+    else:
+        d = read_vle_csv(Path(data), P=pressure)
     mix = ethanol_water(start.value)
-    before = fit_statistics(mix, d)
-    params, stats = fit_wilson(mix, d)
+    from .thermo.fit import check_data
+
+    check_data(mix, d)  # bad data is bad input (exit 2)
+    with running():
+        before = fit_statistics(mix, d)
+        params, stats = fit_wilson(mix, d)
+    warnings = fit_warnings(stats, at_bound=max(abs(params.a12), abs(params.a21)) >= 5e4 - 1.0)
+    if as_json:
+        fmt = FitFormat.json
     result = {"a12_cal_mol": params.a12, "a21_cal_mol": params.a21,
-              "volume_ratio": mix.volume_ratio, "statistics": stats.as_dict(),
+              "volume_ratio": mix.volume_ratio, "statistics": stats.as_dict(), "warnings": warnings,
               "start": {"set": start.value, "a12_cal_mol": mix.wilson.a12, "a21_cal_mol": mix.wilson.a21,
                         "statistics": before.as_dict()}}
-    if as_json:
+    for w in warnings:
+        typer.echo(f"warning: {w}", err=True)
+    if fmt is FitFormat.json:
         typer.echo(json.dumps(result, indent=2))
+        return
+    if fmt is FitFormat.toml:
+        src = params.source.replace("\\", "/").replace('"', "'")
+        typer.echo(f"# batchstill fit-wilson: {stats.n_points} points at {pressure:.6g} Pa, mean |dT| = "
+                   f"{stats.mean_abs_dT:.3f} K, mean |dy| = {stats.mean_abs_dy:.4f}")
+        typer.echo("[mixture.wilson]")
+        typer.echo(f"a12 = {params.a12!r}   # Wilson lambda12 - lambda11 [cal/mol]")
+        typer.echo(f"a21 = {params.a21!r}   # Wilson lambda21 - lambda22 [cal/mol]")
+        typer.echo(f"volume_ratio = {mix.volume_ratio!r}   # V2/V1 [-]")
+        typer.echo(f'source = "{src}"')
         return
     typer.echo(f"data: {data} ({stats.n_points} points at {pressure:.0f} Pa)")
     typer.echo(f"Wilson a12 = {params.a12:.4f} cal/mol, a21 = {params.a21:.4f} cal/mol, V2/V1 = {mix.volume_ratio:.5f}")
-    for label, s in (("fitted", stats), (f"start ({start.value})", before)):
-        az = "none" if s.azeotrope_x is None else f"x = {s.azeotrope_x:.4f} at {s.azeotrope_T - 273.15:.2f} degC"
-        typer.echo(f"{label:>16}: mean|dT| = {s.mean_abs_dT:.3f} K, max|dT| = {s.max_abs_dT:.3f} K, "
-                   f"mean|dy| = {s.mean_abs_dy:.4f}, max|dy| = {s.max_abs_dy:.4f}, azeotrope {az}")
+    for label, st in (("fitted", stats), (f"start ({start.value})", before)):
+        az = "none" if st.azeotrope_x is None else f"x = {st.azeotrope_x:.4f} at {st.azeotrope_T - 273.15:.2f} degC"
+        typer.echo(f"{label:>16}: mean|dT| = {st.mean_abs_dT:.3f} K, max|dT| = {st.max_abs_dT:.3f} K, "
+                   f"mean|dy| = {st.mean_abs_dy:.4f}, max|dy| = {st.max_abs_dy:.4f}, azeotrope {az}")
 
 
 @app.command()

@@ -10,6 +10,8 @@ the event is kept.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..column.config import Charge, Column, Operation
@@ -17,6 +19,17 @@ from ..column.layout import N_INPUTS, make_inputs, pack_parameters
 from ..column.startup import initial_state
 from .integrators import STOP_REASONS, IntegrationError, Tolerances, make_integrator
 from .result import SimulationResult, algebraic_table, conservation_errors
+
+
+#: Most output rows one call may record (a guard against asking for terabytes).
+MAX_ROWS = 2_000_000
+#: Longest simulated time [min].
+MAX_TIME = 1e5
+
+
+def _check_time(label: str, t) -> None:
+    if isinstance(t, bool) or not (isinstance(t, (int, float)) and math.isfinite(t) and 0 <= t <= MAX_TIME):
+        raise ValueError(f"{label} = {t!r} min is outside the allowed range [0, {MAX_TIME:g}] min")
 
 
 class BatchStopped(Exception):
@@ -55,9 +68,17 @@ class Plant:
         """
         if self.stopped:
             raise BatchStopped(self.stop_reason)
+        _check_time("t_next", t_next)
         if not t_next > self.t:
             raise ValueError(f"t_next = {t_next} must be after the current time {self.t}")
-        n = max(1, int(np.ceil((t_next - self.t) / output_interval - 1e-9)))
+        if isinstance(output_interval, bool) or not (isinstance(output_interval, (int, float))
+                                                     and math.isfinite(output_interval) and output_interval > 0):
+            raise ValueError(f"output_interval = {output_interval!r} min must be a positive number")
+        rows = (t_next - self.t) / output_interval
+        if rows > MAX_ROWS:
+            raise ValueError(f"{rows:.3g} output rows of {output_interval} min from {self.t} to {t_next} min are more "
+                             f"than the {MAX_ROWS:,} allowed; choose a larger output_interval")
+        n = max(1, int(np.ceil(rows - 1e-9)))
         t_out = np.linspace(self.t, t_next, n + 1)[1:] if n > 1 else np.array([t_next])
         seg = self.integrator.segment(self.t, self.y, u, t_out, continuous=continuous)
         u_row = np.array(u, dtype=float)[None, :]
@@ -131,8 +152,14 @@ def simulate_startup(column: Column = Column(), charge: Charge = Charge(),
     A stop event ends the run early; the result then says why (``stop_reason``).
     """
     t_end = operation.production_start if t_end is None else t_end
+    _check_time("t_end", t_end)
     if not t_end > 0:
         raise ValueError(f"t_end = {t_end} min must be positive")
+    for name, obj, cls in (("column", column, Column), ("charge", charge, Charge), ("operation", operation, Operation),
+                           ("tolerances", tolerances, Tolerances)):
+        if not isinstance(obj, cls):
+            raise ValueError(f"{name} = {obj!r:.60} must be a {cls.__name__}")
+    charge.check_fits(column)
     plant = Plant(column, charge, integrator=integrator, tolerances=tolerances)
     try:
         plant.advance(t_end, startup_inputs(column, operation), output_interval)

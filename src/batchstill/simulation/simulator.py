@@ -302,11 +302,14 @@ class Simulator:
         start = self._demand if ramped else (R, D)
         self._demand = (R, D)
         changes = self._changes
-        jump_at_t0 = any(abs(c - t0) < 1e-9 for c in changes)  # a disturbance on the sample grid
+        lo = bisect.bisect_left(changes, t0 - 1e-9)
+        hi = bisect.bisect_left(changes, t1, lo)  # O(log n): long schedules stay cheap
+        jump_at_t0 = lo < len(changes) and abs(changes[lo] - t0) < 1e-9  # a disturbance on the sample grid
+        inside = [c for c in changes[lo:hi] if c > t0]
         plant = self.plant
         try:
             t, continuous = t0, ramped and not jump_at_t0
-            for tc in [c for c in changes if t0 < c < t1] + [t1]:
+            for tc in inside + [t1]:
                 heat, eff, press = self.disturbances(t)
                 u = make_inputs(heat_input=heat, pressure=press, efficiency=eff, reflux=start[0],
                                 distillate=start[1], reflux_end=R, distillate_end=D, ramp=(t0, t1), production=True)
@@ -395,11 +398,13 @@ def join_samples(ts: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
     # rows between samples (a disturbance off the sample grid splits an interval): the set point
     # and the demands in force are the last sample's; readings and estimates were not taken
     t0 = float(s.index.min())
-    prod = (ts["t_min"] >= t0 - 1e-9).to_numpy()
-    for c in ("x_D_sp", "R_cmd", "D_cmd"):
-        col = ts[c].copy()
-        col[prod] = col[prod].ffill()
-        ts[c] = col
+    between = ((ts["t_min"] >= t0 - 1e-9) & ~key.isin(s.index)).to_numpy()
+    if between.any():
+        for c in ("x_D_sp", "R_cmd", "D_cmd"):
+            filled = ts[c].ffill().to_numpy()
+            col = ts[c].to_numpy(copy=True)
+            col[between] = filled[between]
+            ts[c] = col
     return ts
 
 

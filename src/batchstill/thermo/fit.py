@@ -129,18 +129,74 @@ def fit_wilson(mixture: Mixture, data: VLEData, *, scale_T: float = 1.0, scale_y
     """
     from scipy.optimize import least_squares
 
+    check_data(mixture, data)
     keep = np.ones_like(data.x, dtype=bool) if fit_pure_points else (data.x > 0) & (data.x < 1)
     x, T, y = data.x[keep], data.T[keep], data.y[keep]
+    penalty = np.full(2 * len(x), 1e3)
 
     def residuals(a):
-        m = mixture.with_wilson(WilsonParameters(a[0], a[1], mixture.wilson.volume_ratio))
-        bp = bubble_point(m, x, data.P)
-        return np.concatenate([(bp.T - T) / scale_T, (bp.y - y) / scale_y])
+        try:
+            m = mixture.with_wilson(WilsonParameters(a[0], a[1], mixture.wilson.volume_ratio))
+            with np.errstate(all="ignore"):
+                bp = bubble_point(m, x, data.P)
+            r = np.concatenate([(bp.T - T) / scale_T, (bp.y - y) / scale_y])
+        except (RuntimeError, ValueError, FloatingPointError, OverflowError):
+            return penalty  # parameters where the bubble point has no solution
+        return r if np.all(np.isfinite(r)) else penalty
 
     a0 = np.array([mixture.wilson.a12, mixture.wilson.a21])
-    sol = least_squares(residuals, a0, x_scale=np.array([100.0, 100.0]), xtol=1e-12, ftol=1e-12)
-    if not sol.success:
-        raise RuntimeError(f"Wilson fit failed: {sol.message}")
+    sol = least_squares(residuals, a0, x_scale=np.array([100.0, 100.0]), xtol=1e-12, ftol=1e-12,
+                        bounds=([-5e4, -5e4], [5e4, 5e4]))
+    if not sol.success or np.all(sol.fun == penalty):
+        raise ValueError(f"{data.source or 'the data'}: the Wilson fit did not converge ({sol.message}); "
+                         "check the data and the pressure")
     params = WilsonParameters(float(sol.x[0]), float(sol.x[1]), mixture.wilson.volume_ratio,
                               source=f"fitted to {data.source or 'user data'}")
-    return params, fit_statistics(mixture.with_wilson(params), data)
+    try:
+        stats = fit_statistics(mixture.with_wilson(params), data)
+    except (RuntimeError, ValueError) as err:
+        raise ValueError(f"the fitted parameters a12 = {params.a12:.1f}, a21 = {params.a21:.1f} cal/mol do not give "
+                         f"a bubble point at every data point ({err}); check the data") from None
+    return params, stats
+
+
+#: A fit worse than this is reported as poor (mean |dT| [K], mean |dy| [-]).
+POOR_FIT = (2.0, 0.03)
+
+
+def fit_warnings(stats: "FitStatistics", *, at_bound: bool = False) -> list[str]:
+    """What a user must be told about a fit's quality (empty when it is good)."""
+    out = []
+    if stats.mean_abs_dT > POOR_FIT[0] or stats.mean_abs_dy > POOR_FIT[1]:
+        out.append(f"the fit is poor: mean |dT| = {stats.mean_abs_dT:.3g} K (max {stats.max_abs_dT:.3g} K), "
+                   f"mean |dy| = {stats.mean_abs_dy:.3g} (max {stats.max_abs_dy:.3g}); good VLE data fit within "
+                   f"{POOR_FIT[0]} K and {POOR_FIT[1]}: check the data and --pressure")
+    if at_bound:
+        out.append("a parameter reached the search bound (|a| = 50 000 cal/mol): the data do not determine it")
+    return out
+
+
+def check_data(mixture: Mixture, data: VLEData) -> None:
+    """Raise ``ValueError`` unless ``data`` can be fitted: binary points, the light component's
+    compositions, and temperatures that belong to the stated pressure."""
+    from .vle import saturation_temperature
+
+    binary = (data.x > 0) & (data.x < 1)
+    name = data.source or "the data"
+    if int(binary.sum()) < 2:
+        raise ValueError(f"{name}: {int(binary.sum())} point(s) with 0 < x < 1; at least 2 are needed to fit the "
+                         "two Wilson parameters (pure-component points carry no information on them)")
+    if np.all(data.y[binary] < data.x[binary]):
+        raise ValueError(f"{name}: y < x at every point: the vapour is leaner than the liquid, so x and y are not "
+                         f"mole fractions of the light component ({mixture.light.name}); swap the columns or "
+                         "use 1 - x, 1 - y")
+    with np.errstate(all="ignore"):
+        t1 = float(saturation_temperature(mixture.light, data.P))
+        t2 = float(saturation_temperature(mixture.heavy, data.P))
+    lo, hi = min(t1, t2) - 25.0, max(t1, t2) + 25.0
+    out = (data.T < lo) | (data.T > hi)
+    if not (np.isfinite(t1) and np.isfinite(t2)) or np.any(out):
+        i = int(np.argmax(out)) if np.any(out) else 0
+        raise ValueError(f"{name}: the temperature {data.T[i]:.2f} K (row {i + 1}) cannot belong to {data.P:.6g} Pa: "
+                         f"{mixture.light.name} and {mixture.heavy.name} boil at {t1:.2f} K and {t2:.2f} K there, "
+                         "so the data should lie within 25 K of that range; is --pressure right?")

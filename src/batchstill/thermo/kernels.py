@@ -46,7 +46,8 @@ def _ln_gammas(x, T, p):
 def bubble_point_1(x, P, p):
     """Bubble point of one liquid: ``(T, y, K1, dT_dx, dy_dx, dT_dP)``.
 
-    ``x`` is clipped to [0, 1].  Newton on ``ln(sum x_i gamma_i P_i^s) - ln P`` from the
+    ``x`` is clipped to [0, 1] (the solver's trial states stray by rounding); NaN if Newton does
+    not converge in ``BUBBLE_MAX_ITER`` iterations.  Newton on ``ln(sum x_i gamma_i P_i^s) - ln P`` from the
     mole-fraction average of the pure boiling points.
     """
     if x < 0.0:
@@ -74,6 +75,8 @@ def bubble_point_1(x, P, p):
         T -= step
         if abs(step) < BUBBLE_TOL * T:
             break
+    else:
+        T = math.nan  # no convergence: never a silent last iterate (callers see NaN)
     lg1, lg2, lg1_x, lg2_x, lg1_t, lg2_t = _ln_gammas(x, T, p)
     tc1 = T - T0_C + p[IC1]
     tc2 = T - T0_C + p[IC2]
@@ -134,6 +137,8 @@ def bubble_T_y(x, P, p):
         if abs(step) < BUBBLE_TOL * T:
             break
         T -= step
+    else:
+        return math.nan, math.nan, math.nan  # no convergence: the solver rejects the step
     K1 = ep1 / s
     return T, x * K1, K1
 

@@ -123,7 +123,11 @@ def bubble_point(mixture: Mixture, x, P, *, T_guess=None, tol: float = 1e-11,
     >>> [round(float(t) - 273.15, 2) for t in bp.T]
     [100.0, 78.2]
     """
-    x = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
+    x = np.asarray(x, dtype=float)
+    bad = ~((x >= -1e-9) & (x <= 1.0 + 1e-9))
+    if np.any(bad):
+        raise ValueError(f"bubble_point: x = {float(x[bad].ravel()[0])!r} is outside the allowed range [0, 1]")
+    x = np.clip(x, 0.0, 1.0)
     P = np.broadcast_to(np.asarray(P, dtype=float), x.shape)
     if np.any(~(P > 0.0)):
         raise ValueError("pressure must be positive [Pa]")
