@@ -1,7 +1,26 @@
-"""``python -m batchstill``: the command line."""
+"""``python -m batchstill`` and the ``batchstill`` command: the command line.
 
+A signal that arrives while the program is still importing is remembered (not raised in the
+middle of an import) and reported by :func:`batchstill.cli.main` as an interruption.
+"""
+
+import signal
 import sys
 
-from .cli import main
+_early: list[int] = []
 
-sys.exit(main())
+
+def _record(signum, frame):
+    _early.append(signum)
+
+
+def entry() -> int:
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _record)
+    from .cli import main
+
+    return main(early_signals=_early)
+
+
+if __name__ == "__main__":
+    sys.exit(entry())

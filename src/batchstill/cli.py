@@ -9,6 +9,7 @@ Never a traceback (``BATCHSTILL_DEBUG=1`` shows one for an internal error).
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import signal
@@ -64,12 +65,12 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version, is
     _STATE["quiet"] = quiet
 
 
-def _check_out_dir(path: Path, option: str = "--out") -> None:
+def _check_out_dir(path, option: str = "--out") -> Path:
     """Refuse an output folder that cannot be one, before anything is computed."""
     from .io import check_output_folder
 
     try:
-        check_output_folder(path, option)
+        return check_output_folder(path, option)
     except ValueError as err:
         raise UserError(str(err)) from None
 
@@ -117,7 +118,7 @@ def list_scenarios():
 @app.command()
 def run(scenario: Optional[str] = typer.Argument(None, help="scenario id (see `batchstill list`)"),
         config: Optional[Path] = typer.Option(None, "--config", help="a scenario TOML file (see `batchstill config`)"),
-        out: Path = typer.Option(Path("out"), "--out", help="output directory"),
+        out: str = typer.Option("out", "--out", metavar="DIR", help="output folder (made whole or not at all; see docs/robustness.md)"),
         integrator: IntegratorName = typer.Option(IntegratorName.cvode, help="cvode (fast) or scipy (reference)"),
         rtol: float = typer.Option(1e-6, help="relative integration tolerance [-], 1e-14..1e-2"),
         atol: float = typer.Option(1e-6, help="absolute integration tolerance [mol], 1e-14..1e-2")):
@@ -137,7 +138,7 @@ def run(scenario: Optional[str] = typer.Argument(None, help="scenario id (see `b
     if (scenario is None) == (config is None):
         raise UserError("give either a scenario id or --config FILE.toml (not both)")
     tol = Tolerances(rtol, atol)
-    _check_out_dir(out)
+    out = _check_out_dir(out)
     scn = load_scenario(config) if config is not None else get_scenario(scenario)
     from rich.console import Console
     from rich.progress import Progress
@@ -382,13 +383,13 @@ def tune_cmd(controller: str = typer.Argument(..., help="pi_tuned or cgmc_ase"),
 
 
 @app.command()
-def reproduce(out: Path = typer.Option(Path("reproduction"), "--out", help="output directory"),
+def reproduce(out: str = typer.Option("reproduction", "--out", metavar="DIR", help="output folder"),
               integrator: IntegratorName = typer.Option(IntegratorName.cvode, help="cvode (fast) or scipy (reference)")):
     """Run every scenario into OUT/<id>/ and write OUT/report.md and OUT/report.html."""
     from .io import FolderBusy, folder_lock
     from .report import reproduce_all
 
-    _check_out_dir(out)
+    out = _check_out_dir(out)
     try:
         lock = folder_lock(out)
         lock.__enter__()
@@ -430,8 +431,11 @@ def _say(lines) -> None:
         pass
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point: run the app and turn every outcome into an exit status (module docstring)."""
+def main(argv: list[str] | None = None, *, early_signals: list | None = None) -> int:
+    """Entry point: run the app and turn every outcome into an exit status (module docstring).
+
+    ``early_signals``: where signals that arrived while the program was importing were noted.
+    """
     _STATE.update(running=False, signal=None, quiet=False)
     handlers = {}
     try:
@@ -439,6 +443,10 @@ def main(argv: list[str] | None = None) -> int:
             handlers[sig] = signal.signal(sig, _on_signal)
     except ValueError:  # not the main thread (called from a library): leave signals alone
         pass
+    if early_signals:
+        sig = early_signals[0]
+        _say(["error: interrupted" if sig == signal.SIGINT else "error: terminated"])
+        return 128 + sig
     try:
         code = _main(argv)
         try:
@@ -463,13 +471,24 @@ def _broken_pipe() -> int:
     return 1
 
 
-def _main(argv) -> int:
-    from .configfile import ConfigError
+def _is_config_error(e: BaseException) -> bool:
+    mod = sys.modules.get("batchstill.configfile")  # no import here: a signal may be arriving
+    return mod is not None and isinstance(e, mod.ConfigError)
 
+
+def _main(argv) -> int:
     try:
         rv = app(args=argv, standalone_mode=False)
+        code = _interrupted_code()
+        if code is not None:  # the parser turned the interrupt into a return value of 130
+            _say(["error: interrupted" if code == 130 else "error: terminated"])
+            return code
         return rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
     except typer.Exit as e:
+        code = _interrupted_code()
+        if code is not None or isinstance(e.__context__, KeyboardInterrupt):  # typer turns Ctrl-C into Exit(130)
+            _say(["error: interrupted" if code in (None, 130) else "error: terminated"])
+            return code or 130
         return e.exit_code
     except BaseException as e:  # noqa: BLE001 - every outcome becomes an exit status
         code = _interrupted_code()
@@ -479,13 +498,16 @@ def _main(argv) -> int:
         if isinstance(e, BrokenPipeError):
             return _broken_pipe()
         if isinstance(e, SystemExit):
+            ctx = e.__context__
+            if isinstance(ctx, OSError) and getattr(ctx, "errno", None) == errno.EPIPE:
+                return _broken_pipe()  # the parser's own handling of a closed pipe says nothing
             return e.code if isinstance(e.code, int) else 1
         if hasattr(e, "format_message") and isinstance(getattr(e, "exit_code", None), int):
             # the command-line parser's usage errors (unknown command or option, bad value)
             _say([f"error: {' '.join(e.format_message().split())}"])
             return 2 if e.exit_code == 2 else 1
         during = _STATE["running"]
-        if isinstance(e, (UserError, ConfigError)) or (not during and isinstance(e, (ValueError, OSError))):
+        if isinstance(e, UserError) or _is_config_error(e) or (not during and isinstance(e, (ValueError, OSError))):
             _say([f"error: {line}" for line in (str(e).splitlines() or [type(e).__name__])])
             return 2
         if isinstance(e, (RunFailed, ValueError, OSError, ArithmeticError, RuntimeError)) and not isinstance(

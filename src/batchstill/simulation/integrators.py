@@ -135,9 +135,14 @@ class ScipyIntegrator:
 
         for ev in (tray_dry, still_dry):
             ev.terminal, ev.direction = True, -1
-        sol = solve_ivp(self.model, (t0, t_out[-1]), np.asarray(y0, dtype=float), method="BDF",
-                        t_eval=t_out, args=(u,), rtol=self.tol.rtol, atol=self.tol.atol,
-                        events=(tray_dry, still_dry), max_step=self.max_step)
+        try:
+            sol = solve_ivp(self.model, (t0, t_out[-1]), np.asarray(y0, dtype=float), method="BDF",
+                            t_eval=t_out, args=(u,), rtol=self.tol.rtol, atol=self.tol.atol,
+                            events=(tray_dry, still_dry), max_step=self.max_step)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
+            # e.g. a right-hand side that is not finite makes the BDF Jacobian fail
+            raise IntegrationError(f"solve_ivp failed after t = {float(t0):.4f} min: {err}", float(t0),
+                                   np.array(y0, dtype=float)) from None
         # solve_ivp leaves t and y as empty lists when it fails before the first output time
         t, y = np.asarray(sol.t, dtype=float), np.asarray(sol.y, dtype=float).reshape(len(y0), -1).T
         if sol.status == -1:
