@@ -139,7 +139,8 @@ BAD_FILES = [
     (_sub(r"^min_difference = .*$", "min_difference = -0.1"), "controller.cgmc.min_difference"),
     (_sub(r"^T_NT = .*$", "T_NT = -1.0"), "measurement.noise.T_NT"),
     (_sub(r"^controllers = .*$", 'controllers = ["cgmc"]'), "unknown controller 'cgmc'"),
-    (lambda t: t.replace("[scenario]", "[scenario]\nassessment_start = 100.0", 1), "scenario.assessment_start"),
+    (_sub(r'^assessment_start = "t_p".*$', "assessment_start = 100.0"), "scenario.assessment_start"),
+    (_sub(r'^assessment_start = "t_p".*$', 'assessment_start = "t_q"'), "scenario.assessment_start"),
     (lambda t: t + "\n[broken\n", "malformed TOML"),
     (lambda t: "scenario = 5\n", "scenario must be a table"),
 ]

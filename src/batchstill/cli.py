@@ -36,7 +36,7 @@ class RunFailed(Exception):
     """A failure during a run, reported as one line (exit 1)."""
 
 
-_STATE = {"running": False, "signal": None, "quiet": False}
+_STATE = {"running": False, "signal": None, "quiet": False, "armed": False}
 
 
 @contextmanager
@@ -413,10 +413,11 @@ def _interrupted_code() -> int | None:
 
 
 def _on_signal(signum, frame):
-    if _STATE["signal"] is None:
+    if _STATE["signal"] is None and _STATE.get("armed"):
         _STATE["signal"] = signum
         raise KeyboardInterrupt
-    # a second signal while unwinding: the first one is being handled
+    # a second signal while unwinding (the first is being handled), or one after the work is
+    # done and written (the command's own status stands): nothing to interrupt
 
 
 def _say(lines) -> None:
@@ -447,14 +448,21 @@ def main(argv: list[str] | None = None, *, early_signals: list | None = None) ->
         sig = early_signals[0]
         _say(["error: interrupted" if sig == signal.SIGINT else "error: terminated"])
         return 128 + sig
+    _STATE["armed"] = True
     try:
-        code = _main(argv)
+        try:
+            code = _main(argv)
+        except KeyboardInterrupt:  # arrived while a failure was being reported
+            code = _interrupted_code() or 130
+            _say(["error: interrupted" if code == 130 else "error: terminated"])
+        _STATE["armed"] = False
         try:
             sys.stdout.flush()
         except BrokenPipeError:
             code = _broken_pipe()
         return code
     finally:
+        _STATE["armed"] = False
         for sig, h in handlers.items():
             signal.signal(sig, h)
 

@@ -47,7 +47,7 @@ FIELD_DOCS: dict[str, str] = {
     "Scenario.estimator_initial": "initial [V_NT*y_NT mol/min, k_B -] estimates; [] = the true values at t_p",
     "Scenario.controllers": 'runs: "open_loop" (estimator scenarios); "gmc_ase", "cgmc_ase", "pi", "pi_tuned" (control)',
     "Scenario.actuation": 'how a new flow demand is applied: "ramp" over the sample or "hold"',
-    "Scenario.assessment_start": "start of the error metrics (ISE, IAE, ...) [min]; leave out for t_p",
+    "Scenario.assessment_start": 'start of the error metrics (ISE, IAE, ...) [min]; "t_p" for the start of production',
     "Component.name": "component name",
     "Component.antoine_a": "Antoine A of ln(P/kPa) = A - B/(T/degC + C) [-]",
     "Component.antoine_b": "Antoine B [K]",
@@ -214,6 +214,9 @@ def scenario_to_toml(scn: Scenario) -> str:
                                    "estimator_initial"), lines=lines)
     lines.insert(len(lines) - 1, f"estimator_initial = {_toml_value(list(scn.estimator_initial or []))}   "
                                   f"# {FIELD_DOCS['Scenario.estimator_initial']}")
+    if scn.assessment_start is None:  # TOML has no null: the start of production is written "t_p"
+        lines = [f'assessment_start = "t_p"   # {FIELD_DOCS["Scenario.assessment_start"]}'
+                 if ln.startswith("# assessment_start =") else ln for ln in lines]
     _table("mixture", scn.column.mixture, lines=lines)
     _table("column", scn.column, skip=("mixture",), lines=lines)
     _table("charge", scn.charge, lines=lines)
@@ -434,6 +437,9 @@ def scenario_from_dict(data: dict, *, source: str = "<config>") -> Scenario:
     if init is not MISSING:
         values["estimator_initial"] = tuple(float(v) for v in init) or None
     scalars = {k: v for k, v in sc.items() if k != "estimator_initial"}
+    if scalars.get("assessment_start") == "t_p":
+        del scalars["assessment_start"]
+        values["assessment_start"] = None
     scn = _build(Scenario, scalars, "scenario", base, problems,
                  skip=tuple(values) + ("estimator_initial",), extra=values)
     if problems:

@@ -1,0 +1,402 @@
+"""The adversarial suite: inputs are generated, not listed, and every case is held to the
+README's promise (docs/robustness.md).
+
+Families: schema-aware mutation of every built-in scenario's TOML (types, ranges, structure,
+strings that reach file names and plot titles), random command lines, signals at random moments
+to a process the test started, and concurrent runs into one folder.  The invariant for each:
+exit status 0, 1, 2, 130 or 143; a failure says ``error:`` (a physical early end ``warning:``)
+in one line; no traceback; no hang past a bound; the output folder complete (its manifest
+verifies) or absent; nothing written outside ``--out``; conservation where a run completed.
+
+Deterministic: every family draws from ``random.Random(seed)``.  CI runs a bounded number of
+cases; ``pytest -m fuzz`` runs many more (the figures in docs/robustness.md).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import io
+import json
+import math
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+import warnings
+from contextlib import redirect_stderr, redirect_stdout
+from pathlib import Path
+
+import pytest
+import tomli_w
+
+from batchstill.cli import main
+from batchstill.configfile import ConfigError, load_scenario, scenario_to_toml
+from batchstill.io import verify_folder
+from batchstill.scenarios import SCENARIOS, get_scenario
+
+PY = sys.executable
+EXIT_CODES = {0, 1, 2, 130, 143}
+
+# ------------------------------------------------------------------------------------------
+# helpers
+# ------------------------------------------------------------------------------------------
+
+
+def shortened(sid: str):
+    """Scenario ``sid`` with a 3-minute production (the mutations then run in a fraction of a
+    second); a startup is left as it is."""
+    s = get_scenario(sid)
+    if s.kind == "startup":
+        return s
+    kw = dict(t_end=143.0, control_interval=0.1, assessment_start=None)
+    if s.kind == "control":
+        kw["schedule"] = dataclasses.replace(
+            s.schedule, setpoint=tuple(p for p in s.schedule.setpoint if p[0] < 143.0),
+            heat_input=tuple(p for p in s.schedule.heat_input if p[0] < 143.0),
+            efficiency=tuple(p for p in s.schedule.efficiency if p[0] < 143.0),
+            pressure=tuple(p for p in s.schedule.pressure if p[0] < 143.0))
+    return dataclasses.replace(s, **kw)
+
+
+def leaves(d, prefix=()):
+    """Every (path, value) of a parsed TOML document down to scalars and arrays."""
+    for k, v in d.items():
+        p = prefix + (k,)
+        if isinstance(v, dict):
+            yield from leaves(v, p)
+        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            for i, item in enumerate(v):
+                yield from leaves(item, p + (i,))
+        else:
+            yield p, v
+
+
+def get_in(d, path):
+    for k in path:
+        d = d[k]
+    return d
+
+
+def set_in(d, path, value):
+    for k in path[:-1]:
+        d = d[k]
+    d[path[-1]] = value
+
+
+def del_in(d, path):
+    for k in path[:-1]:
+        d = d[k]
+    del d[path[-1]]
+
+
+#: Strings that reach file names, plot titles and messages.
+HOSTILE_STRINGS = ["../../escape", "/tmp/abs", "a/b", "..", ".", "", " ", "$\\frac{$", "$$", "\\", "x" * 5000,
+                   "é漢字🙂", "line\nbreak", "tab\tx", "nul\u0000x", "%s%n", "{0}", "<script>", "CON", "-rf"]
+NUMBERS = [0, -1, 1, -1e-300, 1e-300, 1e300, -1e300, math.inf, -math.inf, math.nan, 2**63 - 1, -(2**63), 0.5, 1e-9]
+
+
+def mutate(doc: dict, rng: random.Random) -> tuple[dict, tuple, str]:
+    """One schema-aware mutation of ``doc``: (new document, mutated key path, operator)."""
+    doc = copy.deepcopy(doc)
+    paths = list(leaves(doc))
+    path, value = rng.choice(paths)
+    op = rng.choice(["type", "range", "range", "structure", "string", "delete", "unknown", "array"])
+    if op == "type":
+        new = rng.choice(["text", True, [1.0], {"a": 1}, 7, 7.5, []])
+        if type(new) is type(value):
+            new = "text" if not isinstance(value, str) else 3.0
+        set_in(doc, path, new)
+    elif op == "range":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if isinstance(value, list) and value and isinstance(value[0], list):  # steps: a bad step
+                set_in(doc, path, [[rng.choice(NUMBERS), rng.choice(NUMBERS)]])
+            else:
+                set_in(doc, path, rng.choice(NUMBERS))
+        else:
+            factor = rng.choice([0.0, -1.0, 1e6, 1e-6, 1.0 + 1e-12, 1.5, 0.5, 2.0, 10.0])
+            new = value * factor if rng.random() < 0.7 else rng.choice(NUMBERS)
+            if isinstance(value, int) and not isinstance(new, int) and math.isfinite(new) and abs(new) < 2**62:
+                new = int(new)
+            set_in(doc, path, new)
+    elif op == "structure":
+        depth = rng.choice([2, 5, 50])
+        new = value
+        for _ in range(depth):
+            new = [new]
+        set_in(doc, path, new)
+    elif op == "string":
+        set_in(doc, path, rng.choice(HOSTILE_STRINGS))
+    elif op == "delete":
+        del_in(doc, path)
+    elif op == "unknown":
+        parent = path[:-1]
+        target = get_in(doc, parent) if parent else doc
+        target[rng.choice(["colour", "n_traysx", "__class__", "id2"])] = 1.0
+    else:  # arrays: empty, huge, wrong shape
+        set_in(doc, path, rng.choice([[], [0.0] * rng.choice([3, 10_000]), [[1.0, 2.0, 3.0]], [["a", "b"]]]))
+    return doc, path, op
+
+
+def run_main(args, cwd: Path) -> tuple[int, str, str]:
+    """``main(args)`` in-process from ``cwd`` as a user's shell would run it (warnings shown, not raised)."""
+    out, err = io.StringIO(), io.StringIO()
+    old = os.getcwd()
+    os.chdir(cwd)
+    try:
+        with warnings.catch_warnings(), redirect_stdout(out), redirect_stderr(err):
+            warnings.simplefilter("ignore")
+            code = main(list(map(str, args)))
+    finally:
+        os.chdir(old)
+    return code, out.getvalue(), err.getvalue()
+
+
+def assert_promise(code: int, stderr: str, out: Path | None, root: Path, allowed_new: set[str]):
+    """The README's promise for one finished command."""
+    assert code in EXIT_CODES, (code, stderr)
+    assert "Traceback" not in stderr, stderr
+    assert "internal error" not in stderr, stderr
+    if code != 0:
+        assert any(ln.startswith("error:") for ln in stderr.splitlines()), stderr
+    if out is not None and out.exists():
+        assert verify_folder(out) == [], verify_folder(out)
+    if out is not None and code == 2:
+        assert not out.exists() or (out / "manifest.json").exists()  # bad input writes nothing
+    new = {p.name for p in root.iterdir()} - allowed_new
+    assert not new, f"written outside --out: {new}"
+
+
+def conservation_ok(out: Path) -> None:
+    m = json.loads((out / "metrics.json").read_text())
+    if m.get("completed"):
+        for r in m.get("runs", {}).values():
+            assert r["conservation_total_rel_error"] < 1e-6 and r["conservation_ethanol_rel_error"] < 1e-6
+        if "conservation" in m:
+            assert max(m["conservation"].values()) < 1e-6
+
+
+def cheap_enough(path: Path) -> bool:
+    """Whether a configuration that loads is cheap enough to run in the suite (else it is only
+    validated): long productions and very tall columns are legitimate but slow."""
+    scn = load_scenario(path)
+    if scn.column.n_trays > 40:
+        return False
+    if scn.kind == "startup":
+        return scn.operation.production_start <= 600 and scn.output_interval >= 0.05 and scn.asymptote_horizon <= 2000
+    n = (scn.t_end - scn.operation.production_start) / scn.control_interval
+    return n <= 200 and scn.operation.production_start <= 600 and len(scn.controllers) <= 4
+
+
+# ------------------------------------------------------------------------------------------
+# family 1: schema-aware mutation of every built-in scenario's TOML
+# ------------------------------------------------------------------------------------------
+
+def _mutation_cases(sid: str, n: int, seed: int, tmp_path: Path, run_every: int) -> dict:
+    base = tomllib.loads(scenario_to_toml(shortened(sid)))
+    rng = random.Random(f"{seed}-{sid}")
+    stats = {"tried": 0, "rejected": 0, "ran": 0, "validated_only": 0}
+    for i in range(n):
+        doc, path, op = mutate(base, rng)
+        case = tmp_path / f"case{i}"
+        case.mkdir()
+        f = case / "m.toml"
+        try:
+            f.write_text(tomli_w.dumps(doc))
+        except (TypeError, ValueError):  # not representable in TOML (e.g. a NUL in a key)
+            continue
+        stats["tried"] += 1
+        key = ".".join(str(k) for k in path if not isinstance(k, int))
+        try:
+            load_scenario(f)
+        except ConfigError as err:
+            stats["rejected"] += 1
+            msg = str(err)
+            assert msg and "Traceback" not in msg
+            # every problem names a key path (table.key) or the file's structure
+            for line in msg.splitlines():
+                assert re.search(r"[a-z_]+\.[a-z_\[\]0-9]+|malformed TOML|nested too deeply|scenario", line), line
+            if op in ("type", "unknown") and path[0] != "mixture":
+                assert path[-1] if isinstance(path[-1], str) else path[-2] in msg or key.split(".")[0] in msg, (key, msg)
+            code, _, err_text = run_main(["run", "--config", f, "--out", "o"], case)
+            assert code == 2, (key, op, err_text)
+            assert_promise(code, err_text, case / "o", case, {"m.toml"})
+            continue
+        except Exception as exc:  # noqa: BLE001 - anything else escaping the loader is a finding
+            pytest.fail(f"{sid}: mutation {op} of {key} -> {type(exc).__name__}: {exc}")
+        if i % run_every or not cheap_enough(f):
+            stats["validated_only"] += 1
+            continue
+        code, _, err_text = run_main(["run", "--config", f, "--out", "o"], case)
+        stats["ran"] += 1
+        assert code in (0, 1), (key, op, err_text)
+        assert_promise(code, err_text, case / "o", case, {"m.toml", "o"})
+        if code == 0:
+            conservation_ok(case / "o")
+    return stats
+
+
+@pytest.mark.parametrize("sid", list(SCENARIOS))
+def test_mutated_configurations_keep_the_promise(sid, tmp_path):
+    stats = _mutation_cases(sid, n=12, seed=2026, tmp_path=tmp_path, run_every=3)
+    assert stats["tried"] >= 10 and stats["rejected"] >= 1
+
+
+@pytest.mark.fuzz
+@pytest.mark.parametrize("sid", list(SCENARIOS))
+def test_mutated_configurations_keep_the_promise_long(sid, tmp_path):
+    stats = _mutation_cases(sid, n=150, seed=7, tmp_path=tmp_path, run_every=2)
+    print(f"\nFUZZ mutation {sid}: {stats}")
+
+
+# ------------------------------------------------------------------------------------------
+# family 2: random command lines
+# ------------------------------------------------------------------------------------------
+
+COMMANDS = ["list", "config", "vle", "fit-wilson", "run", "bogus", ""]
+OPTIONS = ["--x", "--pressure", "--format", "--wilson", "--plot", "--out", "--config", "--integrator", "--rtol",
+           "--atol", "--start", "--json", "--quiet", "--version", "--help", "--", "-x", "--out="]
+VALUES = ["0.5", "0,0.5,1", "nan", "inf", "-1", "1e400", "", "0", "abc", "fig2", "fig8", "custom", "../escape", "..",
+          "/dev/null", "/proc/1/nope", "json", "csv", "table", "toml", "chemsep", "scipy", "cvode", "1e-20", "1e-3",
+          "p.png", "p.pdf", "p.svg", "p.jpg", "d.csv", "c.toml", "o", "o/sub", "a b", "$\\frac{$", "é", "-", "perry"]
+
+
+def _command_line(rng: random.Random) -> list[str]:
+    args = [rng.choice(COMMANDS)]
+    for _ in range(rng.randint(0, 5)):
+        r = rng.random()
+        if r < 0.45:
+            args += [rng.choice(OPTIONS), rng.choice(VALUES)]
+        elif r < 0.7:
+            args.append(rng.choice(OPTIONS))
+        else:
+            args.append(rng.choice(VALUES))
+    if args[0] == "run":  # keep what runs cheap: a startup, or a short production from a file
+        args = [a if a != "fig8" else "fig2" for a in args]
+    return [a for a in args if a != ""] if rng.random() < 0.5 else args
+
+
+def _cli_cases(n: int, seed: int, tmp_path: Path) -> int:
+    rng = random.Random(seed)
+    (tmp_path / "d.csv").write_text("T_C,x,y\n84,0.1,0.44\n81,0.3,0.58\n79,0.6,0.70\n")
+    (tmp_path / "c.toml").write_text(scenario_to_toml(shortened("fig3")))
+    fixed = {"d.csv", "c.toml"}
+    for i in range(n):
+        args = _command_line(rng)
+        case = tmp_path / f"cli{i}"
+        case.mkdir()
+        for name in fixed:
+            (case / name).write_bytes((tmp_path / name).read_bytes())
+        t0 = time.monotonic()
+        code, out, err = run_main(args, case)
+        assert time.monotonic() - t0 < 120, args
+        created = {p.name for p in case.iterdir()} - fixed
+        assert code in EXIT_CODES, (args, code, err)
+        assert "Traceback" not in err and "internal error" not in err, (args, err)
+        if code != 0:
+            assert any(ln.startswith("error:") for ln in err.splitlines()), (args, err)
+        for name in created:  # whatever a command wrote is a complete output or a requested file
+            p = case / name
+            if p.is_dir():
+                assert verify_folder(p) == [] or any(verify_folder(q) == [] for q in p.iterdir()), (args, name)
+            else:
+                assert name.startswith("p.") and p.suffix in (".png", ".pdf", ".svg"), (args, name)
+        assert not (tmp_path.parent / "escape").exists()
+    return n
+
+
+def test_random_command_lines_keep_the_promise(tmp_path):
+    assert _cli_cases(120, seed=11, tmp_path=tmp_path) == 120
+
+
+@pytest.mark.fuzz
+def test_random_command_lines_keep_the_promise_long(tmp_path):
+    print(f"\nFUZZ cli: {_cli_cases(1500, seed=99, tmp_path=tmp_path)} command lines")
+
+
+# ------------------------------------------------------------------------------------------
+# family 3: signals at random moments
+# ------------------------------------------------------------------------------------------
+
+def _signal_case(tmp_path: Path, rng: random.Random, command: list[str], max_delay: float) -> int:
+    out = tmp_path / "o"
+    sig = rng.choice([signal.SIGINT, signal.SIGTERM])
+    delay = rng.uniform(0.05, max_delay)
+    p = subprocess.Popen([PY, "-m", "batchstill", *command, "--out", str(out)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    time.sleep(delay)
+    p.send_signal(sig)
+    try:
+        _, err = p.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        pytest.fail(f"{command} did not stop within 60 s of signal {sig} at {delay:.2f} s")
+    code = p.returncode
+    if code < 0:  # killed by the signal before Python could install a handler (interpreter start-up)
+        assert delay < 0.2 and not out.exists(), (code, delay)
+        return code
+    assert code in (0, 1, 128 + sig), (command, sig, delay, code, err)
+    assert "Traceback" not in err, err
+    if code == 128 + sig:
+        assert ("error: interrupted" if sig == signal.SIGINT else "error: terminated") in err
+    assert not out.exists() or verify_folder(out) == [], verify_folder(out)
+    assert {q.name for q in tmp_path.iterdir()} <= {"o"}, list(tmp_path.iterdir())  # no staging, no lock
+    return code
+
+
+@pytest.mark.parametrize("k", range(4))
+def test_a_signal_at_a_random_moment_of_a_run(tmp_path, k):
+    _signal_case(tmp_path, random.Random(100 + k), ["run", "fig8"], max_delay=3.0)
+
+
+def test_a_signal_at_a_random_moment_of_reproduce(tmp_path):
+    code = _signal_case(tmp_path, random.Random(5), ["reproduce"], max_delay=8.0)
+    assert code != 0
+
+
+@pytest.mark.fuzz
+@pytest.mark.parametrize("k", range(30))
+def test_a_signal_at_a_random_moment_long(tmp_path, k):
+    rng = random.Random(1000 + k)
+    cmd = rng.choice([["run", "fig8"], ["run", "fig11"], ["run", "fig2"], ["reproduce"]])
+    _signal_case(tmp_path, rng, cmd, max_delay=6.0 if cmd == ["reproduce"] else 3.0)
+
+
+# ------------------------------------------------------------------------------------------
+# family 4: concurrent runs into one folder
+# ------------------------------------------------------------------------------------------
+
+def _concurrent_case(tmp_path: Path, rng: random.Random, n: int) -> None:
+    out = tmp_path / "o"
+    if rng.random() < 0.5:  # sometimes over an earlier run
+        assert run_main(["run", "fig2", "--out", out], tmp_path)[0] == 0
+    sids = [rng.choice(["fig2", "fig3", "fig8"]) for _ in range(n)]
+    procs = []
+    for sid in sids:
+        procs.append(subprocess.Popen([PY, "-m", "batchstill", "run", sid, "--out", str(out)],
+                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+        time.sleep(rng.uniform(0, 0.3))
+    results = [(p.wait(timeout=180), p.stderr.read()) for p in procs]
+    assert any(c == 0 for c, _ in results), results
+    for c, err in results:
+        assert c in (0, 2) and "Traceback" not in err, (c, err)
+        if c == 2:
+            assert "another batchstill run is writing into this folder" in err
+    assert verify_folder(out) == []
+    sid = json.loads((out / "manifest.json").read_text())["scenario"]
+    assert sid in sids or sid == "fig2"
+    assert {q.name for q in tmp_path.iterdir()} == {"o"}
+
+
+def test_concurrent_runs_into_one_folder(tmp_path):
+    _concurrent_case(tmp_path, random.Random(3), 3)
+
+
+@pytest.mark.fuzz
+@pytest.mark.parametrize("k", range(10))
+def test_concurrent_runs_into_one_folder_long(tmp_path, k):
+    _concurrent_case(tmp_path, random.Random(300 + k), 2 + k % 3)
