@@ -19,7 +19,12 @@ def entry() -> int:
         signal.signal(sig, _record)
     from .cli import main
 
-    return main(early_signals=_early)
+    code = main(early_signals=_early)
+    # the work is done and written: a signal during the interpreter's shutdown must not turn
+    # the status into "killed" (Python resets its own handlers to the default while finalising)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+    return code
 
 
 if __name__ == "__main__":

@@ -251,9 +251,11 @@ class FitFormat(str, Enum):
 
 
 @app.command("fit-wilson")
-def fit_wilson_cmd(data: str = typer.Argument(..., metavar="DATA",
-                                              help="CSV with columns T_C (or T_K), x, y; or 'perry' for the shipped "
-                                                   "Perry 1 atm ethanol/water table"),
+def fit_wilson_cmd(data_arg: Optional[str] = typer.Argument(None, metavar="DATA",
+                                                          help="CSV with columns T_C (or T_K), x, y; or 'perry' for the "
+                                                               "shipped Perry 1 atm ethanol/water table"),
+                   data_opt: Optional[str] = typer.Option(None, "--data", metavar="DATA",
+                                                          help="the same as the DATA argument (e.g. --data perry)"),
                    pressure: float = typer.Option(101325.0, "--pressure", help="pressure of the data [Pa], 1e3..1e7"),
                    start: WilsonSet = typer.Option(WilsonSet.fitted, "--start", help="starting parameter set (its volume ratio is kept)"),
                    fmt: FitFormat = typer.Option(FitFormat.text, "--format",
@@ -263,6 +265,9 @@ def fit_wilson_cmd(data: str = typer.Argument(..., metavar="DATA",
     from .thermo.fit import fit_statistics, fit_warnings, fit_wilson, perry_ethanol_water, read_vle_csv
     from .thermo.mixture import ethanol_water
 
+    if (data_arg is None) == (data_opt is None):
+        raise UserError("give the data once: a CSV file or 'perry', as DATA or with --data")
+    data = data_arg if data_arg is not None else data_opt
     if not 1e3 <= pressure <= 1e7:
         raise UserError(f"--pressure {pressure} Pa is outside the allowed range [1000, 1e7] Pa")
     if data == "perry":
