@@ -41,3 +41,21 @@ def test_deviations_document_is_shipped_and_linked():
     text = deviations_text()
     assert text.startswith("# Deviations from the paper")
     assert (ROOT / "docs" / "deviations.md").read_text() == text
+
+
+def _python_snippets():
+    import re
+
+    text = (ROOT / "README.md").read_text()
+    return re.findall(r"```python\n(.*?)```", text, flags=re.S)
+
+
+def test_the_readme_python_snippets_run_as_written(tmp_path, monkeypatch, capsys):
+    snippets = _python_snippets()
+    assert len(snippets) >= 5
+    monkeypatch.chdir(tmp_path)
+    for code in snippets:
+        exec(compile(code, "README.md", "exec"), {"__name__": "__readme__"})  # each one alone, as a user pastes it
+    out = capsys.readouterr().out
+    assert "random policy: return" in out and "x_D_sp" in out
+    assert (tmp_path / "out" / "my_servo" / "manifest.json").exists()

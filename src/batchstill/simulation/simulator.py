@@ -17,8 +17,7 @@ applied.  :attr:`Simulator.data` is everything so far as one table; :meth:`true_
 the plant's true state, for analysis only.
 
 :func:`run_closed_loop` is the built-in loop over a simulator (estimator, level loop,
-controller with safe fallbacks, events); :mod:`batchstill.simulation.compiled` runs the same
-loop in compiled code for the built-in controllers.
+controller with safe fallbacks, events).
 """
 
 from __future__ import annotations
@@ -31,7 +30,7 @@ import numpy as np
 import pandas as pd
 
 from ..column.kernel import internals
-from ..column.layout import I_V, I_X, N_INTERNAL_ROWS, S_D, S_KB, S_R, make_inputs
+from ..column.layout import I_V, I_X, N_INTERNAL_ROWS, S_D, S_DRUM_LIMIT, S_KB, S_R, make_inputs
 from ..signals import Estimate, Measurement
 from .engine import BatchStopped, Plant, startup_inputs
 from .integrators import IntegrationError, Tolerances
@@ -359,7 +358,8 @@ class Simulator:
 
         Keys: ``t`` [min], ``holdups`` and ``compositions`` per stage (0 still .. drum), ``x_D``,
         ``x_B``, ``m_D``, ``m_B``, ``R``, ``D``, ``V_NT`` [mol/min], ``Vy`` (V_NT·y_NT), ``k_B``,
-        ``receiver_mol``, ``receiver_x``, ``state`` (the raw state vector).
+        ``receiver_mol``, ``receiver_x``, ``drum_limit`` (1 = the outflows are not limited; below 1
+        the drum is at its minimum holdup), ``state`` (the raw state vector).
         """
         plant = self.plant
         col = self.column
@@ -376,7 +376,7 @@ class Simulator:
                 "V_NT": float(out[I_V, col.n_trays]),
                 "Vy": float(out[I_V, col.n_trays] * out[3, col.n_trays]), "k_B": float(scal[S_KB]),
                 "receiver_mol": float(rec), "receiver_x": float(y[2 * ns + 1] / rec) if rec > 0 else 0.0,
-                "state": y.copy()}
+                "drum_limit": float(scal[S_DRUM_LIMIT]), "state": y.copy()}
 
 
 def _num(v) -> float:

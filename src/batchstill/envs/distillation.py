@@ -1,0 +1,172 @@
+"""The batch rectifier's production phase as a Gymnasium environment.
+
+One episode is one production phase of a scenario (default ``fig8``: the set points 0.87 ->
+0.85 -> 0.83): :meth:`BatchDistillationEnv.reset` runs (or reuses) the total-reflux startup to
+t_p and returns the first reading; each :meth:`~BatchDistillationEnv.step` applies the action
+over one control interval of the scenario (0.05 min) through :class:`batchstill.Simulator`.
+
+Observation (``Box``, float64, in this order; :data:`OBSERVATION_FIELDS`):
+
+======  ===================================================  ============  ==============
+index   reading                                              unit          bounds
+======  ===================================================  ============  ==============
+0-3     T_D, T_B, T_1, T_NT: drum, still, tray 1, top tray   K             [200, 700]
+4-7     x_D, x_B, x_1, x_NT from the sensor model            mol/mol       [0, 1]
+8, 9    m_D, m_B: drum and still holdups                     mol           [0, 1e7]
+10-12   R, D, V_NT: reflux, distillate, condensate           mol/min       [0, 1e6]
+13      x_Dsp: the set point in force                        mol/mol       [0, 1]
+14      time left in the batch                               min           [0, 5000]
+======  ===================================================  ============  ==============
+
+A reading that is missing (a sensor fault) is observed as its last valid value
+(``info["missing"]`` names it); values are clipped into the bounds.  ``info["measurement"]``
+is the full :class:`~batchstill.signals.Measurement` (what a controller written for the
+library takes), ``info["setpoint"]`` the set point, ``info["distillate_demand"]`` the level
+loop's distillate for the next interval.
+
+Action (``Box``, float64): the reflux R [mol/min] in [0, ``operation.reflux_max``]; with
+``action="reflux_distillate"`` also the distillate D in [0, ``controller.distillate_max``]
+(the level loop is then off: the agent holds the drum itself).  An action outside the box is
+clipped (and penalised).
+
+Reward per step: ``-(x_D - x_Dsp)**2`` on the *true* drum composition at the end of the step,
+minus ``bound_penalty`` when the action was clipped or sits on a bound of its box (the reflux
+at 0 or at its maximum), minus ``drum_penalty`` when the drum is at its minimum holdup (the
+outflows are limited there).  The episode terminates at the end of production or at a
+physical stop event (a tray dries out, the still runs dry; ``info["message"]``); it is never
+truncated by the environment.
+
+Seeding: ``reset(seed=s)`` seeds the measurement noise with ``s`` (the scenario's seed
+otherwise), so one seed gives one trajectory.  ``render_mode="rgb_array"`` draws x_D, its set
+point and the reflux so far.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:
+    import gymnasium as gym
+    from gymnasium import spaces
+except ImportError as err:  # pragma: no cover
+    raise ImportError("batchstill.envs needs gymnasium: pip install 'batchstill[gym]'") from err
+
+from ..scenarios import get_scenario
+from ..simulation.simulator import Simulator
+
+#: The observation vector's readings, in order (units in the module docstring).
+OBSERVATION_FIELDS = ("T_D", "T_B", "T_1", "T_NT", "x_D", "x_B", "x_1", "x_NT", "m_D", "m_B", "R", "D", "V_NT",
+                      "x_Dsp", "t_left")
+_LOW = np.array([200.0] * 4 + [0.0] * 4 + [0.0, 0.0] + [0.0] * 3 + [0.0, 0.0])
+_HIGH = np.array([700.0] * 4 + [1.0] * 4 + [1e7, 1e7] + [1e6] * 3 + [1.0, 5000.0])
+ACTIONS = ("reflux", "reflux_distillate")
+
+
+class BatchDistillationEnv(gym.Env):
+    """The production phase of a batch-distillation scenario (module docstring).
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        A production scenario (``kind`` "control" or "estimator"), built-in id or object.
+    action : {"reflux", "reflux_distillate"}
+        What the agent sets.
+    bound_penalty, drum_penalty : float
+        Penalties per step (see the module docstring).
+    render_mode : None or "rgb_array"
+    integrator : {"cvode", "scipy"}
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(self, scenario="fig8", *, action: str = "reflux", bound_penalty: float = 1e-4,
+                 drum_penalty: float = 1e-3, render_mode: str | None = None, integrator: str = "cvode"):
+        scn = get_scenario(scenario) if isinstance(scenario, str) else scenario
+        if scn.kind == "startup":
+            raise ValueError(f"scenario {scn.id!r} is a startup; the environment needs a production scenario")
+        if action not in ACTIONS:
+            raise ValueError(f"action = {action!r} is not one of {ACTIONS}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode = {render_mode!r} is not one of (None, 'rgb_array')")
+        for label, v in (("bound_penalty", bound_penalty), ("drum_penalty", drum_penalty)):
+            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{label} = {v!r} must be a non-negative number")
+        self.scenario, self.action_kind, self.render_mode = scn, action, render_mode
+        self.bound_penalty, self.drum_penalty = float(bound_penalty), float(drum_penalty)
+        self.sim = Simulator(scn, integrator=integrator)
+        self.observation_space = spaces.Box(_LOW, _HIGH, dtype=np.float64)
+        hi = [scn.operation.reflux_max] + ([scn.control.distillate_max] if action == "reflux_distillate" else [])
+        self.action_space = spaces.Box(np.zeros(len(hi)), np.array(hi, dtype=float), dtype=np.float64)
+        self._last = None
+
+    # -- gymnasium API ---------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        meas = self.sim.reset(seed=seed)
+        self._last = np.full(len(OBSERVATION_FIELDS), np.nan)
+        obs, missing = self._observe(meas)
+        return obs, self._info(meas, missing)
+
+    def step(self, action):
+        if self._last is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=float).reshape(-1)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action {action!r} must have shape {self.action_space.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action {action!r} must be finite")
+        clipped = np.clip(a, self.action_space.low, self.action_space.high)
+        at_bound = bool(np.any(clipped != a) or clipped[0] <= 0.0 or clipped[0] >= self.action_space.high[0])
+        distillate = float(clipped[1]) if self.action_kind == "reflux_distillate" else None
+        meas = self.sim.step(float(clipped[0]), distillate)
+        true = self.sim.true_state()
+        err = true["x_D"] - self.sim._sp.at(meas.t)
+        drum_limited = true["drum_limit"] < 1.0
+        reward = -(err * err) - (self.bound_penalty if at_bound else 0.0) - (self.drum_penalty if drum_limited else 0.0)
+        obs, missing = self._observe(meas)
+        info = self._info(meas, missing)
+        info.update(at_bound=at_bound, drum_limited=drum_limited, x_D_true=true["x_D"])
+        return obs, float(reward), bool(self.sim.done), False, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        s = self.sim.samples()
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(6, 4.5), sharex=True)
+        a1.plot(s["t_min"], s["x_D_meas"], lw=0.8, label="x_D (sensor)")
+        a1.step(s["t_min"], s["x_D_sp"], where="post", color="k", lw=0.8, label="set point")
+        a1.set_ylabel("x_D [-]")
+        a1.legend(fontsize=7)
+        a2.plot(s["t_min"], s["R_cmd"], lw=0.8)
+        a2.set_ylabel("reflux R [mol/min]")
+        a2.set_xlabel("t [min]")
+        fig.tight_layout()
+        fig.canvas.draw()
+        img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+        plt.close(fig)
+        return img
+
+    # -- helpers ----------------------------------------------------------------------------------
+    def _observe(self, meas):
+        raw = np.array([meas.T_D, meas.T_B, meas.T_1, meas.T_NT, meas.x_D, meas.x_B, meas.x_1, meas.x_NT, meas.m_D,
+                        meas.m_B, meas.R, meas.D, meas.V_NT, self.sim._sp.at(meas.t),
+                        max(self.sim.t_end - meas.t, 0.0)], dtype=float)
+        bad = ~np.isfinite(raw)
+        missing = [OBSERVATION_FIELDS[i] for i in np.flatnonzero(bad)]
+        held = np.where(bad, self._last, raw)
+        held = np.where(np.isfinite(held), held, 0.5 * (_LOW + _HIGH))  # never seen: the middle of the box
+        obs = np.clip(held, _LOW, _HIGH)
+        self._last = obs.copy()
+        return obs, missing
+
+    def _info(self, meas, missing) -> dict:
+        return {"measurement": meas, "setpoint": self.sim._sp.at(meas.t), "t": meas.t, "missing": missing,
+                "distillate_demand": self.sim.level_demand() if not self.sim.done else math.nan,
+                "message": self.sim.message}
