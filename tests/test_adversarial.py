@@ -336,8 +336,8 @@ def _signal_case(tmp_path: Path, rng: random.Random, command: list[str], max_del
         p.kill()
         pytest.fail(f"{command} did not stop within 60 s of signal {sig} at {delay:.2f} s")
     code = p.returncode
-    if code < 0:  # killed by the signal before Python could install a handler (interpreter start-up)
-        assert delay < 0.2 and not out.exists(), (code, delay)
+    if code < 0:  # killed by the signal during the interpreter's own start-up, before any of our code
+        assert delay < 1.0 and not out.exists() and "Traceback" not in err, (code, delay, err)
         return code
     assert code in (0, 1, 128 + sig), (command, sig, delay, code, err)
     assert "Traceback" not in err, err

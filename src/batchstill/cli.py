@@ -101,6 +101,12 @@ class WilsonSet(str, Enum):
     chemsep = "chemsep"
 
 
+class FigureFormat(str, Enum):
+    png = "png"
+    svg = "svg"
+    pdf = "pdf"
+
+
 class IntegratorName(str, Enum):
     cvode = "cvode"
     scipy = "scipy"
@@ -121,7 +127,8 @@ def run(scenario: Optional[str] = typer.Argument(None, help="scenario id (see `b
         out: str = typer.Option("out", "--out", metavar="DIR", help="output folder (made whole or not at all; see docs/robustness.md)"),
         integrator: IntegratorName = typer.Option(IntegratorName.cvode, help="cvode (fast) or scipy (reference)"),
         rtol: float = typer.Option(1e-6, help="relative integration tolerance [-], 1e-14..1e-2"),
-        atol: float = typer.Option(1e-6, help="absolute integration tolerance [mol], 1e-14..1e-2")):
+        atol: float = typer.Option(1e-6, help="absolute integration tolerance [mol], 1e-14..1e-2"),
+        figure_format: FigureFormat = typer.Option(FigureFormat.png, "--figure-format", help="png, svg or pdf")):
     """Run one scenario (built-in, or from a TOML file) and write its files into OUT.
 
     A batch that ends at a physical event (a tray dries out, the still runs dry) is a result:
@@ -157,7 +164,7 @@ def run(scenario: Optional[str] = typer.Argument(None, help="scenario id (see `b
                 outcome = run_scenario(scn, integrator=integrator.value, tolerances=tol,
                                        progress=lambda name, f: prog.update(task, completed=f,
                                                                             description=f"{scn.id}: {name}"))
-            paths = outcome.write(out, lock=False)
+            paths = outcome.write(out, lock=False, figure_format=figure_format.value)
     finally:
         lock.__exit__(None, None, None)
     for p in paths:
@@ -389,7 +396,9 @@ def tune_cmd(controller: str = typer.Argument(..., help="pi_tuned or cgmc_ase"),
 
 @app.command()
 def reproduce(out: str = typer.Option("reproduction", "--out", metavar="DIR", help="output folder"),
-              integrator: IntegratorName = typer.Option(IntegratorName.cvode, help="cvode (fast) or scipy (reference)")):
+              integrator: IntegratorName = typer.Option(IntegratorName.cvode, help="cvode (fast) or scipy (reference)"),
+              figure_format: FigureFormat = typer.Option(FigureFormat.png, "--figure-format",
+                                                         help="png, svg or pdf (a PDF also as PNG for the report)")):
     """Run every scenario into OUT/<id>/ and write OUT/report.md and OUT/report.html."""
     from .io import FolderBusy, folder_lock
     from .report import reproduce_all
@@ -402,7 +411,8 @@ def reproduce(out: str = typer.Option("reproduction", "--out", metavar="DIR", he
         raise UserError(str(err)) from None
     try:
         with running():
-            report = reproduce_all(out, integrator=integrator.value, progress=not _STATE["quiet"], lock=False)
+            report = reproduce_all(out, integrator=integrator.value, progress=not _STATE["quiet"], lock=False,
+                                   figure_format=figure_format.value)
     finally:
         lock.__exit__(None, None, None)
     typer.echo(f"wrote {report['markdown']} and {report['html']}")
@@ -418,8 +428,12 @@ def _interrupted_code() -> int | None:
 
 
 def _on_signal(signum, frame):
+    from ._interrupts import deferring
+
     if _STATE["signal"] is None and _STATE.get("armed"):
         _STATE["signal"] = signum
+        if deferring():  # a lock or a folder swap in progress: raised when it ends
+            return
         raise KeyboardInterrupt
     # a second signal while unwinding (the first is being handled), or one after the work is
     # done and written (the command's own status stands): nothing to interrupt

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._interrupts import critical
+
 #: What a run's file names may contain (a user string never chooses where a file goes).
 _SAFE = re.compile(r"[^A-Za-z0-9_.\-]")
 MANIFEST = "manifest.json"
@@ -54,8 +56,10 @@ def safe_name(name: str) -> str:
 def _atomic(path: Path, write) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    tmp = None
     try:
+        with critical():  # the temporary file is always known to the clean-up below
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; honour the umask like open()
         with os.fdopen(fd, "wb") as fh:
             write(fh)
@@ -63,10 +67,12 @@ def _atomic(path: Path, write) -> Path:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
+        if tmp is not None:
+            with critical():
+                try:
+                    os.unlink(tmp)
+                except FileNotFoundError:
+                    pass
         raise
     return path
 
@@ -130,9 +136,9 @@ def write_csv(path, frame) -> Path:
 FIGURE_FORMATS = ("png", "svg", "pdf")
 
 
-def save_figure(path, fig) -> Path:
+def save_figure(path, fig, *, close: bool = True) -> Path:
     """Save a matplotlib figure atomically in the format its suffix names (``.png``, ``.svg``,
-    ``.pdf``) and close it."""
+    ``.pdf``) and close it (unless ``close`` is False)."""
     import io
 
     import matplotlib.pyplot as plt
@@ -147,7 +153,8 @@ def save_figure(path, fig) -> Path:
         fig.savefig(buf, format=fmt, dpi=110, metadata={"CreationDate": None} if fmt == "pdf" else
                     ({"Date": None} if fmt == "svg" else None))
     finally:
-        plt.close(fig)
+        if close:
+            plt.close(fig)
     return write_bytes(path, buf.getvalue())
 
 
@@ -203,30 +210,32 @@ def folder_lock(out):
     p = Path(out)
     p.parent.mkdir(parents=True, exist_ok=True)
     lock = p.parent / f".{p.name}.batchstill-lock"
-    while True:
-        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as err:
+    with critical():  # an interrupt here would leave the lock file behind
+        while True:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as err:
+                os.close(fd)
+                if err.errno in (errno.EAGAIN, errno.EACCES):
+                    raise FolderBusy(f"--out {p}: another batchstill run is writing into this folder") from None
+                raise
+            try:  # the file may have been removed by the previous holder between open and lock
+                same = os.fstat(fd).st_ino == os.stat(lock).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
             os.close(fd)
-            if err.errno in (errno.EAGAIN, errno.EACCES):
-                raise FolderBusy(f"--out {p}: another batchstill run is writing into this folder") from None
-            raise
-        try:  # the file may have been removed by the previous holder between open and lock
-            same = os.fstat(fd).st_ino == os.stat(lock).st_ino
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
-        os.close(fd)
     try:
         yield p
     finally:
-        try:
-            os.unlink(lock)
-        except FileNotFoundError:
-            pass
-        os.close(fd)
+        with critical():
+            try:
+                os.unlink(lock)
+            except FileNotFoundError:
+                pass
+            os.close(fd)
 
 
 def _sha256(path: Path) -> str:
@@ -278,23 +287,26 @@ def output_folder(out, *, lock: bool = True, extra: dict | None = None):
     p = check_output_folder(out)
     cm = folder_lock(p) if lock else _nolock(p)
     with cm:
-        _tidy(p)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{p.name}{_STAGING}", dir=p.parent))
-        os.chmod(staging, 0o777 & ~_umask())
+        staging = p.parent / f".{p.name}{_STAGING}{os.getpid()}-{os.urandom(4).hex()}"
         try:
+            with critical():
+                _tidy(p)
+                p.parent.mkdir(parents=True, exist_ok=True)
+                os.mkdir(staging, 0o777 & ~_umask())
             yield staging
-            write_manifest(staging, extra)
-            check_output_folder(p)  # still ours to replace
-            if p.exists():
-                old = Path(tempfile.mkdtemp(prefix=f".{p.name}{_STAGING}old-", dir=p.parent))
-                os.replace(p, old / "x")
-                os.replace(staging, p)
-                shutil.rmtree(old, ignore_errors=True)
-            else:
-                os.replace(staging, p)
+            with critical():  # the swap is never cut in half
+                write_manifest(staging, extra)
+                check_output_folder(p)  # still ours to replace
+                if p.exists():
+                    old = p.parent / f".{p.name}{_STAGING}old-{os.getpid()}-{os.urandom(4).hex()}"
+                    os.replace(p, old)
+                    os.replace(staging, p)
+                    shutil.rmtree(old, ignore_errors=True)
+                else:
+                    os.replace(staging, p)
         except BaseException:
-            shutil.rmtree(staging, ignore_errors=True)
+            with critical():
+                shutil.rmtree(staging, ignore_errors=True)
             raise
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import matplotlib
 
 matplotlib.use("Agg")
+matplotlib.rcParams["svg.hashsalt"] = "batchstill"  # deterministic SVG ids
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
@@ -97,12 +98,14 @@ def estimator_figure(ts, *, drum: int, t_p: float, title: str, schedule=None):
     ax.plot(t, pr["kB_hat"], color="C3", ls="--", label="ASE estimate")
     ax.set_ylabel(r"$k_B$ [-]")
     ax = axes[1, 0]
-    ax.plot(t, pr[f"x_{drum}"], color="C0", label="true $x_D$")
-    ax.plot(t, pr["x_D_meas"], color="C0", ls=":", lw=0.8, label="sensor model")
+    # the sensor model's reading as a wide pale band under the true value: visible even where
+    # the two agree to the line width
+    ax.plot(t, pr["x_D_meas"], color="C0", lw=4, alpha=0.3, label="sensor model (what the ASE reads)")
+    ax.plot(t, pr[f"x_{drum}"], color="C0", lw=1.1, label="true $x_D$")
     ax.set_ylabel("$x_D$ [mol frac ethanol]")
     ax = axes[1, 1]
-    ax.plot(t, pr["x_0"], color="C1", label="true $x_B$")
-    ax.plot(t, pr["x_B_meas"], color="C1", ls=":", lw=0.8, label="sensor model")
+    ax.plot(t, pr["x_B_meas"], color="C1", lw=4, alpha=0.3, label="sensor model (what the ASE reads)")
+    ax.plot(t, pr["x_0"], color="C1", lw=1.1, label="true $x_B$")
     ax.set_ylabel("$x_B$ [mol frac ethanol]")
     for a in axes.flat:
         _mark_changes(a, schedule)
@@ -126,8 +129,27 @@ _RUN_STYLE = {"gmc_ase": ("C3", "-", "GMC-ASE (paper)"), "cgmc_ase": ("C2", "-",
               "pi_physical_sign": ("C4", ":", "PI, physical sign"), "open_loop": ("0.4", ":", "open loop")}
 
 
-def comparison_figure(series: dict, *, drum: int, t_p: float, title: str, reflux_max: float):
-    """Paper Figs. 8-11: x_D and R of each controller; also the drum holdup and the distillate."""
+def _moving_average(t, u, window: float):
+    """Trailing moving average of a sampled signal over ``window`` [min] (NaN ignored)."""
+    u = np.asarray(u, dtype=float)
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 1.0
+    n = max(1, int(round(window / dt)))
+    ok = np.isfinite(u)
+    c = np.concatenate([[0.0], np.cumsum(np.where(ok, u, 0.0))])
+    k = np.concatenate([[0], np.cumsum(ok)])
+    idx = np.arange(1, len(u) + 1)
+    lo = np.maximum(idx - n, 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (c[idx] - c[lo]) / (k[idx] - k[lo])
+
+
+def comparison_figure(series: dict, *, drum: int, t_p: float, title: str, reflux_max: float,
+                      noisy: bool = False, average_window: float = 1.0):
+    """Paper Figs. 8-11: x_D and R of each controller; also the drum holdup and the distillate.
+
+    ``noisy``: the measured x_D the controllers see is drawn under the true one, and the reflux
+    panel shows each raw command pale with its ``average_window`` [min] moving average.
+    """
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     first = True
     for i, (name, ts) in enumerate(series.items()):
@@ -136,12 +158,20 @@ def comparison_figure(series: dict, *, drum: int, t_p: float, title: str, reflux
         t = pr["t_min"].to_numpy()
         if first:
             axes[0, 0].step(t, pr["x_D_sp"], where="post", color="k", lw=0.8, label="set point")
+            if noisy:
+                axes[0, 0].plot(t, pr["x_D_meas"], color="0.6", lw=0.5, alpha=0.6,
+                                label="$x_D$ measured (sensor model, noisy)")
             first = False
         axes[0, 0].plot(t, pr[f"x_{drum}"], color=color, ls=ls, label=label)
-        axes[0, 1].plot(t, pr["R_cmd"], color=color, ls=ls, label=label, lw=0.9)
+        if noisy:
+            axes[0, 1].plot(t, pr["R_cmd"], color=color, lw=0.4, alpha=0.25)
+            axes[0, 1].plot(t, _moving_average(t, pr["R_cmd"], average_window), color=color, ls=ls, lw=1.1,
+                            label=f"{label} ({average_window:g}-min average)")
+        else:
+            axes[0, 1].plot(t, pr["R_cmd"], color=color, ls=ls, label=label, lw=0.9)
         axes[1, 0].plot(t, pr[f"m_{drum}"], color=color, ls=ls, label=label)
         axes[1, 1].plot(t, pr["D"], color=color, ls=ls, label=label)
-    axes[0, 1].axhline(reflux_max, color="0.5", lw=0.8, ls=":")
+    axes[0, 1].axhline(reflux_max, color="0.5", lw=0.8, ls=":", label=f"reflux bound {reflux_max:g} mol/min")
     axes[0, 0].set_ylabel("$x_D$ [mol frac ethanol]")
     axes[0, 1].set_ylabel("reflux command R [mol/min]")
     axes[1, 0].set_ylabel("drum holdup $m_D$ [mol]")

@@ -399,7 +399,8 @@ def markdown_to_html(md: str, base_dir: Path | None = None, *, title: str = "bat
 # -- running ---------------------------------------------------------------------------------------
 
 def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
-                  scenario_ids: list[str] | None = None, supplements: bool = True, lock: bool = True) -> dict:
+                  scenario_ids: list[str] | None = None, supplements: bool = True, lock: bool = True,
+                  figure_format: str = "png") -> dict:
     """Run the scenarios (all by default) into ``out_dir/<id>/`` and write the report.
 
     With ``supplements`` the report's further sections run too: the paper's drum
@@ -408,7 +409,8 @@ def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
     variants built on those scenarios) to these ids.
 
     The folder appears whole or not at all (:func:`batchstill.io.output_folder`); ``lock=False``
-    when the caller holds its lock already.
+    when the caller holds its lock already.  ``figure_format`` ``"svg"`` or ``"pdf"`` writes the
+    figures in that format (a PDF also as PNG, which the report shows).
     """
     out = check_output_folder(out_dir)
     ids = list(scenario_ids or PAPER_SCENARIOS)
@@ -429,7 +431,7 @@ def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
     if not plan:
         raise ValueError("nothing to run: give at least one scenario")
     with output_folder(out, lock=lock, extra={"report": "report.html"}) as staging:
-        results = _run_plan(plan, staging, integrator, progress)
+        results = _run_plan(plan, staging, integrator, progress, figure_format)
         md = build_markdown(results)
         write_text(staging / "report.md", md)
         write_text(staging / "report.html", markdown_to_html(md, staging))
@@ -439,7 +441,7 @@ def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
             "claims": [v for e in entries for v in evaluate(e.outcome)]}
 
 
-def _run_plan(plan, staging: Path, integrator: str, progress: bool) -> dict[str, list[Entry]]:
+def _run_plan(plan, staging: Path, integrator: str, progress: bool, figure_format: str = "png") -> dict[str, list[Entry]]:
     results: dict[str, list[Entry]] = {}
     prog = None
     if progress:
@@ -457,7 +459,7 @@ def _run_plan(plan, staging: Path, integrator: str, progress: bool) -> dict[str,
             oc = run_scenario(scn, integrator=integrator, controllers=extra)
             seconds = time.perf_counter() - t0
             folder = staging / scn.id
-            files = oc.write_into(folder)
+            files = oc.write_into(folder, figure_format=figure_format, png_too=figure_format == "pdf")
             write_manifest(folder, {"scenario": scn.id})
             results.setdefault(key, []).append(Entry(oc, seconds, files))
             if prog is not None:

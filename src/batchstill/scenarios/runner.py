@@ -41,22 +41,29 @@ class ScenarioOutcome:
     figures: dict = field(default_factory=dict)
     message: str | None = None
 
-    def write(self, out_dir, *, lock: bool = True) -> list[Path]:
+    def write(self, out_dir, *, lock: bool = True, figure_format: str = "png") -> list[Path]:
         """Write every file into ``out_dir`` as one folder (built aside and swapped in with a
         ``manifest.json``; see :func:`batchstill.io.output_folder`); returns the final paths.
 
         File names come from the run names and the scenario id made safe
         (:func:`batchstill.io.safe_name`): they never leave ``out_dir``.  ``lock=False`` when
-        the caller already holds the folder's lock.
+        the caller already holds the folder's lock.  ``figure_format``: ``"png"``, ``"svg"`` or
+        ``"pdf"``.
         """
         out = Path(out_dir)
         names = []
         with output_folder(out, lock=lock, extra={"scenario": self.scenario.id}) as staging:
-            self.write_into(staging, names)
+            self.write_into(staging, names, figure_format=figure_format)
         return [out / n for n in names]
 
-    def write_into(self, folder, names: list | None = None) -> list[Path]:
-        """Write every file into ``folder`` directly (each file atomically)."""
+    def write_into(self, folder, names: list | None = None, *, figure_format: str = "png",
+                   png_too: bool = False) -> list[Path]:
+        """Write every file into ``folder`` directly (each file atomically); figures in
+        ``figure_format`` (and also as PNG with ``png_too``, for a report to show)."""
+        from ..io import FIGURE_FORMATS
+
+        if figure_format not in FIGURE_FORMATS:
+            raise ValueError(f"figure_format = {figure_format!r} is not one of {FIGURE_FORMATS}")
         folder = Path(folder)
         names = [] if names is None else names
         paths = []
@@ -64,7 +71,11 @@ class ScenarioOutcome:
             paths.append(write_csv(folder / safe_name(name), df))
         paths.append(write_json(folder / "metrics.json", self.metrics))
         for name, fig in list(self.figures.items()):
-            paths.append(save_figure(folder / safe_name(name), fig))
+            stem = safe_name(Path(name).stem)
+            extra = png_too and figure_format != "png"
+            paths.append(save_figure(folder / f"{stem}.{figure_format}", fig, close=not extra))
+            if extra:
+                paths.append(save_figure(folder / f"{stem}.png", fig))
         self.figures = {}
         names += [p.name for p in paths]
         return paths
@@ -276,5 +287,5 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
                                                      schedule=scn.schedule)
         else:
             figs[f"{scn.id}.png"] = comparison_figure(series, drum=col.drum, t_p=t_p, title=title,
-                                                      reflux_max=op.reflux_max)
+                                                      reflux_max=op.reflux_max, noisy=scn.schedule.noise.active)
     return ScenarioOutcome(scn, files, metrics, figs, metrics["message"])

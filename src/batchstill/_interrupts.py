@@ -1,0 +1,33 @@
+"""Critical sections that an interrupt must not cut in half (taking a lock, swapping a folder).
+
+The command line's signal handler (:mod:`batchstill.cli`) asks :func:`deferring` whether it may
+raise now; inside :func:`critical` it only notes the signal, and the section raises
+``KeyboardInterrupt`` when it ends, where cleaning up is well defined.
+"""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+
+_state = {"depth": 0, "pending": False}
+
+
+def deferring() -> bool:
+    """True inside a critical section (the caller notes the signal instead of raising)."""
+    if _state["depth"] > 0:
+        _state["pending"] = True
+        return True
+    return False
+
+
+@contextmanager
+def critical():
+    """Run the block without being interrupted by the command line's signal handler."""
+    _state["depth"] += 1
+    try:
+        yield
+    finally:
+        _state["depth"] -= 1
+    if _state["depth"] == 0 and _state["pending"]:
+        _state["pending"] = False
+        raise KeyboardInterrupt
