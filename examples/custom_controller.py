@@ -1,6 +1,10 @@
-"""Plug your own controller and estimator into a paper scenario (here fig8, the servo test).
+"""
+Your own controller and estimator
+=================================
 
-Run:  python examples/custom_controller.py
+Plug your own controller and estimator into a paper scenario (here fig8, the servo test).
+
+Run:  ``python examples/custom_controller.py``
 
 Both classes follow the interfaces every built-in uses (batchstill.control.base.Controller and
 batchstill.estimation.base.Estimator): they see only the instruments (a Measurement) and the

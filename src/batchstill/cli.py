@@ -23,7 +23,7 @@ import typer
 
 from . import __version__
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Simulate, estimate and control batch distillation columns "
                        "(reproduction of Jana 2007, ISA Trans. 46:49-57).")
 
@@ -57,12 +57,31 @@ def _version(value: bool):
 
 
 @app.callback()
-def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+def _root(ctx: typer.Context,
+          version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
                                        help="print the version and exit"),
           quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bars and no notes on stderr "
                                                                  "(warnings and errors are still printed)")):
     """Simulate, estimate and control batch distillation columns (reproduction of Jana 2007)."""
     _STATE["quiet"] = quiet
+    sub = ctx.invoked_subcommand
+    if not quiet and sub not in (None, "list", "config") and not _kernels_cached():
+        typer.echo("note: compiling the numerical kernels for their first use (once per install; "
+                   "10-30 s, then cached)", err=True)
+
+
+def _kernels_cached() -> bool:
+    """Whether numba's cache holds the compiled column kernel (else the first run compiles it)."""
+    import importlib.util
+
+    cache_dir = os.environ.get("NUMBA_CACHE_DIR")
+    if cache_dir:
+        return any(Path(cache_dir).rglob("kernel.*.nbi"))
+    spec = importlib.util.find_spec("batchstill.column.kernel")
+    if spec is None or spec.origin is None:
+        return True
+    here = Path(spec.origin).parent / "__pycache__"
+    return any(here.glob("kernel.*.nbi")) or not os.access(Path(spec.origin).parent, os.W_OK)
 
 
 def _check_out_dir(path, option: str = "--out") -> Path:
@@ -122,18 +141,19 @@ def list_scenarios():
 
 
 @app.command()
-def run(scenario: Optional[str] = typer.Argument(None, help="scenario id (see `batchstill list`)"),
-        config: Optional[Path] = typer.Option(None, "--config", help="a scenario TOML file (see `batchstill config`)"),
+def run(scenario: Optional[str] = typer.Argument(None, metavar="SCENARIO", help="scenario id (see `batchstill list`)"),
+        config: Optional[Path] = typer.Option(None, "--config", metavar="FILE", help="a scenario TOML file (see `batchstill config`)"),
         out: str = typer.Option("out", "--out", metavar="DIR", help="output folder (made whole or not at all; see docs/robustness.md)"),
-        integrator: IntegratorName = typer.Option(IntegratorName.cvode, help="cvode (fast) or scipy (reference)"),
-        rtol: float = typer.Option(1e-6, help="relative integration tolerance [-], 1e-14..1e-2"),
-        atol: float = typer.Option(1e-6, help="absolute integration tolerance [mol], 1e-14..1e-2"),
-        figure_format: FigureFormat = typer.Option(FigureFormat.png, "--figure-format", help="png, svg or pdf")):
+        integrator: IntegratorName = typer.Option(IntegratorName.cvode, "--integrator", metavar="NAME", help="cvode (fast) or scipy (reference)"),
+        rtol: float = typer.Option(1e-6, "--rtol", metavar="R", help="relative integration tolerance [-], 1e-14..1e-2"),
+        atol: float = typer.Option(1e-6, "--atol", metavar="A", help="absolute integration tolerance [mol], 1e-14..1e-2"),
+        figure_format: FigureFormat = typer.Option(FigureFormat.png, "--figure-format", metavar="FORMAT", help="png, svg or pdf")):
     """Run one scenario (built-in, or from a TOML file) and write its files into OUT.
 
     A batch that ends at a physical event (a tray dries out, the still runs dry) is a result:
     its files are written, a warning names the time and the cause, and the exit status is 0.
-    A numerical failure of the solver exits with status 1 (files up to then are written).
+    A failure during the run (the solver, an estimator or controller) exits with status 1
+    (files up to then are written); bad input with status 2, before anything is computed.
     """
     from .configfile import load_scenario
     from .scenarios import get_scenario
@@ -182,7 +202,7 @@ def run(scenario: Optional[str] = typer.Argument(None, help="scenario id (see `b
 
 
 @app.command()
-def config(scenario: str = typer.Argument(..., help="scenario id (see `batchstill list`)")):
+def config(scenario: str = typer.Argument(..., metavar="SCENARIO", help="scenario id (see `batchstill list`)")):
     """Print the complete, commented TOML of a built-in scenario (every parameter with its unit)."""
     from .configfile import scenario_to_toml
     from .scenarios import get_scenario
@@ -204,12 +224,12 @@ def _parse_x(text: str) -> list[float]:
 
 
 @app.command()
-def vle(x: str = typer.Option("0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1", "--x",
+def vle(x: str = typer.Option("0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1", "--x", metavar="LIST",
                               help="liquid mole fractions of ethanol, comma-separated, each in [0, 1]"),
-        pressure: float = typer.Option(101325.0, "--pressure", help="pressure [Pa], 1e3..1e7"),
-        fmt: Fmt = typer.Option(Fmt.table, "--format", help="json, csv or table"),
-        wilson: WilsonSet = typer.Option(WilsonSet.fitted, "--wilson", help="Wilson parameter set"),
-        plot: Optional[Path] = typer.Option(None, "--plot", help="also draw the T-x-y diagram into this file (.png, .svg or .pdf)")):
+        pressure: float = typer.Option(101325.0, "--pressure", metavar="PA", help="pressure [Pa], 1e3..1e7"),
+        fmt: Fmt = typer.Option(Fmt.table, "--format", metavar="FORMAT", help="json, csv or table"),
+        wilson: WilsonSet = typer.Option(WilsonSet.fitted, "--wilson", metavar="SET", help="Wilson parameter set"),
+        plot: Optional[Path] = typer.Option(None, "--plot", metavar="FILE", help="also draw the T-x-y diagram into this file (.png, .svg or .pdf)")):
     """Bubble temperature [K] and vapour composition for each liquid composition."""
     from .thermo.mixture import ethanol_water
     from .thermo.vle import bubble_point, check_mixture
@@ -263,9 +283,9 @@ def fit_wilson_cmd(data_arg: Optional[str] = typer.Argument(None, metavar="DATA"
                                                                "shipped Perry 1 atm ethanol/water table"),
                    data_opt: Optional[str] = typer.Option(None, "--data", metavar="DATA",
                                                           help="the same as the DATA argument (e.g. --data perry)"),
-                   pressure: float = typer.Option(101325.0, "--pressure", help="pressure of the data [Pa], 1e3..1e7"),
-                   start: WilsonSet = typer.Option(WilsonSet.fitted, "--start", help="starting parameter set (its volume ratio is kept)"),
-                   fmt: FitFormat = typer.Option(FitFormat.text, "--format",
+                   pressure: float = typer.Option(101325.0, "--pressure", metavar="PA", help="pressure of the data [Pa], 1e3..1e7"),
+                   start: WilsonSet = typer.Option(WilsonSet.fitted, "--start", metavar="SET", help="starting parameter set (its volume ratio is kept)"),
+                   fmt: FitFormat = typer.Option(FitFormat.text, "--format", metavar="FORMAT",
                                                  help="text, json, or toml (a [mixture.wilson] block for a config file)"),
                    as_json: bool = typer.Option(False, "--json", help="print JSON (same as --format json)")):
     """Fit Wilson a12, a21 [cal/mol] to isobaric VLE data (least squares on bubble T and y)."""
@@ -322,7 +342,7 @@ def fit_wilson_cmd(data_arg: Optional[str] = typer.Argument(None, metavar="DATA"
 
 @app.command()
 def bench(as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
-          repeat: int = typer.Option(5, min=1, max=100, help="repetitions (best is reported)"),
+          repeat: int = typer.Option(5, "--repeat", metavar="N", min=1, max=100, help="repetitions (best is reported)"),
           quick: bool = typer.Option(False, "--quick", help="only the startup and bubble-point figures")):
     """Time the fast and the reference paths, a closed-loop batch and the whole reproduction."""
     from .bench import run_benchmarks
@@ -336,8 +356,8 @@ def bench(as_json: bool = typer.Option(False, "--json", help="print one JSON obj
 
 
 @app.command("tune-pi")
-def tune_pi_cmd(scenario: str = typer.Argument(..., help="a control scenario: fig8, fig9, fig10 or fig11"),
-                max_evals: int = typer.Option(60, "--max-evals", min=3, max=10000, help="simulations at most"),
+def tune_pi_cmd(scenario: str = typer.Argument(..., metavar="SCENARIO", help="a control scenario: fig8, fig9, fig10 or fig11"),
+                max_evals: int = typer.Option(60, "--max-evals", metavar="N", min=3, max=10000, help="simulations at most"),
                 as_json: bool = typer.Option(False, "--json", help="print JSON")):
     """Find the ISE-optimal PI settings on SCENARIO and report them beside the paper's."""
     from rich.progress import Progress
@@ -360,12 +380,12 @@ def tune_pi_cmd(scenario: str = typer.Argument(..., help="a control scenario: fi
 
 
 @app.command("tune")
-def tune_cmd(controller: str = typer.Argument(..., help="pi_tuned or cgmc_ase"),
-             scenarios: str = typer.Option("servo,heat-step,efficiency-step,noisy-servo", "--scenarios",
+def tune_cmd(controller: str = typer.Argument(..., metavar="CONTROLLER", help="pi_tuned or cgmc_ase"),
+             scenarios: str = typer.Option("servo,heat-step,efficiency-step,noisy-servo", "--scenarios", metavar="LIST",
                                            help="comma-separated control scenarios (built-in ids or TOML files) the objective sums over"),
-             max_evals: int = typer.Option(400, "--max-evals", min=3, max=10000, help="simulations of the set at most"),
+             max_evals: int = typer.Option(400, "--max-evals", metavar="N", min=3, max=10000, help="simulations of the set at most"),
              as_json: bool = typer.Option(False, "--json", help="print JSON"),
-             write: Optional[Path] = typer.Option(None, "--write", help="also write the constants as a TOML file")):
+             write: Optional[Path] = typer.Option(None, "--write", metavar="FILE", help="also write the constants as a TOML file")):
     """Tune CONTROLLER's constants on the benchmark (same optimiser, budget and objective for every
     controller; docs/cgmc.md) and print them as a [controller] TOML block."""
     from rich.progress import Progress
@@ -396,8 +416,8 @@ def tune_cmd(controller: str = typer.Argument(..., help="pi_tuned or cgmc_ase"),
 
 @app.command()
 def reproduce(out: str = typer.Option("reproduction", "--out", metavar="DIR", help="output folder"),
-              integrator: IntegratorName = typer.Option(IntegratorName.cvode, help="cvode (fast) or scipy (reference)"),
-              figure_format: FigureFormat = typer.Option(FigureFormat.png, "--figure-format",
+              integrator: IntegratorName = typer.Option(IntegratorName.cvode, "--integrator", metavar="NAME", help="cvode (fast) or scipy (reference)"),
+              figure_format: FigureFormat = typer.Option(FigureFormat.png, "--figure-format", metavar="FORMAT",
                                                          help="png, svg or pdf (a PDF also as PNG for the report)")):
     """Run every scenario into OUT/<id>/ and write OUT/report.md and OUT/report.html."""
     from .io import FolderBusy, folder_lock

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Steady-state band of the startup criterion: |x_D - x_D(infinity)| <= this [-].
+#: Steady-state band of the startup criterion: ``|x_D - x_D(infinity)|`` <= this [-].
 STEADY_STATE_BAND = 0.005
 
 
@@ -85,7 +85,7 @@ def iae(t, x, sp) -> float:
 
 
 def total_variation(u) -> float:
-    """Sum of |u_k - u_(k-1)| over the samples [unit of u]."""
+    """Sum of ``|u_k - u_(k-1)|`` over the samples [unit of u]."""
     u = np.asarray(u, dtype=float)
     u = u[np.isfinite(u)]
     return float(np.sum(np.abs(np.diff(u)))) if u.size > 1 else 0.0
@@ -99,7 +99,7 @@ def time_at_bounds(u, dt: float, low: float, high: float, tol: float = 1e-6) -> 
 
 
 def setpoint_settling(t, x, sp, band: float = STEADY_STATE_BAND) -> list[dict]:
-    """Per set-point step: the time [min after the step] after which |x - sp| <= band holds
+    """Per set-point step: the time [min after the step] after which ``|x - sp|`` <= band holds
     until the next step (None if never)."""
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)

@@ -15,7 +15,7 @@ class Measurement(NamedTuple):
     Compositions are not measured: ``x_D``, ``x_B`` and ``x_1`` come from the measured
     temperatures through the sensor model at the *nominal* pressure (an unknown pressure change
     therefore biases them).  ``R`` and ``D`` are the flow meters' readings: the flows applied
-over the sample interval that ends at ``t``.
+    over the sample interval that ends at ``t``.
 
     Attributes
     ----------

@@ -31,7 +31,7 @@ class PIController:
     Parameters
     ----------
     gain : float
-        |K_c| [output unit per measurement unit].
+        ``|K_c|`` [output unit per measurement unit].
     integral_time : float
         tau_i [min].
     limits : OutputLimits

@@ -19,7 +19,7 @@ ScenarioKind = Literal["startup", "estimator", "control"]
 KINDS = ("startup", "estimator", "control")
 
 
-#: (|K_c| [mol/min], tau_i [min]) of ``pi_tuned``: ``batchstill tune pi_tuned`` (docs/cgmc.md).
+#: (``|K_c|`` [mol/min], tau_i [min]) of ``pi_tuned``: ``batchstill tune pi_tuned`` (docs/cgmc.md).
 PI_TUNED = (12391.663, 4.2970)
 
 
@@ -38,7 +38,7 @@ class ControlSettings:
     gmc_K2 : float
         GMC integral tuning [1/min^2] (paper: 0.0005).
     pi_gain : float
-        |K_c| of the composition PI [mol/min per mole fraction] (paper: 9997.5).
+        ``|K_c|`` of the composition PI [mol/min per mole fraction] (paper: 9997.5).
     pi_integral_time : float
         tau_i [min] (paper: 0.992).
     level : {"paper", "retuned"}
@@ -53,7 +53,7 @@ class ControlSettings:
         when the distillate is too lean; ``"paper"`` is the paper's literal K_c = -9997.5 with
         e = x_Dsp - x_D, which is right only on the ``paper_eq19`` drum (docs/deviations.md).
     pi_tuned_gain, pi_tuned_integral_time : float
-        |K_c| [mol/min per mole fraction] and tau_i [min] of ``pi_tuned``, tuned with
+        ``|K_c|`` [mol/min per mole fraction] and tau_i [min] of ``pi_tuned``, tuned with
         ``batchstill tune pi_tuned`` (docs/cgmc.md).
     cgmc : CascadeTuning
         Tuning of ``cgmc_ase``, tuned with ``batchstill tune cgmc_ase`` (docs/cgmc.md).
@@ -149,7 +149,7 @@ class Scenario:
     actuation : {"ramp", "hold"}
         How a new flow demand is applied over the sample (see simulation.closed_loop).
     assessment_start : float or None
-        Start of the error metrics (ISE, IAE, max |error|, set-point settling) [min]; None
+        Start of the error metrics (ISE, IAE, max ``|error|``, set-point settling) [min]; None
         means t_p.  A disturbance scenario starts them after the approach to its operating
         point, so that they measure the disturbance's rejection, not the first set-point move.
     """

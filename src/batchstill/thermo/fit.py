@@ -160,7 +160,7 @@ def fit_wilson(mixture: Mixture, data: VLEData, *, scale_T: float = 1.0, scale_y
     return params, stats
 
 
-#: A fit worse than this is reported as poor (mean |dT| [K], mean |dy| [-]).
+#: A fit worse than this is reported as poor (mean ``|dT|`` [K], mean ``|dy|`` [-]).
 POOR_FIT = (2.0, 0.03)
 
 

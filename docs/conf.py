@@ -1,0 +1,47 @@
+"""Sphinx configuration: the API reference (autodoc, numpy-style docstrings), the gallery of
+examples (sphinx-gallery, every example executed), and the Markdown documents (MyST).
+
+Build: ``sphinx-build -W -b html docs docs/_build/html`` (warnings are errors).
+"""
+
+import os
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import batchstill  # noqa: E402
+
+project = "batchstill"
+author = "batchstill developers"
+release = version = batchstill.__version__
+extensions = ["sphinx.ext.autodoc", "sphinx.ext.napoleon", "sphinx.ext.viewcode", "sphinx_gallery.gen_gallery",
+              "myst_parser"]
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+exclude_patterns = ["_build", "auto_examples/*.ipynb", "auto_examples/*.py", "auto_examples/*.zip",
+                    "auto_examples/*.json", "auto_examples/*.md5", "sg_execution_times.rst"]
+napoleon_numpy_docstring = True
+napoleon_google_docstring = False
+napoleon_use_rtype = False
+napoleon_use_ivar = True  # dataclass fields are documented once
+autodoc_inherit_docstrings = False
+autodoc_member_order = "bysource"
+autodoc_typehints = "none"
+autodoc_default_options = {"members": True, "undoc-members": False, "show-inheritance": False}
+myst_heading_anchors = 3
+suppress_warnings = ["myst.xref_missing", "autodoc.import_object"]
+nitpicky = False
+html_theme = "alabaster"
+html_title = f"batchstill {release}"
+sphinx_gallery_conf = {
+    "examples_dirs": str(ROOT / "examples"),
+    "gallery_dirs": "auto_examples",
+    "filename_pattern": r".*\.py",  # every example is executed
+    "download_all_examples": False,
+    "remove_config_comments": True,
+    "abort_on_example_error": True,
+    "plot_gallery": "True",
+    "write_computation_times": False,
+}

@@ -1,0 +1,32 @@
+"""The documentation builds with warnings as errors, executing every example of the gallery
+(the command named in the README)."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+pytest.importorskip("sphinx_gallery")
+pytest.importorskip("myst_parser")
+
+
+def test_the_docs_build_with_warnings_as_errors(tmp_path):
+    out = tmp_path / "html"
+    r = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", str(ROOT / "docs"),
+                        str(out)], capture_output=True, text=True, timeout=900, cwd=ROOT)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    examples = sorted(p.stem for p in (ROOT / "examples").glob("*.py"))
+    assert len(examples) >= 15
+    for name in examples:
+        page = (out / "auto_examples" / f"{name}.html").read_text()
+        assert "Traceback" not in page, name
+    # every example that draws a figure shows it
+    for name in examples:
+        if name.startswith("plot_"):
+            assert "sphx-glr-single-img" in (out / "auto_examples" / f"{name}.html").read_text(), name
+    assert (out / "api.html").exists() and "BatchDistillationEnv" in (out / "api.html").read_text()
+    shutil.rmtree(out)
