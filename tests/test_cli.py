@@ -1,6 +1,7 @@
 """The command line: outputs, schema, and one-line errors for bad input."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -177,3 +178,52 @@ def test_tune_reports_constants_and_never_worsens_the_objective(capsys, tmp_path
 def test_tune_rejects_bad_requests(args, needle, capsys):
     assert main(args) == 2
     assert needle in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("fmt,magic", [("svg", b"<?xml"), ("pdf", b"%PDF")])
+def test_figure_format_writes_files_of_that_type(tmp_path, fmt, magic):
+    out = tmp_path / "o"
+    assert main(["run", "fig2", "--out", str(out), "--figure-format", fmt]) == 0
+    assert (out / f"fig2.{fmt}").read_bytes().startswith(magic)
+    assert not (out / "fig2.png").exists()
+
+
+def test_figures_are_titled_by_scenario_and_cite_the_paper_only_as_a_reference():
+    from batchstill.scenarios import get_scenario
+    from batchstill.scenarios.runner import _title
+    import dataclasses
+
+    assert _title(get_scenario("fig8")).startswith("batchstill, scenario fig8:")
+    assert "(cf. Jana 2007, Fig. 8)" in _title(get_scenario("fig8"))
+    mine = dataclasses.replace(get_scenario("fig2"), id="mine", figure="-", title="my column")
+    assert _title(mine) == "batchstill, scenario mine: my column"
+
+
+def test_quiet_silences_notes_but_not_warnings(tmp_path, capsys):
+    import dataclasses
+    from batchstill.column import Column
+    from batchstill.configfile import scenario_to_toml
+    from batchstill.scenarios import get_scenario
+
+    scn = dataclasses.replace(get_scenario("fig2"), column=dataclasses.replace(Column(), tray_dry_holdup=28.0))
+    f = tmp_path / "s.toml"
+    f.write_text(scenario_to_toml(scn))
+    assert main(["--quiet", "run", "--config", str(f), "--out", str(tmp_path / "o")]) == 0
+    err = capsys.readouterr().err
+    assert "warning: batch stopped" in err and "note:" not in err
+
+
+def test_the_first_run_says_it_compiles_the_kernels(tmp_path):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "empty-cache"))
+    run = [sys.executable, "-m", "batchstill", "run", "fig2", "--out"]
+    r = subprocess.run(run + [str(tmp_path / "a")], capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == 0 and "note: compiling the numerical kernels" in r.stderr
+    r = subprocess.run(run + [str(tmp_path / "b")], capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == 0 and "compiling" not in r.stderr  # cached now
+
+
+def test_python_dash_m_and_version():
+    r = subprocess.run([sys.executable, "-m", "batchstill", "--version"], capture_output=True, text=True, timeout=60)
+    from batchstill import __version__
+
+    assert r.returncode == 0 and r.stdout.strip() == f"batchstill {__version__}"

@@ -65,7 +65,7 @@ def _root(ctx: typer.Context,
     """Simulate, estimate and control batch distillation columns (reproduction of Jana 2007)."""
     _STATE["quiet"] = quiet
     sub = ctx.invoked_subcommand
-    if not quiet and sub not in (None, "list", "config") and not _kernels_cached():
+    if not quiet and sub in ("run", "reproduce", "bench", "tune", "tune-pi") and not _kernels_cached():
         typer.echo("note: compiling the numerical kernels for their first use (once per install; "
                    "10-30 s, then cached)", err=True)
 
