@@ -65,7 +65,7 @@ def _root(ctx: typer.Context,
     """Simulate, estimate and control batch distillation columns (reproduction of Jana 2007)."""
     _STATE["quiet"] = quiet
     sub = ctx.invoked_subcommand
-    if not quiet and sub in ("run", "reproduce", "bench", "tune", "tune-pi") and not _kernels_cached():
+    if not quiet and sub in ("run", "reproduce", "bench", "tune", "tune-pi", "sweep") and not _kernels_cached():
         typer.echo("note: compiling the numerical kernels for their first use (once per install; "
                    "10-30 s, then cached)", err=True)
 
@@ -415,6 +415,61 @@ def tune_cmd(controller: str = typer.Argument(..., metavar="CONTROLLER", help="p
 
 
 @app.command()
+def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep file (docs: batchstill.sweep)"),
+          out: str = typer.Option(..., "--out", metavar="DIR", help="output folder (resumable: finished runs are kept)"),
+          scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS",
+                                                  help="a Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: local processes)"),
+          workers: Optional[int] = typer.Option(None, "--workers", metavar="N", min=1, max=1024,
+                                                help="local processes (default: every core)")):
+    """Run many batches of a scenario with varied parameters (Monte Carlo or grids) and write
+    DIR/runs.parquet, DIR/summary.json and figures; the same command resumes an interrupted sweep."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
+
+    from .io import FolderBusy
+    from .sweep import check_scheduler, load_sweep, run_sweep
+
+    sw = load_sweep(spec)
+    if str(out) == "":
+        raise UserError("--out is empty: name the output folder")
+    o = Path(out)
+    if o.exists() and not o.is_dir():
+        raise UserError(f"--out {o}: exists and is not a directory")
+    if o.is_dir() and any(o.iterdir()) and not (o / "sweep.json").exists():
+        raise UserError(f"--out {o}: the folder holds files that are not a batchstill sweep's; choose a new or empty folder")
+    if (o / "sweep.json").exists():
+        try:
+            same = json.loads((o / "sweep.json").read_text()).get("fingerprint") == sw.fingerprint()
+        except (OSError, ValueError):
+            same = False
+        if not same:
+            raise UserError(f"--out {o}: the folder holds the results of another sweep; choose another folder")
+    if scheduler:
+        try:
+            check_scheduler(scheduler)
+        except ValueError as err:
+            raise UserError(str(err)) from None
+    console = Console(stderr=True)
+    cols = ("{task.description}", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), "left", TimeRemainingColumn())
+    try:
+        with running(), Progress(*cols, console=console, disable=_STATE["quiet"] or not console.is_terminal) as prog:
+            task = prog.add_task(f"sweep of {sw.base}", total=sw.runs)
+            summary = run_sweep(sw, o, scheduler=scheduler, workers=workers,
+                                progress=lambda n, total: prog.update(task, completed=n))
+    except FolderBusy as err:
+        raise UserError(str(err)) from None
+    failed = {c: v.get("failed", 0) for c, v in summary["status"].items()}
+    typer.echo(f"wrote {o / 'runs.parquet'} ({sw.runs} runs x {len(sw.controllers)} controllers) and {o / 'summary.json'}")
+    for c in sw.controllers:
+        st = summary["metrics"]["ise"].get(c, {})
+        if st.get("n"):
+            typer.echo(f"  {c:>9}: ISE median {st['median']:.4g}, q05-q95 {st['q05']:.3g}-{st['q95']:.3g} ({st['n']} ok)")
+    if any(failed.values()):
+        typer.echo(f"warning: failed runs (recorded with their error in runs.parquet): "
+                   + ", ".join(f"{c} {n}" for c, n in failed.items() if n), err=True)
+
+
+@app.command()
 def reproduce(out: str = typer.Option("reproduction", "--out", metavar="DIR", help="output folder"),
               integrator: IntegratorName = typer.Option(IntegratorName.cvode, "--integrator", metavar="NAME", help="cvode (fast) or scipy (reference)"),
               figure_format: FigureFormat = typer.Option(FigureFormat.png, "--figure-format", metavar="FORMAT",
@@ -554,7 +609,7 @@ def _main(argv) -> int:
             _say([f"error: {' '.join(e.format_message().split())}"])
             return 2 if e.exit_code == 2 else 1
         during = _STATE["running"]
-        if isinstance(e, UserError) or _is_config_error(e) or (not during and isinstance(e, (ValueError, OSError))):
+        if isinstance(e, UserError) or _is_config_error(e) or type(e).__name__ == "SweepError" or (not during and isinstance(e, (ValueError, OSError))):
             _say([f"error: {line}" for line in (str(e).splitlines() or [type(e).__name__])])
             return 2
         if isinstance(e, (RunFailed, ValueError, OSError, ArithmeticError, RuntimeError)) and not isinstance(

@@ -83,17 +83,20 @@ class ScenarioOutcome:
 
 def run_scenario(scenario: Scenario, *, integrator: str = "cvode",
                  tolerances: Tolerances = Tolerances(), figures: bool = True,
-                 controllers: dict | None = None, progress=None) -> ScenarioOutcome:
+                 controllers: dict | None = None, progress=None, startup_cache: dict | None = None) -> ScenarioOutcome:
     """Run ``scenario`` and return its outcome (nothing is written).
 
     ``controllers`` adds or replaces runs of a production scenario: a mapping from run name to
     a factory ``f(context) -> (controller or None, estimator or None)`` (see
     :class:`RunContext`), for plugging in a user's controller or estimator.  ``progress(text,
-    fraction)``, if given, is told how far the production runs are.
+    fraction)``, if given, is told how far the production runs are.  ``startup_cache``: a dict
+    in which finished startups are kept and reused by later calls whose startup is the same
+    (column, charge, heat input, t_p, output interval, integrator, tolerances) -- a sweep's runs
+    that vary only production parameters share one startup.
     """
     if scenario.kind == "startup":
         return _run_startup(scenario, integrator, tolerances, figures)
-    return _run_production(scenario, integrator, tolerances, figures, controllers or {}, progress)
+    return _run_production(scenario, integrator, tolerances, figures, controllers or {}, progress, startup_cache)
 
 
 def _title(scn: Scenario) -> str:
@@ -211,7 +214,7 @@ def builtin_run(name: str, ctx: RunContext):
 
 
 def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bool,
-                    extra: dict, progress=None) -> ScenarioOutcome:
+                    extra: dict, progress=None, startup_cache: dict | None = None) -> ScenarioOutcome:
     from ..metrics import estimator_metrics, run_metrics
     from ..simulation.simulator import Simulator, run_closed_loop
 
@@ -222,8 +225,13 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
     metrics["meta"]["schedule"] = describe(scn.schedule)
     metrics["meta"]["control_interval_min"] = scn.control_interval
     metrics["meta"]["actuation"] = scn.actuation
+    key = (scn.column, scn.charge, op.heat_input, op.production_start, scn.output_interval, integrator, tol)
+    if startup_cache is not None and key in startup_cache:
+        sim._startup = startup_cache[key]
     try:
         base = sim.startup()
+        if startup_cache is not None:
+            startup_cache[key] = base
     except (BatchStopped, IntegrationError) as err:
         # the startup did not reach t_p: keep its time series and figure up to the event
         metrics.update(completed=False, message=f"startup: {err}")

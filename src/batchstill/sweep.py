@@ -1,0 +1,618 @@
+"""Many batches: Monte Carlo and grid sweeps of a scenario, on local processes or a Dask cluster.
+
+A sweep file (TOML) names a base scenario, the runs to compare, the parameters to vary and how::
+
+    base = "fig8"                       # a built-in id, or a scenario TOML file (relative to this file)
+    controllers = ["gmc_ase", "pi"]     # default: the base scenario's runs
+    runs = 200                          # number of runs
+    seed = 2026                         # run i draws from numpy's default_rng([seed, i])
+    chunk = 10                          # runs per task (default: about 4 tasks per worker)
+
+    [parameters."column.murphree_efficiency"]
+    distribution = "uniform"            # uniform: low, high
+    low = 0.5
+    high = 0.9
+
+    [parameters."operation.heat_input"]
+    distribution = "normal"             # normal: mean, std, optional low/high (truncated: redrawn)
+    mean = 5000.0
+    std = 250.0
+    low = 4000.0
+
+    [parameters."column.drum_holdup"]
+    distribution = "lognormal"          # lognormal: median, sigma (of the log), optional low/high
+    median = 900.0
+    sigma = 0.1
+
+    [parameters."charge.composition"]
+    distribution = "grid"               # grid: values; run i takes values[i mod len(values)]
+    values = [0.25, 0.30, 0.35]
+
+A parameter is named by its key path in the scenario's TOML (``batchstill config fig8``):
+``table.key``, ``table.sub.key``, and for a schedule step ``schedule.heat_input[0][1]`` (the
+value of the first step).  Every path and distribution is checked before any run starts.
+
+Each run is independent: its parameters come from ``(seed, run index)`` alone, so a run can be
+recomputed anywhere; its startup is shared with every other run whose varied parameters leave
+the startup unchanged (only schedule, controller, estimator or measurement keys vary).
+
+Results, in the output folder: ``runs.parquet`` (one row per run and controller, keyed by the
+columns ``run`` and ``controller``: the parameters, every metric of the run, ``status``
+``ok``/``stopped``/``failed``, ``error``, ``wall_s``), ``summary.json`` (per metric and
+controller: mean, std, quantiles; the fraction of runs in which each controller beats each
+other in ISE and in product on specification), ``sweep.json`` (the sweep as read), figures
+(``distributions.png``; ``vs_<parameter>.png``) and ``manifest.json``.  Finished chunks are
+kept in ``chunks/``: the same command after an interruption computes only the missing runs,
+and the final ``runs.parquet`` equals an uninterrupted sweep's (all columns but ``wall_s``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+DISTRIBUTIONS = ("uniform", "normal", "lognormal", "grid")
+#: Metrics of each (run, controller) row, in order (see batchstill.metrics.run_metrics).
+METRICS = ("ise", "iae", "max_abs_error", "reflux_total_variation", "time_at_reflux_bound_min",
+           "time_at_total_reflux_min", "reflux_min", "reflux_max", "drum_holdup_range_pct", "drum_at_minimum_min",
+           "distillate_mol", "distillate_purity", "distillate_on_spec_mol", "energy_used_kJ", "x_D_end",
+           "controller_fallbacks", "conservation_total_rel_error", "conservation_ethanol_rel_error")
+#: Metrics the figures and the summary's comparisons show.
+SHOWN = ("ise", "iae", "max_abs_error", "distillate_on_spec_mol", "reflux_total_variation", "time_at_reflux_bound_min")
+#: Top-level tables whose keys leave the startup unchanged.
+_PRODUCTION_ONLY = ("schedule", "controller", "estimator", "measurement")
+_PATH = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\.[A-Za-z_][A-Za-z0-9_]*)*)((?:\[\d+\])*)$")
+
+
+class SweepError(ValueError):
+    """A sweep file that cannot run, with every problem (one per line)."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = problems
+        super().__init__("\n".join(problems))
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One varied parameter: its key path and distribution."""
+
+    path: str
+    distribution: str
+    args: dict = field(default_factory=dict, compare=False, hash=False)
+
+    @property
+    def column(self) -> str:
+        """Its column name in runs.parquet."""
+        return self.path
+
+    def draw(self, rng: np.random.Generator, run: int) -> float:
+        a = self.args
+        if self.distribution == "grid":
+            return float(a["values"][run % len(a["values"])])
+        low, high = a.get("low", -math.inf), a.get("high", math.inf)
+        for _ in range(10_000):  # bounds truncate: redraw (reproducible: the stream is the run's)
+            if self.distribution == "uniform":
+                v = rng.uniform(a["low"], a["high"])
+            elif self.distribution == "normal":
+                v = rng.normal(a["mean"], a["std"])
+            else:
+                v = float(np.exp(rng.normal(math.log(a["median"]), a["sigma"])))
+            if low <= v <= high:
+                return float(v)
+        raise ValueError(f"parameters.{self.path}: no draw within [{low}, {high}] in 10 000 tries")
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A sweep as read from its file (see the module docstring)."""
+
+    base: str
+    base_toml: dict = field(compare=False, hash=False, repr=False)
+    controllers: tuple[str, ...]
+    parameters: tuple[Parameter, ...]
+    runs: int
+    seed: int
+    chunk: int | None = None
+    source: str = ""
+
+    def draw(self, run: int) -> dict[str, float]:
+        """The parameters of run ``run`` (from ``(seed, run)`` alone)."""
+        rng = np.random.default_rng([self.seed, run])
+        return {p.path: p.draw(rng, run) for p in self.parameters}
+
+    @property
+    def shares_startup(self) -> bool:
+        return all(p.path.split(".")[0].split("[")[0] in _PRODUCTION_ONLY for p in self.parameters)
+
+    def as_dict(self) -> dict:
+        return {"base": self.base, "controllers": list(self.controllers), "runs": self.runs, "seed": self.seed,
+                "parameters": {p.path: {"distribution": p.distribution, **p.args} for p in self.parameters}}
+
+    def fingerprint(self) -> str:
+        """What a finished chunk must match to be reused on resume."""
+        doc = {**self.as_dict(), "base_toml": self.base_toml}
+        return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+# ------------------------------------------------------------------------------------------
+# reading
+# ------------------------------------------------------------------------------------------
+
+def _get(doc, path: str):
+    m = _PATH.match(path)
+    if not m:
+        raise KeyError(f"{path!r} is not a key path such as column.murphree_efficiency or schedule.heat_input[0][1]")
+    keys = [m.group(1)] + [k for k in m.group(2).split(".") if k] + [int(i) for i in re.findall(r"\[(\d+)\]", m.group(3))]
+    node = doc
+    for k in keys:
+        try:
+            node = node[k]
+        except (KeyError, IndexError, TypeError):
+            raise KeyError(f"{path!r}: the base scenario has no key {k!r} there") from None
+    return keys, node
+
+
+def set_path(doc: dict, path: str, value) -> None:
+    keys, _ = _get(doc, path)
+    node = doc
+    for k in keys[:-1]:
+        node = node[k]
+    node[keys[-1]] = value
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def load_sweep(path) -> Sweep:
+    """Read and check a sweep file; raises :class:`SweepError` listing every problem."""
+    from .configfile import ConfigError, load_scenario, scenario_from_dict, scenario_to_toml
+    from .scenarios import CONTROLLERS, SCENARIOS
+
+    p = Path(path)
+    if not p.is_file():
+        raise SweepError([f"{p}: {'is a directory, not a file' if p.is_dir() else 'no such file'}"])
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise SweepError([f"{p}: malformed TOML: {err}"]) from None
+    except RecursionError:
+        raise SweepError([f"{p}: nested too deeply"]) from None
+    problems: list[str] = []
+    allowed = {"base", "controllers", "runs", "seed", "chunk", "parameters"}
+    for k in data:
+        if k not in allowed:
+            problems.append(f"{p}: {k}: unknown key (allowed: {', '.join(sorted(allowed))})")
+    base = data.get("base")
+    scn = None
+    if not isinstance(base, str) or not base:
+        problems.append(f"{p}: base = {base!r} must name a built-in scenario or a scenario TOML file")
+    elif base in SCENARIOS:
+        scn = SCENARIOS[base]
+    else:
+        f = (p.parent / base) if not Path(base).is_absolute() else Path(base)
+        if not f.is_file():
+            problems.append(f"{p}: base = {base!r} is neither a built-in scenario ({', '.join(SCENARIOS)}) nor a file")
+        else:
+            try:
+                scn = load_scenario(f)
+            except ConfigError as err:
+                problems += [f"{p}: base: {line}" for line in str(err).splitlines()]
+    if scn is not None and scn.kind == "startup":
+        problems.append(f"{p}: base = {base!r} is a startup scenario; a sweep compares production runs")
+        scn = None
+    runs = data.get("runs", 100)
+    if isinstance(runs, bool) or not isinstance(runs, int) or not 1 <= runs <= 1_000_000:
+        problems.append(f"{p}: runs = {runs!r} must be an integer in [1, 1000000]")
+    seed = data.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        problems.append(f"{p}: seed = {seed!r} must be a non-negative integer")
+    chunk = data.get("chunk")
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or not 1 <= chunk <= 10_000):
+        problems.append(f"{p}: chunk = {chunk!r} must be an integer in [1, 10000]")
+    controllers = data.get("controllers", list(scn.controllers) if scn is not None else [])
+    allowed_runs = CONTROLLERS if scn is None or scn.kind == "control" else ("open_loop",)
+    if not isinstance(controllers, list) or not controllers or not all(isinstance(c, str) for c in controllers):
+        problems.append(f"{p}: controllers = {controllers!r} must be a non-empty array of names")
+        controllers = []
+    for c in controllers:
+        if c not in allowed_runs:
+            problems.append(f"{p}: controllers: unknown controller {c!r} (allowed: {', '.join(allowed_runs)})")
+    if len(set(controllers)) != len(controllers):
+        problems.append(f"{p}: controllers = {controllers!r} lists a controller twice")
+    base_toml = tomllib.loads(scenario_to_toml(scn)) if scn is not None else {}
+    params = []
+    table = data.get("parameters", {})
+    if not isinstance(table, dict):
+        problems.append(f"{p}: parameters must be a table of [parameters.\"key.path\"] tables")
+        table = {}
+    for path_, spec in table.items():
+        where = f"{p}: parameters.\"{path_}\""
+        if not isinstance(spec, dict):
+            problems.append(f"{where} must be a table with a distribution")
+            continue
+        if scn is not None:
+            try:
+                _, current = _get(base_toml, path_)
+            except KeyError as err:
+                problems.append(f"{where}: unknown parameter path: {err.args[0]}")
+                continue
+            if not _number(current):
+                problems.append(f"{where}: the base value {current!r} is not a number; only numbers can vary")
+                continue
+        dist = spec.get("distribution")
+        need = {"uniform": ("low", "high"), "normal": ("mean", "std"), "lognormal": ("median", "sigma"),
+                "grid": ("values",)}.get(dist)
+        if need is None:
+            problems.append(f"{where}: distribution = {dist!r} is not one of {DISTRIBUTIONS}")
+            continue
+        extra = set(spec) - set(need) - {"distribution", "low", "high"}
+        if extra:
+            problems.append(f"{where}: unknown key(s) {', '.join(sorted(extra))} for a {dist} distribution")
+        args = {}
+        ok = True
+        for k in need + tuple(k for k in ("low", "high") if k in spec and k not in need):
+            v = spec.get(k)
+            if k == "values":
+                if not (isinstance(v, list) and v and all(_number(x) for x in v)):
+                    problems.append(f"{where}: values = {v!r} must be a non-empty array of numbers")
+                    ok = False
+                else:
+                    args[k] = [float(x) for x in v]
+                continue
+            if not _number(v):
+                problems.append(f"{where}: {k} = {v!r} must be a finite number")
+                ok = False
+                continue
+            args[k] = float(v)
+        if not ok:
+            continue
+        if dist == "normal" and args["std"] < 0:
+            problems.append(f"{where}: std = {args['std']} must not be negative")
+        if dist == "lognormal" and (args["sigma"] < 0 or args["median"] <= 0):
+            problems.append(f"{where}: lognormal needs median > 0 and sigma >= 0 (got {args['median']}, {args['sigma']})")
+        if "low" in args and "high" in args and not args["low"] <= args["high"]:
+            problems.append(f"{where}: the bounds are reversed: low = {args['low']} > high = {args['high']}")
+        if dist == "uniform" and "low" in args and "high" in args and args["low"] == args["high"]:
+            pass  # a constant: allowed
+        params.append(Parameter(path_, dist, args))
+    # every parameter's extreme values must give a valid scenario (checked on the base)
+    if scn is not None and not problems:
+        for prm in params:
+            a = prm.args
+            probes = a["values"] if prm.distribution == "grid" else [v for v in (a.get("low"), a.get("high"),
+                                                                                  a.get("mean"), a.get("median")) if v is not None]
+            for v in probes:
+                doc = json.loads(json.dumps(base_toml))
+                set_path(doc, prm.path, v)
+                try:
+                    scenario_from_dict(doc, source=f"parameters.\"{prm.path}\" = {v}")
+                except ConfigError as err:
+                    problems.append(f"{p}: {str(err).splitlines()[0]}")
+                    break
+    if problems:
+        raise SweepError(problems)
+    return Sweep(base=base, base_toml=base_toml, controllers=tuple(controllers), parameters=tuple(params),
+                 runs=runs, seed=seed, chunk=chunk, source=str(p))
+
+
+# ------------------------------------------------------------------------------------------
+# running one chunk (in any process)
+# ------------------------------------------------------------------------------------------
+
+_STARTUPS: dict = {}
+
+
+def _limit_threads() -> None:
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+def run_one(sweep_dict: dict, base_toml: dict, run: int) -> list[dict]:
+    """The rows of run ``run``: one per controller (a failed run gives rows with its error)."""
+    from .configfile import scenario_from_dict
+    from .scenarios.runner import run_scenario
+
+    sweep = _sweep_from_dict(sweep_dict, base_toml)
+    values = sweep.draw(run)
+    rows = []
+    t0 = time.perf_counter()
+    try:
+        doc = json.loads(json.dumps(base_toml))
+        for k, v in values.items():
+            set_path(doc, k, v)
+        scn = scenario_from_dict(doc, source=f"run {run}")
+        import dataclasses
+
+        scn = dataclasses.replace(scn, controllers=sweep.controllers)
+        outcome = run_scenario(scn, figures=False, startup_cache=_STARTUPS)
+        if len(_STARTUPS) > 8:  # a sweep over startup parameters: keep the cache small
+            _STARTUPS.pop(next(iter(_STARTUPS)))
+        wall = time.perf_counter() - t0
+        for name in sweep.controllers:
+            r = outcome.metrics["runs"].get(name)
+            row = {"run": run, "controller": name, **values}
+            if r is None:  # the startup ended the batch
+                row.update({k: math.nan for k in METRICS}, status="stopped" if outcome.message else "failed",
+                           error=outcome.message or "no result", wall_s=wall)
+            else:
+                row.update({k: _float(r.get(k)) for k in METRICS})
+                msg = r.get("message")
+                status = "ok" if msg is None else ("stopped" if _physical(msg) else "failed")
+                row.update(status=status, error=msg or "", wall_s=wall / len(sweep.controllers))
+            rows.append(row)
+    except Exception as err:  # noqa: BLE001 - a run that fails is recorded and the sweep goes on
+        wall = time.perf_counter() - t0
+        for name in sweep.controllers:
+            rows.append({"run": run, "controller": name, **values, **{k: math.nan for k in METRICS},
+                         "status": "failed", "error": f"{type(err).__name__}: {err}", "wall_s": wall})
+    return rows
+
+
+def run_chunk(sweep_dict: dict, base_toml: dict, runs: list[int]) -> list[dict]:
+    """Every row of the runs ``runs`` (the unit of work sent to a process or a Dask worker)."""
+    _limit_threads()
+    out = []
+    for i in runs:
+        out += run_one(sweep_dict, base_toml, i)
+    return out
+
+
+def _float(v) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def _physical(msg: str) -> bool:
+    from .simulation.integrators import STOP_REASONS
+
+    return any(r in msg for r in STOP_REASONS)
+
+
+def _sweep_from_dict(d: dict, base_toml: dict) -> Sweep:
+    params = tuple(Parameter(path, spec["distribution"], {k: v for k, v in spec.items() if k != "distribution"})
+                   for path, spec in d["parameters"].items())
+    return Sweep(base=d["base"], base_toml=base_toml, controllers=tuple(d["controllers"]), parameters=params,
+                 runs=d["runs"], seed=d["seed"])
+
+
+# ------------------------------------------------------------------------------------------
+# the sweep: chunks, execution, resume, results
+# ------------------------------------------------------------------------------------------
+
+def _columns(sweep: Sweep) -> list[str]:
+    return ["run", "controller", *[p.column for p in sweep.parameters], *METRICS, "status", "error", "wall_s"]
+
+
+def _frame(rows: list[dict], sweep: Sweep):
+    import pandas as pd
+
+    cols = _columns(sweep)
+    df = pd.DataFrame(rows, columns=cols)
+    df["run"] = df["run"].astype("int64")
+    for c in cols:
+        if c not in ("run", "controller", "status", "error"):
+            df[c] = df[c].astype("float64")
+    for c in ("controller", "status", "error"):
+        df[c] = df[c].astype(str)
+    order = {c: i for i, c in enumerate(sweep.controllers)}
+    df["_o"] = df["controller"].map(order)
+    return df.sort_values(["run", "_o"]).drop(columns="_o").reset_index(drop=True)
+
+
+def _write_parquet(path: Path, df) -> None:
+    import io as _io
+
+    from .io import write_bytes
+
+    buf = _io.BytesIO()
+    df.to_parquet(buf, index=False, engine="pyarrow", compression="zstd")
+    write_bytes(path, buf.getvalue())
+
+
+def plan_chunks(sweep: Sweep, workers: int) -> list[list[int]]:
+    size = sweep.chunk or max(1, min(50, math.ceil(sweep.runs / max(1, 4 * workers))))
+    idx = list(range(sweep.runs))
+    return [idx[i:i + size] for i in range(0, len(idx), size)]
+
+
+def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: int | None = None,
+              progress=None) -> dict:
+    """Run ``sweep`` into ``out_dir`` (resuming: finished chunks are kept); returns the summary.
+
+    ``scheduler``: a Dask scheduler address (``tcp://host:8786``); otherwise a local process
+    pool of ``workers`` processes (default: every core).  ``progress(done, total)`` is told
+    how many runs are finished.
+    """
+    from .io import folder_lock, write_json, write_manifest
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    chunks_dir = out / "chunks"
+    spec = {"fingerprint": sweep.fingerprint(), **sweep.as_dict()}
+    with folder_lock(out):
+        marker = out / "sweep.json"
+        if marker.exists():
+            try:
+                old = json.loads(marker.read_text())
+            except ValueError:
+                old = {}
+            if old.get("fingerprint") != spec["fingerprint"]:
+                raise ValueError(f"{out} holds the results of another sweep (its sweep.json differs); "
+                                 "choose another folder or remove it")
+        write_json(marker, spec)
+        chunks_dir.mkdir(exist_ok=True)
+        workers = workers or os.cpu_count() or 1
+        plan = plan_chunks(sweep, 1 if scheduler else workers)
+        done_rows: dict[int, list] = {}
+        import pandas as pd
+
+        for i, runs in enumerate(plan):
+            f = chunks_dir / f"chunk-{i:05d}-{runs[0]}-{runs[-1]}.parquet"
+            if f.exists():
+                try:
+                    done_rows[i] = pd.read_parquet(f).to_dict("records")
+                except Exception:  # noqa: BLE001 - a damaged chunk is recomputed
+                    f.unlink()
+        todo = [i for i in range(len(plan)) if i not in done_rows]
+        finished = sum(len(plan[i]) for i in done_rows)
+        if progress:
+            progress(finished, sweep.runs)
+        sd, bt = sweep.as_dict(), sweep.base_toml
+
+        def save(i, rows):
+            _write_parquet(chunks_dir / f"chunk-{i:05d}-{plan[i][0]}-{plan[i][-1]}.parquet", _frame(rows, sweep))
+            done_rows[i] = rows
+
+        if todo:
+            if scheduler:
+                _run_dask(scheduler, sd, bt, plan, todo, save, sweep, progress, finished)
+            else:
+                _run_local(workers, sd, bt, plan, todo, save, sweep, progress, finished)
+        df = _frame([r for i in range(len(plan)) for r in done_rows[i]], sweep)
+        _write_parquet(out / "runs.parquet", df)
+        summary = summarize(df, sweep)
+        write_json(out / "summary.json", summary)
+        _figures(df, sweep, out)
+        write_manifest(out, {"sweep": sweep.base})
+    return summary
+
+
+def _run_local(workers, sd, bt, plan, todo, save, sweep, progress, finished):
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    if workers == 1:
+        for i in todo:
+            save(i, run_chunk(sd, bt, plan[i]))
+            finished += len(plan[i])
+            if progress:
+                progress(finished, sweep.runs)
+        return
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_limit_threads) as pool:
+        futures = {pool.submit(run_chunk, sd, bt, plan[i]): i for i in todo}
+        try:
+            for fut in as_completed(futures):
+                i = futures[fut]
+                save(i, fut.result())
+                finished += len(plan[i])
+                if progress:
+                    progress(finished, sweep.runs)
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+
+
+def _run_dask(address, sd, bt, plan, todo, save, sweep, progress, finished):
+    from distributed import Client, as_completed
+
+    try:
+        client = Client(address, timeout="10s")
+    except (OSError, TimeoutError) as err:
+        raise ValueError(f"--scheduler {address}: cannot reach the Dask scheduler ({err})") from None
+    try:
+        futures = {client.submit(run_chunk, sd, bt, plan[i], pure=False, retries=3, key=f"batchstill-chunk-{i}-"
+                                 f"{sweep.fingerprint()}"): i for i in todo}
+        for fut in as_completed(futures):
+            i = futures[fut]
+            save(i, fut.result())
+            finished += len(plan[i])
+            if progress:
+                progress(finished, sweep.runs)
+    finally:
+        client.close()
+
+
+def check_scheduler(address: str) -> None:
+    """Raise ``ValueError`` unless a Dask scheduler answers at ``address`` (before any run)."""
+    from distributed import Client
+
+    try:
+        with Client(address, timeout="5s") as c:
+            c.scheduler_info()
+    except (OSError, TimeoutError) as err:
+        raise ValueError(f"--scheduler {address}: cannot reach the Dask scheduler ({err})") from None
+
+
+# ------------------------------------------------------------------------------------------
+# summary and figures
+# ------------------------------------------------------------------------------------------
+
+def summarize(df, sweep: Sweep) -> dict:
+    """Statistics per metric and controller, and who beats whom (see the module docstring)."""
+    ok = df[df.status == "ok"]
+    out = {"runs": sweep.runs, "controllers": list(sweep.controllers),
+           "status": {c: {s: int(n) for s, n in df[df.controller == c].status.value_counts().items()}
+                      for c in sweep.controllers},
+           "metrics": {}, "beats": {"ise": {}, "distillate_on_spec_mol": {}}}
+    for m in METRICS:
+        out["metrics"][m] = {}
+        for c in sweep.controllers:
+            v = ok.loc[ok.controller == c, m].to_numpy(dtype=float)
+            v = v[np.isfinite(v)]
+            if v.size == 0:
+                out["metrics"][m][c] = {"n": 0}
+                continue
+            q = np.quantile(v, [0.05, 0.25, 0.5, 0.75, 0.95])
+            out["metrics"][m][c] = {"n": int(v.size), "mean": float(v.mean()), "std": float(v.std(ddof=1)) if v.size > 1
+                                    else 0.0, "min": float(v.min()), "q05": float(q[0]), "q25": float(q[1]),
+                                    "median": float(q[2]), "q75": float(q[3]), "q95": float(q[4]), "max": float(v.max())}
+    wide = {m: ok.pivot(index="run", columns="controller", values=m) for m in ("ise", "distillate_on_spec_mol")}
+    for m, better in (("ise", np.less), ("distillate_on_spec_mol", np.greater)):
+        w = wide[m]
+        for a in sweep.controllers:
+            for b in sweep.controllers:
+                if a == b or a not in w or b not in w:
+                    continue
+                both = w[[a, b]].dropna()
+                out["beats"][m][f"{a} over {b}"] = (float(np.mean(better(both[a], both[b]))) if len(both) else None)
+    return out
+
+
+def _figures(df, sweep: Sweep, out: Path) -> None:
+    from .io import save_figure
+    from .plots import plt
+
+    ok = df[df.status == "ok"]
+    n = len(SHOWN)
+    fig, axes = plt.subplots(2, (n + 1) // 2, figsize=(12, 6.5))
+    for ax, m in zip(axes.flat, SHOWN):
+        data = [ok.loc[ok.controller == c, m].dropna().to_numpy() for c in sweep.controllers]
+        if any(len(d) for d in data):
+            ax.boxplot([d if len(d) else [np.nan] for d in data], showfliers=True)
+            ax.set_xticks(range(1, len(sweep.controllers) + 1), sweep.controllers, fontsize=8)
+        ax.set_title(m, fontsize=9)
+        if m in ("ise", "iae") and len(ok) and (ok[m] > 0).all():
+            ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"batchstill sweep of {sweep.base}: {sweep.runs} runs ({len(ok)} results ok)", fontsize=10)
+    fig.tight_layout()
+    save_figure(out / "distributions.png", fig)
+    from .io import safe_name
+
+    for p in sweep.parameters:
+        fig, axes = plt.subplots(2, (n + 1) // 2, figsize=(12, 6.5))
+        for ax, m in zip(axes.flat, SHOWN):
+            for c in sweep.controllers:
+                s = ok[ok.controller == c]
+                ax.plot(s[p.column], s[m], ".", ms=3, label=c)
+            ax.set_xlabel(p.path, fontsize=8)
+            ax.set_title(m, fontsize=9)
+            ax.grid(alpha=0.3)
+        axes.flat[0].legend(fontsize=7)
+        fig.suptitle(f"batchstill sweep of {sweep.base}: metrics against {p.path}", fontsize=10)
+        fig.tight_layout()
+        save_figure(out / f"vs_{safe_name(p.path)}.png", fig)

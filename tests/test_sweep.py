@@ -1,0 +1,222 @@
+"""``batchstill sweep``: reproducible runs from (seed, run), the same results on local processes
+and on a Dask cluster, resume after a kill, a dead worker, and bad sweep files refused first."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from batchstill.cli import main
+from batchstill.io import verify_folder
+from batchstill.sweep import SweepError, load_sweep
+
+PY = sys.executable
+BIN = Path(sys.executable).parent
+
+SWEEP = """
+base = "fig8"
+controllers = ["cgmc_ase", "pi"]
+runs = {runs}
+seed = 11
+chunk = {chunk}
+
+[parameters."column.murphree_efficiency"]
+distribution = "uniform"
+low = 0.6
+high = 0.9
+
+[parameters."operation.heat_input"]
+distribution = "normal"
+mean = 5000.0
+std = 200.0
+low = 4500.0
+high = 5500.0
+
+[parameters."measurement.noise.T_D"]
+distribution = "grid"
+values = [0.0, 0.02]
+"""
+
+
+def spec(tmp_path, runs=16, chunk=2, text=SWEEP) -> Path:
+    f = tmp_path / "sweep.toml"
+    f.write_text(text.format(runs=runs, chunk=chunk))
+    return f
+
+
+def results(d: Path) -> pd.DataFrame:
+    return pd.read_parquet(d / "runs.parquet").drop(columns="wall_s")
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    d = tmp_path_factory.mktemp("ref")
+    f = spec(d)
+    assert main(["sweep", str(f), "--out", str(d / "o"), "--workers", "2"]) == 0
+    return results(d / "o")
+
+
+def test_a_local_sweep_writes_one_row_per_run_and_controller(reference, tmp_path):
+    df = reference
+    assert len(df) == 32 and list(df.columns[:2]) == ["run", "controller"]
+    assert all(tuple(g) == ("cgmc_ase", "pi") for _, g in df.groupby("run").controller)
+    assert (df.status == "ok").all() and df.error.eq("").all()
+    assert df["column.murphree_efficiency"].between(0.6, 0.9).all()
+    assert df["operation.heat_input"].between(4500, 5500).all()
+    assert set(df["measurement.noise.T_D"]) == {0.0, 0.02}
+    assert (df.conservation_ethanol_rel_error < 1e-8).all()
+    # a run is reproducible from (seed, run) alone: run 5 again, alone
+    sw = load_sweep(spec(tmp_path))
+    from batchstill.sweep import run_one
+
+    rows = pd.DataFrame(run_one(sw.as_dict(), sw.base_toml, 5)).drop(columns="wall_s")
+    mine = df[df.run == 5].reset_index(drop=True)
+    for c in ("ise", "iae", "column.murphree_efficiency", "distillate_on_spec_mol"):
+        assert np.array_equal(rows[c].to_numpy(), mine[c].to_numpy()), c
+
+
+def test_the_summary_and_the_figures(reference, tmp_path):
+    import json
+
+    d = tmp_path / "o"
+    assert main(["sweep", str(spec(tmp_path, runs=6)), "--out", str(d), "--workers", "1"]) == 0
+    s = json.loads((d / "summary.json").read_text())
+    st = s["metrics"]["ise"]["pi"]
+    assert st["n"] == 6 and st["q05"] <= st["median"] <= st["q95"]
+    assert 0.0 <= s["beats"]["ise"]["cgmc_ase over pi"] <= 1.0
+    assert abs(s["beats"]["ise"]["cgmc_ase over pi"] + s["beats"]["ise"]["pi over cgmc_ase"] - 1.0) < 1e-12
+    for name in ("distributions.png", "vs_column.murphree_efficiency.png", "vs_operation.heat_input.png"):
+        assert (d / name).stat().st_size > 1000
+    assert verify_folder(d) == []
+    # the first 6 runs equal the 16-run sweep's first 6 (each run depends only on (seed, run))
+    pd.testing.assert_frame_equal(results(d), reference[reference.run < 6].reset_index(drop=True))
+
+
+def test_killed_half_way_the_same_command_finishes_with_the_same_results(reference, tmp_path):
+    f = spec(tmp_path)
+    d = tmp_path / "o"
+    p = subprocess.Popen([PY, "-m", "batchstill", "sweep", str(f), "--out", str(d), "--workers", "2"],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((d / "chunks").glob("*.parquet"))) < 2:
+        time.sleep(0.1)
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait(timeout=30)
+    kept = len(list((d / "chunks").glob("*.parquet")))
+    assert 2 <= kept < 8 and not (d / "runs.parquet").exists()
+    assert main(["sweep", str(f), "--out", str(d), "--workers", "2"]) == 0
+    pd.testing.assert_frame_equal(results(d), reference)
+
+
+def test_an_interrupted_sweep_exits_130_and_resumes(reference, tmp_path):
+    f = spec(tmp_path)
+    d = tmp_path / "o"
+    p = subprocess.Popen([PY, "-m", "batchstill", "sweep", str(f), "--out", str(d), "--workers", "2"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((d / "chunks").glob("*.parquet"))) < 1:
+        time.sleep(0.1)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode in (0, 130) and "Traceback" not in err, err
+    assert main(["sweep", str(f), "--out", str(d), "--workers", "1"]) == 0
+    pd.testing.assert_frame_equal(results(d), reference)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def cluster():
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)]
+    time.sleep(2.0)
+    for _ in range(2):
+        procs.append(subprocess.Popen([str(BIN / "dask"), "worker", addr, "--nworkers", "1", "--nthreads", "1",
+                                       "--no-dashboard", "--no-nanny"], stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL, start_new_session=True))
+    from distributed import Client
+
+    with Client(addr, timeout="30s") as c:
+        c.wait_for_workers(2, timeout=60)
+    yield addr, procs
+    for p in procs:
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        p.wait(timeout=30)
+
+
+def test_the_same_sweep_on_a_dask_cluster_gives_the_same_results(reference, cluster, tmp_path):
+    addr, _ = cluster
+    d = tmp_path / "o"
+    assert main(["sweep", str(spec(tmp_path)), "--out", str(d), "--scheduler", addr]) == 0
+    pd.testing.assert_frame_equal(results(d), reference)
+
+
+def test_a_dask_worker_that_dies_loses_only_its_chunk(reference, cluster, tmp_path):
+    addr, procs = cluster
+    d = tmp_path / "o"
+    p = subprocess.Popen([PY, "-m", "batchstill", "sweep", str(spec(tmp_path)), "--out", str(d), "--scheduler", addr],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((d / "chunks").glob("*.parquet"))) < 1:
+        time.sleep(0.05)
+    os.killpg(procs[1].pid, signal.SIGKILL)  # one of the two workers
+    _, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    pd.testing.assert_frame_equal(results(d), reference)
+
+
+@pytest.mark.parametrize("edit,needle", [
+    (lambda t: t.replace('"column.murphree_efficiency"', '"column.murphree_efficency"'), "unknown parameter path"),
+    (lambda t: t.replace("std = 200.0", "std = -5.0"), "std = -5.0 must not be negative"),
+    (lambda t: t.replace("low = 0.6\nhigh = 0.9", "low = 0.9\nhigh = 0.6"), "the bounds are reversed"),
+    (lambda t: t.replace('["cgmc_ase", "pi"]', '["cgmc_ase", "mpc"]'), "unknown controller 'mpc'"),
+    (lambda t: t.replace('base = "fig8"', 'base = "fig99"'), "neither a built-in scenario"),
+    (lambda t: t.replace("runs = 16", "runs = 0"), "runs = 0"),
+    (lambda t: t.replace('distribution = "uniform"', 'distribution = "beta"'), "is not one of"),
+    (lambda t: t.replace("high = 0.9", "high = 1.5"), "murphree_efficiency"),
+    (lambda t: t.replace('"operation.heat_input"', '"scenario.title"'), "not a number"),
+])
+def test_bad_sweep_files_are_refused_before_any_run(tmp_path, edit, needle, capsys):
+    f = tmp_path / "bad.toml"
+    f.write_text(edit(SWEEP.format(runs=16, chunk=2)))
+    with pytest.raises(SweepError):
+        load_sweep(f)
+    assert main(["sweep", str(f), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_an_unreachable_scheduler_is_refused_before_any_run(tmp_path, capsys):
+    port = _free_port()
+    assert main(["sweep", str(spec(tmp_path)), "--out", str(tmp_path / "o"), "--scheduler",
+                 f"tcp://127.0.0.1:{port}"]) == 2
+    assert "cannot reach the Dask scheduler" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_folder_of_another_sweep_is_refused(reference, tmp_path, capsys):
+    d = tmp_path / "o"
+    assert main(["sweep", str(spec(tmp_path, runs=2)), "--out", str(d), "--workers", "1"]) == 0
+    other = spec(tmp_path, runs=3)
+    assert main(["sweep", str(other), "--out", str(d), "--workers", "1"]) == 2
+    assert "another sweep" in capsys.readouterr().err
