@@ -114,7 +114,7 @@ def test_run_fig2_writes_the_documented_schema(tmp_path):
 def test_bench_json_keys(capsys):
     assert main(["bench", "--json", "--repeat", "1", "--quick"]) == 0
     res = json.loads(capsys.readouterr().out)
-    for k in ("startup_ms", "startup_reference_ms", "bubble_point_us_per_stage"):
+    for k in ("startup_ms", "startup_reference_ms", "bubble_point_us_per_stage", "startup_ms_112_trays"):
         assert res[k] > 0
 
 

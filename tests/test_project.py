@@ -30,7 +30,8 @@ def test_readme_documents_every_cli_command():
 
     readme = (ROOT / "README.md").read_text()
     names = [c.name or c.callback.__name__ for c in app.registered_commands]
-    assert set(names) == {"list", "run", "vle", "fit-wilson", "bench", "reproduce", "tune-pi", "tune", "config"}
+    assert set(names) == {"list", "run", "vle", "fit-wilson", "bench", "reproduce", "tune-pi", "tune", "config",
+                          "sweep"}
     for n in names:
         assert f"batchstill {n}" in readme
 

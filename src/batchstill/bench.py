@@ -47,6 +47,89 @@ def closed_loop_ms(repeat: int = 5, run: str = "gmc_ase") -> float:
     return _best_of(lambda: run_scenario(scn, figures=False), repeat) * 1e3
 
 
+def startup_ms_trays(n_trays: int, repeat: int = 3) -> float:
+    """The fig2 startup (0 -> t_p) of a column with ``n_trays`` trays [ms], best of ``repeat``
+    after warm-up (``replace(Column(), n_trays=N)``; the charge's total grows with the trays so
+    that the still keeps its 8 680 mol)."""
+    from dataclasses import replace
+
+    col = replace(Column(), n_trays=n_trays)
+    ch = replace(Charge(), total=Charge().total + (n_trays - Column().n_trays) * Charge().tray_holdup)
+
+    def once():
+        simulate_startup(col, ch, Operation())
+
+    once()
+    return _best_of(once, repeat) * 1e3
+
+
+def per_sample_us(repeat: int = 3) -> float:
+    """Production only (900 samples of fig8, PI) per sample [us]: the closed loop's cost per
+    control sample, the startup left out."""
+    from .scenarios import get_scenario
+    from .scenarios.runner import RunContext, builtin_run
+    from .simulation.simulator import Simulator, run_closed_loop
+
+    scn = get_scenario("fig8")
+    sim = Simulator(scn)
+    sim.reset()
+
+    def once():
+        m = sim.reset()
+        start = sim.true_state()
+        ctx = RunContext(scn, m.V_NT - scn.operation.distillate_flow, start["Vy"], start["k_B"], start["Vy"],
+                         start["k_B"])
+        c, e = builtin_run("pi", ctx)
+        run_closed_loop(sim, controller=c, estimator=e, open_loop_reflux=ctx.reflux_bias)
+
+    once()
+    return _best_of(once, repeat) / sim.n_samples * 1e6
+
+
+def sweep_figures(runs: int = 200, workers: int | None = None) -> dict:
+    """A ``runs``-batch sweep of fig8 (GMC-ASE and PI; efficiency and heat input varied) on
+    local processes: batches per second in parallel, and the serial time over the parallel one."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    from .sweep import load_sweep, run_sweep
+
+    workers = workers or os.cpu_count() or 1
+    text = (f'base = "fig8"\nruns = {runs}\nseed = 1\n'
+            '[parameters."column.murphree_efficiency"]\ndistribution = "uniform"\nlow = 0.6\nhigh = 0.9\n'
+            '[parameters."operation.heat_input"]\ndistribution = "normal"\nmean = 5000.0\nstd = 200.0\n')
+    times = {}
+    with tempfile.TemporaryDirectory() as d:
+        f = Path(d) / "s.toml"
+        f.write_text(text)
+        sw = load_sweep(f)
+        for label, w in (("parallel", workers), ("serial", 1)):
+            t0 = time.perf_counter()
+            run_sweep(sw, Path(d) / label, workers=w)
+            times[label] = time.perf_counter() - t0
+    return {"sweep_runs_per_s": round(runs / times["parallel"], 2),
+            "sweep_parallel_speedup": round(times["serial"] / times["parallel"], 3),
+            "sweep_workers": workers}
+
+
+def first_run_s() -> float:
+    """A new process with an empty kernel cache, to the first fig2 result [s] (what a user
+    waits after installing)."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        env = dict(os.environ, NUMBA_CACHE_DIR=d)
+        code = ("from batchstill.simulation.engine import simulate_startup; "
+                "r = simulate_startup(); assert r.stop_reason is None")
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code], check=True, env=env, capture_output=True)
+        return time.perf_counter() - t0
+
+
 def reproduce_s(repeat: int = 1) -> float:
     """``reproduce_all`` (every scenario and the sensitivity runs, figures, files, report) [s],
     warm, into a temporary directory."""
@@ -64,8 +147,12 @@ def reproduce_s(repeat: int = 1) -> float:
 def run_benchmarks(repeat: int = 5, *, full: bool = True) -> dict:
     """``startup_ms`` (fast path, 0 -> t_p, best of ``repeat`` after warm-up),
     ``startup_reference_ms`` (numpy + solve_ivp, same run), their ratio,
-    ``bubble_point_us_per_stage``, and with ``full`` ``closed_loop_ms`` (fig8, GMC-ASE),
-    ``closed_loop_cgmc_ms`` (fig8, cgmc_ase), their ratio and ``reproduce_s``."""
+    ``bubble_point_us_per_stage``, ``startup_ms_112_trays`` (the same startup with 112 trays)
+    and its ratio to ``startup_ms``; with ``full`` ``closed_loop_ms`` (fig8, GMC-ASE),
+    ``closed_loop_pi_ms``, ``per_sample_us`` (production per control sample, PI),
+    ``closed_loop_cgmc_ms`` (fig8, cgmc_ase) and its ratio to GMC-ASE, ``reproduce_s``,
+    ``sweep_runs_per_s`` and ``sweep_parallel_speedup`` (a 200-batch fig8 sweep, local) and
+    ``first_run_s`` (a new process with an empty kernel cache to the first fig2 result)."""
     col, ch, op = Column(), Charge(), Operation()
 
     def fast():
@@ -84,10 +171,16 @@ def run_benchmarks(repeat: int = 5, *, full: bool = True) -> dict:
         "bubble_point_us_per_stage": round(bubble_point_us_per_stage(), 4),
         "repeat": repeat,
     }
+    out["startup_ms_112_trays"] = round(startup_ms_trays(112, max(1, repeat // 2)), 3)
+    out["trays_112_over_14"] = round(out["startup_ms_112_trays"] / startup, 2)
     if full:
         out["closed_loop_ms"] = round(closed_loop_ms(repeat), 3)
+        out["closed_loop_pi_ms"] = round(closed_loop_ms(repeat, "pi"), 3)
+        out["per_sample_us"] = round(per_sample_us(repeat), 2)
         out["closed_loop_cgmc_ms"] = round(closed_loop_ms(repeat, "cgmc_ase"), 3)
         out["cgmc_over_gmc"] = round(out["closed_loop_cgmc_ms"] / out["closed_loop_ms"], 3)
         reproduce_s(1)  # warm-up: first figures and file writes
         out["reproduce_s"] = round(reproduce_s(1), 3)
+        out.update(sweep_figures())
+        out["first_run_s"] = round(first_run_s(), 2)
     return out

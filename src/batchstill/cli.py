@@ -578,7 +578,27 @@ def _is_config_error(e: BaseException) -> bool:
     return mod is not None and isinstance(e, mod.ConfigError)
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """A library's warning as one ``warning:`` line (each text once), not Python's two lines."""
+    text = " ".join(str(message).split())
+    seen = _STATE.setdefault("warned", set())
+    if text not in seen:
+        seen.add(text)
+        _say([f"warning: {text}"])
+
+
 def _main(argv) -> int:
+    import warnings
+
+    shown, warnings.showwarning = warnings.showwarning, _show_warning
+    _STATE["warned"] = set()
+    try:
+        return _dispatch(argv)
+    finally:
+        warnings.showwarning = shown
+
+
+def _dispatch(argv) -> int:
     try:
         rv = app(args=argv, standalone_mode=False)
         code = _interrupted_code()
@@ -604,6 +624,9 @@ def _main(argv) -> int:
             if isinstance(ctx, OSError) and getattr(ctx, "errno", None) == errno.EPIPE:
                 return _broken_pipe()  # the parser's own handling of a closed pipe says nothing
             return e.code if isinstance(e.code, int) else 1
+        if type(e).__name__ == "NoArgsIsHelpError":  # no command given: the help, as --help shows it
+            typer.echo(e.format_message() if not hasattr(e, "ctx") or e.ctx is None else e.ctx.get_help())
+            return 0
         if hasattr(e, "format_message") and isinstance(getattr(e, "exit_code", None), int):
             # the command-line parser's usage errors (unknown command or option, bad value)
             _say([f"error: {' '.join(e.format_message().split())}"])

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: Steady-state band of the startup criterion: ``|x_D - x_D(infinity)|`` <= this [-].
@@ -172,6 +174,12 @@ def distillate_on_spec(t, D, x, sp, band: float = STEADY_STATE_BAND) -> float:
     return float(np.sum((0.5 * (D[:-1] + D[1:]) * np.diff(t))[both]))
 
 
+def _nan_or(reduce, a) -> float:
+    """``reduce`` over the finite values of ``a``, NaN (silently) if there are none."""
+    a = np.asarray(a, dtype=float)
+    return float(reduce(a)) if np.isfinite(a).any() else math.nan
+
+
 def run_metrics(ts, *, drum: int, t_p: float, dt: float, reflux_bounds: tuple[float, float],
                 m_D_ref: float, t_assess: float | None = None) -> dict:
     """Control metrics of one production run from its time series (rows with t >= t_p).
@@ -198,12 +206,12 @@ def run_metrics(ts, *, drum: int, t_p: float, dt: float, reflux_bounds: tuple[fl
         "assessment_start_min": float(t_assess),
         "ise": ise(tw, xw, spw),
         "iae": iae(tw, xw, spw),
-        "max_abs_error": float(np.nanmax(np.abs(spw - xw))),
+        "max_abs_error": _nan_or(np.nanmax, np.abs(spw - xw)),
         "setpoint_settling": setpoint_settling(tw, xw, spw),
         "reflux_total_variation": total_variation(cmd),
         "time_at_reflux_bound_min": time_at_bounds(cmd, dt, *reflux_bounds),
         "time_at_total_reflux_min": float(np.sum(cmd[:-1] >= condensate[:-1] - 1e-6) * dt),
-        "reflux_min": float(np.nanmin(cmd)), "reflux_max": float(np.nanmax(cmd)),
+        "reflux_min": _nan_or(np.nanmin, cmd), "reflux_max": _nan_or(np.nanmax, cmd),
         "drum_holdup_range_pct": float((m_D.max() - m_D.min()) / m_D_ref * 100.0),
         "drum_at_minimum_min": float(np.sum(pr["drum_limit"].to_numpy()[grid][1:] < 1.0) * dt),
         "distillate_mol": float(pr["receiver_mol"].iloc[-1] - pr["receiver_mol"].iloc[0]),

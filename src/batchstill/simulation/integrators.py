@@ -137,7 +137,7 @@ class ScipyIntegrator:
             ev.terminal, ev.direction = True, -1
         try:
             sol = solve_ivp(self.model, (t0, t_out[-1]), np.asarray(y0, dtype=float), method="BDF",
-                            t_eval=t_out, args=(u,), rtol=self.tol.rtol, atol=self.tol.atol,
+                            t_eval=t_out, args=(u,), rtol=max(self.tol.rtol, 100 * np.finfo(float).eps), atol=self.tol.atol,
                             events=(tray_dry, still_dry), max_step=self.max_step)
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
             # e.g. a right-hand side that is not finite makes the BDF Jacobian fail

@@ -285,7 +285,11 @@ class Solver:
         """The last time the solver reached."""
         return float(self.info[2])
 
-    def __del__(self):
+    def __del__(self, _free=free):  # bound now: at interpreter exit the module's globals may be gone
         h = getattr(self, "h", None)
-        if h is not None:
-            free(h)
+        if h is not None and _free is not None:
+            try:
+                _free(h)
+            except Exception:  # noqa: BLE001 - never raise from a finaliser
+                pass
+            self.h = None

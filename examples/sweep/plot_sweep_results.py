@@ -1,0 +1,51 @@
+"""
+Reading a sweep's results
+=========================
+
+``runs.parquet`` has one row per run and controller (keyed by ``run`` and ``controller``): the
+varied parameters, every metric, the status and the error.  This script plots the ISE of each
+controller against the tray efficiency and prints who beats whom.
+
+``python examples/sweep/plot_sweep_results.py DIR`` reads the sweep in ``DIR``; without an
+argument it first runs a small version of ``paper_robustness.toml`` (8 runs) in a temporary
+folder.
+"""
+
+import json
+import re
+import sys
+import tempfile
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import pandas as pd
+
+from batchstill.sweep import load_sweep, run_sweep
+
+if len(sys.argv) > 1 and not sys.argv[1].startswith("-"):
+    folder = Path(sys.argv[1])
+else:  # a small sweep, so that the example runs on its own (and in the docs build)
+    candidates = [Path(__file__).resolve().parent] if "__file__" in globals() else []
+    here = next(d for d in candidates + [Path("."), Path("examples/sweep")] if (d / "paper_robustness.toml").exists())
+    tmp = Path(tempfile.mkdtemp())
+    text = (here / "paper_robustness.toml").read_text()
+    (tmp / "small.toml").write_text(re.sub(r"^runs = .*$", "runs = 8", text, flags=re.M))
+    folder = tmp / "out"
+    run_sweep(load_sweep(tmp / "small.toml"), folder, workers=1)
+
+runs = pd.read_parquet(folder / "runs.parquet")
+ok = runs[runs.status == "ok"]
+fig, ax = plt.subplots(figsize=(7, 4))
+for controller, rows in ok.groupby("controller"):
+    ax.semilogy(rows["column.murphree_efficiency"], rows["ise"], "o", ms=4, label=controller)
+ax.set_xlabel("tray Murphree efficiency [-]")
+ax.set_ylabel("ISE of x_D [min]")
+ax.set_title(f"{runs.run.nunique()} batches of {json.loads((folder / 'sweep.json').read_text())['base']}")
+ax.grid(alpha=0.3)
+ax.legend()
+fig.tight_layout()
+
+summary = json.loads((folder / "summary.json").read_text())
+for pair, fraction in summary["beats"]["ise"].items():
+    print(f"{pair:>22}: lower ISE in {fraction:.0%} of the runs")
+plt.show()
