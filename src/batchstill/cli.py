@@ -94,6 +94,22 @@ def _check_out_dir(path, option: str = "--out") -> Path:
         raise UserError(str(err)) from None
 
 
+@contextmanager
+def _locked(out: Path):
+    """Hold the output folder's lock for the whole command (bad input, exit 2, if it is taken)."""
+    from .io import FolderBusy, folder_lock
+
+    try:
+        lock = folder_lock(out)
+        lock.__enter__()
+    except FolderBusy as err:
+        raise UserError(str(err)) from None
+    try:
+        yield out
+    finally:
+        lock.__exit__(None, None, None)
+
+
 def _check_file_target(path: Path, option: str, suffixes: tuple[str, ...]) -> None:
     """Refuse a file path that cannot be written (a folder, an unknown suffix), before computing."""
     if str(path) in ("", "."):
@@ -160,8 +176,6 @@ def run(scenario: Optional[str] = typer.Argument(None, metavar="SCENARIO", help=
     from .scenarios.runner import run_scenario
     from .simulation.integrators import STOP_REASONS, Tolerances
 
-    from .io import FolderBusy, folder_lock
-
     if (scenario is None) == (config is None):
         raise UserError("give either a scenario id or --config FILE.toml (not both)")
     tol = Tolerances(rtol, atol)
@@ -171,22 +185,13 @@ def run(scenario: Optional[str] = typer.Argument(None, metavar="SCENARIO", help=
     from rich.progress import Progress
 
     console = Console(stderr=True)
-    try:
-        lock = folder_lock(out)
-        lock.__enter__()
-    except FolderBusy as err:
-        raise UserError(str(err)) from None
-    try:
-        with running():
-            with Progress(console=console, transient=True,
-                          disable=_STATE["quiet"] or not console.is_terminal) as prog:
-                task = prog.add_task(f"running {scn.id}", total=1.0)
-                outcome = run_scenario(scn, integrator=integrator.value, tolerances=tol,
-                                       progress=lambda name, f: prog.update(task, completed=f,
-                                                                            description=f"{scn.id}: {name}"))
-            paths = outcome.write(out, lock=False, figure_format=figure_format.value)
-    finally:
-        lock.__exit__(None, None, None)
+    with _locked(out), running():
+        with Progress(console=console, transient=True, disable=_STATE["quiet"] or not console.is_terminal) as prog:
+            task = prog.add_task(f"running {scn.id}", total=1.0)
+            outcome = run_scenario(scn, integrator=integrator.value, tolerances=tol,
+                                   progress=lambda name, f: prog.update(task, completed=f,
+                                                                        description=f"{scn.id}: {name}"))
+        paths = outcome.write(out, lock=False, figure_format=figure_format.value)
     for p in paths:
         typer.echo(str(p))
     if not _STATE["quiet"]:
@@ -475,21 +480,12 @@ def reproduce(out: str = typer.Option("reproduction", "--out", metavar="DIR", he
               figure_format: FigureFormat = typer.Option(FigureFormat.png, "--figure-format", metavar="FORMAT",
                                                          help="png, svg or pdf (a PDF also as PNG for the report)")):
     """Run every scenario into OUT/<id>/ and write OUT/report.md and OUT/report.html."""
-    from .io import FolderBusy, folder_lock
     from .report import reproduce_all
 
     out = _check_out_dir(out)
-    try:
-        lock = folder_lock(out)
-        lock.__enter__()
-    except FolderBusy as err:
-        raise UserError(str(err)) from None
-    try:
-        with running():
-            report = reproduce_all(out, integrator=integrator.value, progress=not _STATE["quiet"], lock=False,
-                                   figure_format=figure_format.value)
-    finally:
-        lock.__exit__(None, None, None)
+    with _locked(out), running():
+        report = reproduce_all(out, integrator=integrator.value, progress=not _STATE["quiet"], lock=False,
+                               figure_format=figure_format.value)
     typer.echo(f"wrote {report['markdown']} and {report['html']}")
     if report["failed"]:
         typer.echo(f"error: {len(report['failed'])} scenario(s) ended early: {', '.join(report['failed'])} "
