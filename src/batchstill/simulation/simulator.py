@@ -17,7 +17,9 @@ applied.  :attr:`Simulator.data` is everything so far as one table; :meth:`true_
 the plant's true state, for analysis only.
 
 :func:`run_closed_loop` is the built-in loop over a simulator (estimator, level loop,
-controller with safe fallbacks, events).
+controller with safe fallbacks, events); for the built-in controllers and estimators on CVODE
+it runs in compiled code (:mod:`batchstill.simulation.compiled`, the same results to the last
+bit), a user's own at Python speed.
 """
 
 from __future__ import annotations
@@ -441,7 +443,7 @@ def _guard(value, fallback: float, who: str, t: float, events: list) -> float:
 
 
 def run_closed_loop(sim: Simulator, *, controller=None, estimator=None, open_loop_reflux: float | None = None,
-                    progress=None) -> ProductionOutcome:
+                    progress=None, lane: str = "auto") -> ProductionOutcome:
     """The built-in loop over ``sim`` (started with :meth:`Simulator.reset`) to its end.
 
     At every sample: the estimator advances to the reading, the level loop sets the
@@ -455,6 +457,20 @@ def run_closed_loop(sim: Simulator, *, controller=None, estimator=None, open_loo
     sp = sim.setpoint
     if controller is not None:
         controller.start(meas, est, sp, open_loop_reflux if open_loop_reflux is not None else 0.0)
+    if lane not in ("auto", "python", "compiled"):
+        raise ValueError(f"lane = {lane!r} is not one of ('auto', 'python', 'compiled')")
+    if lane != "python":
+        from . import compiled
+
+        if compiled.supported(sim, controller, estimator):
+            if progress is not None:
+                progress(0.0)
+            compiled.run(sim, controller, estimator, open_loop_reflux, est)
+            fallbacks = getattr(controller, "fallbacks", 0) if controller is not None else 0
+            fallbacks += sum(e.kind == "not_finite" for e in events)
+            return ProductionOutcome(sim.plant, sim.samples(), sim.message, fallbacks, list(events))
+        if lane == "compiled":
+            raise ValueError("the compiled lane runs the built-in controllers and estimators on CVODE only")
     est_valid, in_fallback = True, False
     name = getattr(controller, "name", "controller")
     n = sim.n_samples

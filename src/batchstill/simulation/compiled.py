@@ -1,0 +1,450 @@
+"""The built-in closed loop in compiled code: the fast lane of :func:`run_closed_loop`.
+
+For the built-in runs (open loop, the paper's PI and GMC–ASE, the cascade GMC with its
+observer, any of them with the scenario's level loop, noise and sensor faults), the whole
+production phase runs in one compiled function: the sensors and the sensor model, the
+estimator, the level loop and the controller (the same compiled steps the Python classes
+call: :mod:`batchstill.estimation.kernels`, :mod:`batchstill.control.kernels`), the actuation
+and the disturbances, and CVODE (:mod:`batchstill.simulation.sundials`).  The results are the
+Python lane's to the last bit; a user's own controller or estimator runs in the Python lane.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from ..column import kernel
+from ..column.layout import (I_V, N_INTERNAL_ROWS, N_INPUTS, S_D, S_R, U_D, U_D_END, U_EFF, U_MODE, U_P, U_QR,
+                             U_R, U_R_END, U_T0, U_T1)
+from ..control import kernels as CK
+from ..estimation import kernels as EK
+from ..signals import E_T, E_VALID, M_D, M_MD, M_VNT, M_XD, N_EST, N_MEAS
+from . import sundials
+from .sensors import _read
+
+# controller kinds
+CTL_OPEN, CTL_PI, CTL_GMC, CTL_CASCADE = 0, 1, 2, 3
+# estimator kinds
+EST_NONE, EST_ASE, EST_CASCADE = 0, 1, 2
+# event codes (rows of the event table: t, code, value, fallback)
+EV_INVALID, EV_VALID, EV_FALLBACK, EV_RECOVERED, EV_LEVEL_NAN, EV_REFLUX_NAN, EV_STOPPED, EV_FAILED = range(8)
+# fault kinds
+F_STUCK, F_MISSING, F_BIAS = 0, 1, 2
+N_SAMPLE_COLS = 17
+
+
+@nb.njit(cache=True)
+def _at(times, values, default, t):
+    """The value in force at ``t``: the last step at or before ``t + 1e-9``, else ``default``."""
+    lo, hi = 0, times.shape[0]
+    x = t + 1e-9
+    while lo < hi:  # bisect_right
+        mid = (lo + hi) // 2
+        if x < times[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return values[lo - 1] if lo > 0 else default
+
+
+@nb.njit(cache=True)
+def _measure(t, y, ns, p_mix, P_true, P_sensor, x_top, T_lo, T_hi, draws, noise_t0, noise_interval, noise_active,
+             faults, stuck, R, D, V, Q_told, m):
+    """Fill ``m`` with the instruments' reading at ``t`` (as :class:`Sensors.read`)."""
+    noise = np.zeros(4)
+    if noise_active:
+        k = int(math.floor((t - noise_t0) / noise_interval + 1e-9))
+        noise[:] = draws[k]
+    tot = noise.copy()
+    if faults.shape[0] > 0:
+        have_clean = False
+        clean = np.zeros(8)
+        for i in range(faults.shape[0]):
+            j, kind, start, end, value = int(faults[i, 0]), int(faults[i, 1]), faults[i, 2], faults[i, 3], faults[i, 4]
+            if not (start - 1e-9 <= t < end - 1e-9):
+                stuck[i] = np.nan
+                continue
+            if kind == F_MISSING:
+                tot[j] = np.nan
+            elif kind == F_BIAS:
+                tot[j] += value
+            else:  # stuck: freeze the first faulty reading
+                if not have_clean:
+                    clean = _read(y, ns, P_true, P_sensor, noise, p_mix, x_top, T_lo, T_hi)
+                    have_clean = True
+                if math.isnan(stuck[i]):
+                    stuck[i] = clean[j]
+                tot[j] = stuck[i] - (clean[j] - noise[j])
+    r = _read(y, ns, P_true, P_sensor, tot, p_mix, x_top, T_lo, T_hi)
+    m[0], m[1], m[2], m[3], m[4], m[5], m[6] = t, r[0], r[1], r[2], r[4], r[5], r[6]
+    m[7], m[8], m[9], m[10], m[11], m[12], m[13], m[14], m[15] = (y[ns - 1], y[0], R, D, Q_told, P_sensor, r[3],
+                                                                  r[7], V)
+
+
+@nb.njit(cache=True)
+def _flows(t, y, u, p, ns, nt):
+    out = np.empty((N_INTERNAL_ROWS, ns))
+    scal = np.empty(4)
+    kernel.internals(t, y, u, p, out, scal)
+    return scal[S_R], scal[S_D], out[I_V, nt]
+
+
+@nb.njit(cache=True)
+def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
+                    sp_t, sp_v, heat_t, heat_v, heat0, eff_t, eff_v, eff0, pr_t, pr_v, pr0, changes,
+                    told, Q_nominal, D_s, P_sensor, p_mix, x_top, T_lo, T_hi,
+                    draws, noise_t0, noise_interval, noise_active, faults, stuck,
+                    m0, lev_st, lev_par, level_sp,
+                    ctl_kind, ctl_st, ctl_par, ctl_ceiling, open_R,
+                    est_kind, est_st, est_par, est0,
+                    reflux_ceiling, level_ff, ramp,
+                    u0, T_rows, Y_rows, U_rows, S_rows, E_rows, counts, stop_info):
+    """The built-in loop from t_p (the first reading ``m0``, the estimate ``est0`` after the
+    estimator's start, controllers started) to ``t_end``; see the module docstring.
+
+    Writes the plant rows (``T_rows``, ``Y_rows``, ``U_rows``), the sample rows ``S_rows``, the
+    events ``E_rows`` and ``counts = [plant rows, sample rows, events, restarts]``;
+    ``stop_info = [kind (0 none, 1 stop event, 2 solver failure), stop index or flag, t]``.
+    Returns the final state vector.
+    """
+    m = m0.copy()
+    est = est0.copy()
+    mc = np.empty(N_MEAS)
+    u = np.zeros(N_INPUTS)
+    u_last = u0.copy()
+    Yseg = np.empty((1, y.shape[0]))
+    t_out = np.empty(1)
+    info = np.zeros(3)
+    n_rows, n_samp, n_ev, restarts = 0, 0, 0, 0
+    have_demand = False
+    dem_R, dem_D = 0.0, 0.0
+    est_valid = True
+    in_fallback = False
+    stop_kind = 0
+    t_last = t_last_solver
+    for k in range(n):
+        t0 = m[0]
+        if k > 0:
+            if est_kind == EST_ASE:
+                EK.ase_update(est_st, est_par, m, est)
+            elif est_kind == EST_CASCADE:
+                EK.cascade_obs_update(est_st, est_par, m, est)
+        if est_kind != EST_NONE:
+            valid = est[E_VALID] > 0.5
+            if valid != est_valid:
+                est_valid = valid
+                E_rows[n_ev, 0], E_rows[n_ev, 1] = t0, EV_VALID if valid else EV_INVALID
+                n_ev += 1
+        sp = _at(sp_t, sp_v, np.nan, t0)
+        # the level loop, then the reflux (the controller sees the new distillate demand)
+        D = CK.pi_update(lev_st, lev_par, m[M_MD], np.nan, level_sp, dt)
+        if not math.isfinite(D):
+            fb = dem_D if have_demand else D_s
+            E_rows[n_ev, 0], E_rows[n_ev, 1], E_rows[n_ev, 2], E_rows[n_ev, 3] = t0, EV_LEVEL_NAN, D, fb
+            n_ev += 1
+            D = fb
+        if ctl_kind == CTL_OPEN:
+            R = open_R
+        else:
+            mc[:] = m
+            mc[M_D] = D
+            before = ctl_st[CK.PI_FALLBACKS] if ctl_kind == CTL_PI else (
+                ctl_st[CK.GMC_FALLBACKS] if ctl_kind == CTL_GMC else ctl_st[CK.CG_FALLBACKS])
+            if ctl_kind == CTL_PI:
+                R = CK.pi_update(ctl_st, ctl_par, mc[M_XD], mc[M_VNT] if ctl_ceiling else np.nan, sp, dt)
+            elif ctl_kind == CTL_GMC:
+                R = CK.gmc_update(ctl_st, ctl_par, mc, est, sp, dt)
+            else:
+                R = CK.cascade_update(ctl_st, ctl_par, mc, est, sp, dt)
+            if not math.isfinite(R):
+                fb = dem_R if have_demand else open_R
+                E_rows[n_ev, 0], E_rows[n_ev, 1], E_rows[n_ev, 2], E_rows[n_ev, 3] = t0, EV_REFLUX_NAN, R, fb
+                n_ev += 1
+                R = fb
+            after = ctl_st[CK.PI_FALLBACKS] if ctl_kind == CTL_PI else (
+                ctl_st[CK.GMC_FALLBACKS] if ctl_kind == CTL_GMC else ctl_st[CK.CG_FALLBACKS])
+            fell_back = after > before
+            if fell_back and not in_fallback:
+                E_rows[n_ev, 0], E_rows[n_ev, 1], E_rows[n_ev, 2] = t0, EV_FALLBACK, R
+                n_ev += 1
+            elif in_fallback and not fell_back:
+                E_rows[n_ev, 0], E_rows[n_ev, 1] = t0, EV_RECOVERED
+                n_ev += 1
+            in_fallback = fell_back
+        # the actuator layer (Simulator.step)
+        V = m[M_VNT]
+        if reflux_ceiling and R > V:
+            R = V
+        if level_ff and math.isfinite(V):
+            D = min(max(D - D_s + V - R, lev_par[CK.PP_LOW]), lev_par[CK.PP_HIGH])
+        S_rows[n_samp, :N_MEAS] = m
+        S_rows[n_samp, N_MEAS:N_MEAS + N_EST] = est
+        S_rows[n_samp, N_MEAS + N_EST] = R
+        S_rows[n_samp, N_MEAS + N_EST + 1] = D
+        n_samp += 1
+        # advance one sample (Simulator._advance)
+        t1 = t_p + (k + 1) * dt
+        if abs(t1 - t_end) < 1e-9:
+            t1 = t_end
+        ramped = ramp and have_demand
+        sR, sD = (dem_R, dem_D) if ramped else (R, D)
+        have_demand, dem_R, dem_D = True, R, D
+        lo = np.searchsorted(changes, t0 - 1e-9)  # O(log n), as Simulator._advance
+        hi = np.searchsorted(changes, t1)
+        jump_at_t0 = lo < changes.shape[0] and abs(changes[lo] - t0) < 1e-9
+        t = t0
+        continuous = ramped and not jump_at_t0
+        n_seg = 1
+        for j in range(lo, hi):
+            if changes[j] > t0:
+                n_seg += 1
+        seg_ends = np.empty(n_seg)
+        i = 0
+        for j in range(lo, hi):
+            if changes[j] > t0:
+                seg_ends[i] = changes[j]
+                i += 1
+        seg_ends[n_seg - 1] = t1
+        for j in range(n_seg):
+            tc = seg_ends[j]
+            u[U_QR] = _at(heat_t, heat_v, heat0, t)
+            u[U_P] = _at(pr_t, pr_v, pr0, t)
+            u[U_EFF] = _at(eff_t, eff_v, eff0, t)
+            u[U_R], u[U_D], u[U_R_END], u[U_D_END] = sR, sD, R, D
+            u[U_T0], u[U_T1] = t0, t1
+            u[U_MODE] = 1.0
+            ud[sundials.UD_U:sundials.UD_U + N_INPUTS] = u
+            reinit = not (continuous and t_last == t)
+            if reinit:
+                restarts += 1
+            t_out[0] = tc
+            got = sundials.segment(h, ud, t, y, t_out, reinit, Yseg, info)
+            if info[0] < 0:  # solver failure: no row for this segment
+                stop_kind = 2
+                stop_info[1], stop_info[2] = info[0], t
+                t_last = np.nan
+                break
+            t_seg = tc if info[1] < 0 else info[2]
+            y = Yseg[0].copy()
+            T_rows[n_rows] = t_seg
+            Y_rows[n_rows] = y
+            U_rows[n_rows] = u
+            n_rows += 1
+            if info[1] >= 0:
+                stop_kind = 1
+                stop_info[1], stop_info[2] = info[1], t_seg
+                t_last = np.nan
+                break
+            t_last = t_seg
+            t, continuous = tc, False
+        t_now = T_rows[n_rows - 1] if n_rows > 0 else t0
+        if stop_kind == 2:  # the plant stays at its last recorded row (time, state and inputs)
+            t_now = stop_info[2]
+            if n_rows > 0:
+                u_last[:] = U_rows[n_rows - 1]
+        else:
+            u_last[:] = u
+        Rm, Dm, Vm = _flows(t_now, y, u_last, p, ns, nt)
+        Q_told = _at(heat_t, heat_v, heat0, t_now) if told else Q_nominal
+        _measure(t_now, y, ns, p_mix, _at(pr_t, pr_v, pr0, t_now), P_sensor, x_top, T_lo, T_hi, draws, noise_t0,
+                 noise_interval, noise_active, faults, stuck, Rm, Dm, Vm, Q_told, m)
+        if stop_kind != 0:
+            break
+    if stop_kind == 0 and est_kind != EST_NONE:
+        if est_kind == EST_ASE:
+            EK.ase_update(est_st, est_par, m, est)
+        else:
+            EK.cascade_obs_update(est_st, est_par, m, est)
+        S_rows[n_samp, N_MEAS:N_MEAS + N_EST] = est
+    else:
+        S_rows[n_samp, N_MEAS:N_MEAS + N_EST] = np.nan
+    S_rows[n_samp, :N_MEAS] = m
+    S_rows[n_samp, N_MEAS + N_EST] = np.nan
+    S_rows[n_samp, N_MEAS + N_EST + 1] = np.nan
+    n_samp += 1
+    counts[0], counts[1], counts[2], counts[3] = n_rows, n_samp, n_ev, restarts
+    stop_info[0] = stop_kind
+    return y, t_last
+
+
+# ------------------------------------------------------------------------------------------
+# the Python side: which runs the compiled lane takes, and the call
+# ------------------------------------------------------------------------------------------
+
+def _controller_kind(controller):
+    from ..control.cascade import CascadeGMC
+    from ..control.gmc import GMCController
+    from ..control.pi import PIController
+
+    if controller is None:
+        return CTL_OPEN, np.zeros(1), np.zeros(1), False
+    if type(controller) is PIController and controller.measured_field == "x_D" \
+            and controller.ceiling_field in (None, "V_NT"):
+        return CTL_PI, controller.state, controller.par, controller.ceiling_field == "V_NT"
+    if type(controller) is GMCController:
+        return CTL_GMC, controller.state, controller.par, False
+    if type(controller) is CascadeGMC:
+        return CTL_CASCADE, controller.state, controller.par, False
+    return None
+
+
+def _estimator_kind(estimator):
+    from ..estimation.ase import AdaptiveStateEstimator
+    from ..estimation.cascade import CascadeObserver
+
+    if estimator is None:
+        return EST_NONE, np.zeros(1), np.zeros(1)
+    if type(estimator) is AdaptiveStateEstimator:
+        return EST_ASE, estimator.state, estimator.par
+    if type(estimator) is CascadeObserver:
+        return EST_CASCADE, estimator.state, estimator.par
+    return None
+
+
+def supported(sim, controller, estimator) -> bool:
+    """Whether the compiled lane runs this loop (built-in controller and estimator, CVODE, a
+    level loop of the built-in kind, a fresh simulator at t_p)."""
+    from ..control.pi import PIController
+    from .integrators import CvodeIntegrator
+
+    return (sim.plant is not None and sim.k == 0 and not sim._rows and isinstance(sim.plant.integrator, CvodeIntegrator)
+            and type(sim.level) is PIController and sim.level.measured_field == "m_D" and sim.level.ceiling is None
+            and _controller_kind(controller) is not None and _estimator_kind(estimator) is not None)
+
+
+_EVENT_KIND = {EV_INVALID: "estimate_invalid", EV_VALID: "estimate_valid", EV_FALLBACK: "fallback",
+               EV_RECOVERED: "recovered", EV_LEVEL_NAN: "not_finite", EV_REFLUX_NAN: "not_finite"}
+
+
+def run(sim, controller, estimator, open_loop_reflux, est0):
+    """The loop of :func:`~batchstill.simulation.simulator.run_closed_loop` in compiled code:
+    ``sim`` is at t_p with the estimator and the controller started (``est0`` the estimate
+    the estimator started with).  Leaves ``sim``, its plant and the controller exactly as the
+    Python lane would."""
+    from ..column.layout import N_INPUTS as NI
+    from ..signals import Estimate, Measurement, estimate_array, estimate_from_array, measurement_array
+    from .integrators import IntegrationError, STOP_REASONS
+    from .simulator import Event
+
+    plant, st, sched = sim.plant, sim.settings, sim.schedule
+    col, op = sim.column, sim.operation
+    ctl_kind, ctl_st, ctl_par, ceiling = _controller_kind(controller)
+    est_kind, est_st, est_par = _estimator_kind(estimator)
+    integ = plant.integrator
+    solver = integ.solver
+    n = sim.n_samples
+    changes = np.asarray(sim._changes, dtype=float)
+    sensors = sim.sensors
+    noise = sensors.noise
+    if noise.active:
+        horizon = st.t_end + 2 * noise.interval
+        sensors._noise_at(horizon)  # draw (in order) every value the run can need
+        draws = np.array(sensors._draws)
+        noise_t0 = float(sensors._t0)
+    else:
+        draws, noise_t0 = np.zeros((1, 4)), 0.0
+    from .schedule import SENSORS
+
+    faults = np.array([[SENSORS.index(f.sensor), {"stuck": F_STUCK, "missing": F_MISSING, "bias": F_BIAS}[f.kind],
+                        f.start, f.end, f.value] for f in sensors.faults], dtype=float).reshape(-1, 5)
+    stuck = np.array([sensors._stuck.get(i, np.nan) for i in range(len(sensors.faults))], dtype=float)
+    model = sensors.model
+    T_lo, T_hi = sensors._ends
+    m_rows = n + len(changes) + 2
+    ny = plant.y.shape[0]
+    T_rows, Y_rows = np.empty(m_rows), np.empty((m_rows, ny))
+    U_rows, S_rows = np.empty((m_rows, NI)), np.empty((n + 1, N_MEAS + N_EST + 2))
+    E_rows = np.full((4 * (n + 1), 4), np.nan)
+    counts, stop_info = np.zeros(4, dtype=np.int64), np.zeros(3)
+    t_last = integ._t_last if integ._t_last is not None else np.nan
+
+    def steps(s, default):
+        return (np.array([t for t, _ in s], dtype=float), np.array([v for _, v in s], dtype=float), float(default))
+
+    sp_t, sp_v, _ = steps(sched.setpoint, np.nan)
+    heat_t, heat_v, heat0 = steps(sched.heat_input, op.heat_input)
+    eff_t, eff_v, eff0 = steps(sched.efficiency, col.murphree_efficiency)
+    pr_t, pr_v, pr0 = steps(sched.pressure, col.pressure)
+    m0 = measurement_array(sim.measurement)
+    e0 = estimate_array(est0) if est_kind != EST_NONE else np.full(N_EST, np.nan)
+    lev = sim.level
+    y_end, t_last = production_loop(
+        solver.h, solver.ud, plant._params, col.n_stages, col.n_trays, plant.y.copy(), sim.t_p, st.dt, n, st.t_end,
+        t_last, sp_t, sp_v, heat_t, heat_v, heat0, eff_t, eff_v, eff0, pr_t, pr_v, pr0, changes,
+        bool(sched.heat_input_told), float(op.heat_input), float(op.distillate_flow), float(col.pressure),
+        sensors._packed, float(model.x_top), float(T_lo), float(T_hi), draws, noise_t0, float(noise.interval),
+        bool(noise.active), faults, stuck, m0, lev.state, lev.par, float(sim._level_sp),
+        ctl_kind, ctl_st, ctl_par, bool(ceiling), float(open_loop_reflux if open_loop_reflux is not None else 0.0),
+        est_kind, est_st, est_par, e0, bool(st.reflux_ceiling), bool(st.level_feedforward), st.actuation == "ramp",
+        np.array(plant._u[-1][-1], dtype=float), T_rows, Y_rows, U_rows, S_rows, E_rows, counts, stop_info)
+    n_rows, n_samp, n_ev, restarts = (int(c) for c in counts)
+    integ.restarts += restarts
+    # the plant's record, as the Python lane leaves it
+    if n_rows:
+        plant._t.append(T_rows[:n_rows].copy())
+        plant._y.append(Y_rows[:n_rows].copy())
+        plant._u.append(U_rows[:n_rows].copy())
+        plant.t, plant.y = float(T_rows[n_rows - 1]), Y_rows[n_rows - 1].copy()
+    for i, f in enumerate(sensors.faults):  # the frozen readings, as Sensors would hold them
+        if np.isfinite(stuck[i]):
+            sensors._stuck[i] = float(stuck[i])
+        else:
+            sensors._stuck.pop(i, None)
+    events = sim.events
+    name = getattr(controller, "name", "controller")
+    for t, code, value, fb in E_rows[:n_ev]:
+        code = int(code)
+        if code == EV_INVALID:
+            msg = "estimate invalid (missing reading or diverged)"
+        elif code == EV_VALID:
+            msg = "estimate valid again"
+        elif code == EV_FALLBACK:
+            msg = f"{name} fell back to a safe reflux of {value:.2f} mol/min (estimate or reading not usable)"
+        elif code == EV_RECOVERED:
+            msg = f"{name} back on its law"
+        else:
+            who = "level controller" if code == EV_LEVEL_NAN else "reflux controller"
+            msg = f"{who} output {float(value)!r} is not a finite number; held {fb:.2f} mol/min"
+        src = "estimator" if code in (EV_INVALID, EV_VALID) else (name if code in (EV_FALLBACK, EV_RECOVERED) else
+                                                                   ("level controller" if code == EV_LEVEL_NAN
+                                                                    else "reflux controller"))
+        events.append(Event(float(t), _EVENT_KIND[code], src, msg))
+    stop_kind = int(stop_info[0])
+    error = None
+    if stop_kind == 1:
+        plant.stop_time = plant.t
+        plant.stop_reason = STOP_REASONS[int(stop_info[1])]
+        sim.message = f"batch stopped at t = {plant.t:.3f} min: {plant.stop_reason}"
+        events.append(Event(plant.t, "stopped", "plant", sim.message))
+        integ._t_last = None
+    elif stop_kind == 2:
+        from .sundials import flag_message
+
+        tl = float(stop_info[2])
+        msg = f"CVODE failed after t = {tl:.4f} min: {flag_message(int(stop_info[1]))}"
+        plant.stop_time, plant.stop_reason = tl, msg
+        sim.message = msg
+        events.append(Event(tl, "failed", "solver", msg))
+        integ._t_last = None
+        error = IntegrationError(msg, tl, plant.y.copy())
+    else:
+        integ._t_last = None if not np.isfinite(t_last) else float(t_last)
+    # the simulator's sample records
+    rows = []
+    for i in range(n_samp):
+        r = S_rows[i]
+        meas = Measurement(*(float(v) for v in r[:N_MEAS]))
+        e = r[N_MEAS:N_MEAS + N_EST]
+        est = None if est_kind == EST_NONE or np.isnan(e[E_T]) else estimate_from_array(e)
+        rows.append((meas, est, (float(r[N_MEAS + N_EST]), float(r[N_MEAS + N_EST + 1]))))
+    sim._rows = rows[:-1]
+    sim._row = list(rows[-1])
+    sim.measurement = rows[-1][0]
+    sim.k = n_samp - 1
+    if n_samp > 1:
+        last_cmd = rows[-2][2]
+        sim._demand = last_cmd
+    return error
