@@ -127,6 +127,7 @@ def test_a_solver_failure_exits_1_names_the_time_and_keeps_the_data(tmp_path, mo
         return real(self, t0, y0, u, t_out, **kw)
 
     monkeypatch.setattr(integrators.CvodeIntegrator, "segment", failing)
+    monkeypatch.setattr("batchstill.simulation.compiled.supported", lambda *a: False)  # the Python lane's segments
     f = toml_of(short("fig8"), tmp_path)
     out = tmp_path / "o"
     assert main(["run", "--config", str(f), "--out", str(out)]) == 1

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import platform
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,6 +21,11 @@ from .base import CONTROLLERS, Scenario
 
 def software_versions() -> dict:
     """Versions of Python and of the libraries the results depend on."""
+    return dict(_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _versions() -> tuple:
     import importlib.metadata as md
 
     out = {"batchstill": __version__, "python": platform.python_version(), "platform": platform.platform()}
@@ -28,7 +34,7 @@ def software_versions() -> dict:
             out[pkg] = md.version(pkg)
         except md.PackageNotFoundError:
             out[pkg] = None
-    return out
+    return tuple(out.items())
 
 
 @dataclass
@@ -97,6 +103,15 @@ def run_scenario(scenario: Scenario, *, integrator: str = "cvode",
     if scenario.kind == "startup":
         return _run_startup(scenario, integrator, tolerances, figures)
     return _run_production(scenario, integrator, tolerances, figures, controllers or {}, progress, startup_cache)
+
+
+def _last_row(plant) -> dict:
+    """``V_NT``, ``Vy`` and ``k_B`` of a plant's last recorded row (as its time series has
+    them), without building the whole table."""
+    from ..simulation.result import algebraic_table
+
+    row = algebraic_table(plant.column, plant._t[-1][-1:], plant._y[-1][-1:], plant._u[-1][-1:])
+    return {k: float(row[k].iloc[0]) for k in ("V_NT", "Vy", "k_B")}
 
 
 def _title(scn: Scenario) -> str:
@@ -247,7 +262,7 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
                 figs[f"{scn.id}.png"] = startup_figure(res.timeseries, n_stages=col.n_stages, t_p=t_p,
                                                        steady_state_min=None, title=_title(scn) + " (startup only)")
         return ScenarioOutcome(scn, files, metrics, figs, metrics["message"])
-    start = base.result().timeseries.iloc[-1]
+    start = _last_row(base)
     R_s = float(start["V_NT"]) - op.distillate_flow
     Vy0, kB0 = scn.estimator_initial or (float(start["Vy"]), float(start["k_B"]))
     ctx = RunContext(scn, R_s, float(start["Vy"]), float(start["k_B"]), Vy0, kB0)

@@ -274,6 +274,15 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
 # the Python side: which runs the compiled lane takes, and the call
 # ------------------------------------------------------------------------------------------
 
+def _native(obj, cls) -> bool:
+    """``obj`` is a ``cls`` whose methods are the library's own (not a subclass, not patched):
+    only then does the compiled lane stand in for it."""
+    if type(obj) is not cls:
+        return False
+    return all(getattr(getattr(cls, m, None), "__qualname__", "") == f"{cls.__name__}.{m}"
+               and getattr(getattr(cls, m, None), "__module__", "") == cls.__module__ for m in ("start", "update"))
+
+
 def _controller_kind(controller):
     from ..control.cascade import CascadeGMC
     from ..control.gmc import GMCController
@@ -281,12 +290,12 @@ def _controller_kind(controller):
 
     if controller is None:
         return CTL_OPEN, np.zeros(1), np.zeros(1), False
-    if type(controller) is PIController and controller.measured_field == "x_D" \
+    if _native(controller, PIController) and controller.measured_field == "x_D" \
             and controller.ceiling_field in (None, "V_NT"):
         return CTL_PI, controller.state, controller.par, controller.ceiling_field == "V_NT"
-    if type(controller) is GMCController:
+    if _native(controller, GMCController):
         return CTL_GMC, controller.state, controller.par, False
-    if type(controller) is CascadeGMC:
+    if _native(controller, CascadeGMC):
         return CTL_CASCADE, controller.state, controller.par, False
     return None
 
@@ -297,9 +306,9 @@ def _estimator_kind(estimator):
 
     if estimator is None:
         return EST_NONE, np.zeros(1), np.zeros(1)
-    if type(estimator) is AdaptiveStateEstimator:
+    if _native(estimator, AdaptiveStateEstimator):
         return EST_ASE, estimator.state, estimator.par
-    if type(estimator) is CascadeObserver:
+    if _native(estimator, CascadeObserver):
         return EST_CASCADE, estimator.state, estimator.par
     return None
 
@@ -310,8 +319,11 @@ def supported(sim, controller, estimator) -> bool:
     from ..control.pi import PIController
     from .integrators import CvodeIntegrator
 
-    return (sim.plant is not None and sim.k == 0 and not sim._rows and isinstance(sim.plant.integrator, CvodeIntegrator)
-            and type(sim.level) is PIController and sim.level.measured_field == "m_D" and sim.level.ceiling is None
+    integ = sim.plant.integrator if sim.plant is not None else None
+    native_cvode = type(integ) is CvodeIntegrator and getattr(CvodeIntegrator.segment, "__qualname__", "") == \
+        "CvodeIntegrator.segment"
+    return (sim.plant is not None and sim.k == 0 and not sim._rows and native_cvode
+            and _native(sim.level, PIController) and sim.level.measured_field == "m_D" and sim.level.ceiling is None
             and _controller_kind(controller) is not None and _estimator_kind(estimator) is not None)
 
 
@@ -325,7 +337,7 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
     the estimator started with).  Leaves ``sim``, its plant and the controller exactly as the
     Python lane would."""
     from ..column.layout import N_INPUTS as NI
-    from ..signals import Estimate, Measurement, estimate_array, estimate_from_array, measurement_array
+    from ..signals import Measurement, estimate_array, estimate_from_array, measurement_array
     from .integrators import IntegrationError, STOP_REASONS
     from .simulator import Event
 
@@ -433,18 +445,42 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
     else:
         integ._t_last = None if not np.isfinite(t_last) else float(t_last)
     # the simulator's sample records
-    rows = []
-    for i in range(n_samp):
+    def row(i):
         r = S_rows[i]
         meas = Measurement(*(float(v) for v in r[:N_MEAS]))
         e = r[N_MEAS:N_MEAS + N_EST]
         est = None if est_kind == EST_NONE or np.isnan(e[E_T]) else estimate_from_array(e)
-        rows.append((meas, est, (float(r[N_MEAS + N_EST]), float(r[N_MEAS + N_EST + 1]))))
-    sim._rows = rows[:-1]
-    sim._row = list(rows[-1])
-    sim.measurement = rows[-1][0]
+        return meas, est, (float(r[N_MEAS + N_EST]), float(r[N_MEAS + N_EST + 1]))
+
+    last = row(n_samp - 1)
+    sim._rows = None  # the per-sample records, made when asked for (Simulator._records)
+    sim._lazy_rows = lambda: [row(i) for i in range(n_samp - 1)]
+    sim._row = list(last)
+    sim.measurement = last[0]
     sim.k = n_samp - 1
     if n_samp > 1:
-        last_cmd = rows[-2][2]
-        sim._demand = last_cmd
+        r = S_rows[n_samp - 2]
+        sim._demand = (float(r[N_MEAS + N_EST]), float(r[N_MEAS + N_EST + 1]))
+    sim._samples_cache = (sim.k, _samples_frame(S_rows[:n_samp], est_kind != EST_NONE, sp_t, sp_v))
     return error
+
+
+def _samples_frame(S, have_estimate: bool, sp_t, sp_v):
+    """:meth:`Simulator.samples` from the compiled lane's sample rows, vectorised."""
+    import pandas as pd
+
+    from ..signals import E_KB, E_VY, E_XB, E_XD, M_T, M_T1, M_TB, M_TD, M_TNT, M_X1, M_XB, M_XNT
+    from .simulator import SAMPLE_COLUMNS
+
+    t = S[:, M_T]
+    i = np.searchsorted(sp_t, t + 1e-9, side="right")
+    sp = np.where(i > 0, sp_v[np.maximum(i - 1, 0)] if len(sp_v) else np.nan, np.nan)
+    e = S[:, N_MEAS:N_MEAS + N_EST]
+    est = np.full((len(t), 5), np.nan)
+    if have_estimate:
+        present = ~np.isnan(e[:, E_T])
+        est[present] = np.column_stack([e[:, E_VY], e[:, E_KB], e[:, E_XD], e[:, E_XB],
+                                        (e[:, E_VALID] > 0.5).astype(float)])[present]
+    data = np.column_stack([t, sp, S[:, M_XD], S[:, M_XB], S[:, M_X1], S[:, M_XNT], S[:, M_TD], S[:, M_TB],
+                            S[:, M_T1], S[:, M_TNT], est, S[:, N_MEAS + N_EST], S[:, N_MEAS + N_EST + 1]])
+    return pd.DataFrame(data, columns=("t_min",) + SAMPLE_COLUMNS)

@@ -196,6 +196,7 @@ class Simulator:
         self.message: str | None = None
         self._demand: tuple[float, float] | None = None
         self._rows: list[tuple] = []
+        self._samples_cache = None
         self._level_cache: tuple | None = None
         R, D, V = plant.last_flows()
         self.measurement = self._read(self.t_p, R, D, V)
@@ -283,13 +284,20 @@ class Simulator:
         else:
             D = float(distillate)
         self._row[1], self._row[2] = estimate, (R, D)
-        self._rows.append(tuple(self._row))
+        self._records().append(tuple(self._row))
         self._advance(R, D, dt)
         return self.measurement
+
+    def _records(self) -> list:
+        """The per-sample records (made now if the compiled lane left them to be made)."""
+        if self._rows is None:
+            self._rows = self._lazy_rows()
+        return self._rows
 
     def annotate(self, estimate: Estimate | None) -> None:
         """Record ``estimate`` with the current (last) reading."""
         self._row[1] = estimate
+        self._samples_cache = None
 
     def _advance(self, R: float, D: float, dt: float) -> None:
         t0 = self.t
@@ -335,8 +343,11 @@ class Simulator:
     def samples(self) -> pd.DataFrame:
         """One row per control sample: the set point, the readings, the estimate recorded with
         it and the demands made from it (the last reading too, without demands)."""
+        cache = getattr(self, "_samples_cache", None)
+        if cache is not None and cache[0] == self.k:  # the compiled lane's table, already built
+            return cache[1].copy()
         rows = []
-        for meas, est, cmd in self._rows + [tuple(self._row)]:
+        for meas, est, cmd in self._records() + [tuple(self._row)]:
             rows.append((meas.t, self._sp.at(meas.t), meas.x_D, meas.x_B, meas.x_1, meas.x_NT, meas.T_D, meas.T_B,
                          meas.T_1, meas.T_NT,
                          *((_num(est.Vy), _num(est.k_B), _num(est.x_D), _num(est.x_B), float(est.valid))
@@ -391,23 +402,32 @@ def join_samples(ts: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
         for c in SAMPLE_COLUMNS:
             ts[c] = np.nan
         return ts
-    s = samples.set_index("t_min")
-    key = ts["t_min"].round(9)
-    s.index = s.index.round(9)
-    s = s[~s.index.duplicated(keep="last")]
-    for c in SAMPLE_COLUMNS:
-        ts[c] = key.map(s[c]).to_numpy(dtype=float)
+    # each plant row takes the sample at its time (rounded to 1e-9 min; the last sample of a
+    # time wins), vectorised: a sorted search instead of a per-column map
+    st = np.round(samples["t_min"].to_numpy(dtype=float), 9)
+    keep = np.r_[st[1:] != st[:-1], True] if len(st) > 1 else np.ones(len(st), dtype=bool)
+    st = st[keep]
+    order = np.argsort(st, kind="stable")
+    st_sorted = st[order]
+    key = np.round(ts["t_min"].to_numpy(dtype=float), 9)
+    pos = np.clip(np.searchsorted(st_sorted, key), 0, len(st_sorted) - 1)
+    hit = st_sorted[pos] == key
+    rows = order[pos]
+    values = samples[list(SAMPLE_COLUMNS)].to_numpy(dtype=float)[keep]
+    block = np.full((len(key), len(SAMPLE_COLUMNS)), np.nan)
+    block[hit] = values[rows[hit]]
     # rows between samples (a disturbance off the sample grid splits an interval): the set point
     # and the demands in force are the last sample's; readings and estimates were not taken
-    t0 = float(s.index.min())
-    between = ((ts["t_min"] >= t0 - 1e-9) & ~key.isin(s.index)).to_numpy()
+    between = (key >= st_sorted[0] - 1e-9) & ~hit
     if between.any():
         for c in ("x_D_sp", "R_cmd", "D_cmd"):
-            filled = ts[c].ffill().to_numpy()
-            col = ts[c].to_numpy(copy=True)
-            col[between] = filled[between]
-            ts[c] = col
-    return ts
+            j = SAMPLE_COLUMNS.index(c)
+            src = block[:, j]
+            last = np.maximum.accumulate(np.where(np.isfinite(src), np.arange(len(src)), -1))  # a forward fill
+            filled = np.where(last >= 0, src[np.maximum(last, 0)], np.nan)
+            src[between] = filled[between]
+    new = pd.DataFrame(block, columns=list(SAMPLE_COLUMNS), index=ts.index)
+    return pd.concat([ts.drop(columns=[c for c in SAMPLE_COLUMNS if c in ts.columns]), new], axis=1)
 
 
 # -- the built-in loop -----------------------------------------------------------------------------------

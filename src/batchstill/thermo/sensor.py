@@ -15,6 +15,7 @@ Near the azeotrope ``dT/dx -> 0``: a small temperature error becomes a large com
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,6 +23,14 @@ import numpy as np
 from .kernels import bubble_point_1, composition_from_temperature_1
 from .mixture import P_ATM, Mixture
 from .vle import azeotrope
+
+
+@functools.lru_cache(maxsize=64)
+def _x_top(mixture: Mixture, pressure: float) -> float:
+    """The top of the sensor's branch: the azeotrope's x, or 1 (computed once per mixture and
+    pressure: every simulator and controller makes a sensor model)."""
+    az = azeotrope(mixture, pressure)
+    return 1.0 if az is None else float(az[0])
 
 
 @dataclass(frozen=True)
@@ -36,8 +45,7 @@ class SensorModel:
     def __post_init__(self) -> None:
         if not (self.pressure > 0.0 and np.isfinite(self.pressure)):
             raise ValueError(f"pressure = {self.pressure!r} Pa must be positive")
-        az = azeotrope(self.mixture, self.pressure)
-        object.__setattr__(self, "x_top", 1.0 if az is None else float(az[0]))
+        object.__setattr__(self, "x_top", _x_top(self.mixture, float(self.pressure)))
         object.__setattr__(self, "_packed", self.mixture.packed())
 
     @property
