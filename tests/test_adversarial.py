@@ -220,8 +220,9 @@ def _mutation_cases(sid: str, n: int, seed: int, tmp_path: Path, run_every: int)
             # every problem names a key path (table.key) or the file's structure
             for line in msg.splitlines():
                 assert re.search(r"[a-z_]+\.[a-z_\[\]0-9]+|malformed TOML|nested too deeply|scenario", line), line
-            if op in ("type", "unknown") and path[0] != "mixture":
-                assert path[-1] if isinstance(path[-1], str) else path[-2] in msg or key.split(".")[0] in msg, (key, msg)
+            if op == "type" and path[0] != "mixture":
+                leaf = path[-1] if isinstance(path[-1], str) else path[-2]
+                assert leaf in msg or key.split(".")[0] in msg, (key, msg)
             code, _, err_text = run_main(["run", "--config", f, "--out", "o"], case)
             assert code == 2, (key, op, err_text)
             assert_promise(code, err_text, case / "o", case, {"m.toml"})

@@ -69,7 +69,7 @@ def test_a_stop_event_in_production():
 
 def test_a_solver_failure_in_production(monkeypatch):
     # the solver gives up (too few steps allowed) at the same sample in both lanes
-    from batchstill.simulation import integrators, sundials
+    from batchstill.simulation import sundials
 
     real = sundials.Solver.__init__
 

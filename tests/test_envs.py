@@ -1,7 +1,6 @@
 """The Gymnasium environment (extra ``batchstill[gym]``) and the steppable simulator."""
 
 import numpy as np
-import pandas as pd
 import pytest
 
 gym = pytest.importorskip("gymnasium")

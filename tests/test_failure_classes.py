@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import re
 import signal
 import stat
@@ -23,7 +22,7 @@ import pandas as pd
 import pytest
 
 from batchstill.cli import main
-from batchstill.configfile import ConfigError, load_scenario, scenario_to_toml
+from batchstill.configfile import load_scenario, scenario_to_toml
 from batchstill.io import verify_folder
 from batchstill.scenarios import get_scenario
 from batchstill.scenarios.runner import run_scenario
@@ -254,7 +253,7 @@ def test_two_runs_into_one_folder_at_once_never_mix(tmp_path):
             assert "another batchstill run" in one_message(err)
     assert verify_folder(out) == []
     sid = json.loads((out / "manifest.json").read_text())["scenario"]
-    assert f"{sid}.png" in listing(out) and all(sid in ("fig8", "fig3") for _ in [0])
+    assert sid in ("fig8", "fig3") and f"{sid}.png" in listing(out)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
 
 
@@ -378,11 +377,9 @@ def test_fit_wilson_refuses_degenerate_data(tmp_path, rows, args, needle, capsys
 def test_fit_wilson_warns_with_statistics_on_a_poor_fit(tmp_path, capsys):
     f = tmp_path / "d.csv"
     f.write_text("T_C,x,y\n95,0.1,0.2\n75,0.3,0.9\n92,0.6,0.62\n70,0.8,0.95\n")  # inconsistent data
-    code = main(["fit-wilson", str(f)])
+    assert main(["fit-wilson", str(f)]) == 0
     err = capsys.readouterr().err
-    assert code in (0, 2) and "Traceback" not in err
-    if code == 0:
-        assert "warning: the fit is poor: mean |dT| =" in err
+    assert "warning: the fit is poor: mean |dT| = 7.93 K" in err and "Traceback" not in err
 
 
 def test_fit_wilson_perry_toml_runs_in_a_config(tmp_path, capsys):
@@ -546,15 +543,16 @@ def test_public_constructors_validate_like_the_file_reader(i):
 def test_the_compiled_bubble_point_never_returns_an_unconverged_iterate():
     from batchstill.thermo import kernels
     from batchstill.thermo.mixture import ethanol_water
+    from batchstill.thermo.vle import bubble_point
 
-    p = ethanol_water().packed()
-    T, y, _ = kernels.bubble_T_y(0.3, 101325.0, p)
-    assert 350 < T < 360
-    bad = p.copy()
-    bad[kernels.IW12 if hasattr(kernels, "IW12") else 8] = 1e6  # Wilson energies with no bubble point
-    T, y, _ = kernels.bubble_T_y(0.5, 101325.0, bad)
-    assert np.isnan(T) or 150 < T < 1000  # converged to something physical, or says it did not
-
+    mix = ethanol_water()
+    p = mix.packed()
+    assert 350 < kernels.bubble_T_y(0.3, 101325.0, p)[0] < 360
+    # at 1e11 Pa Newton does not converge: the reference path says so, the kernels return NaN
+    with pytest.raises(RuntimeError, match="did not converge"):
+        bubble_point(mix, 0.5, 1e11)
+    assert np.isnan(kernels.bubble_T_y(0.5, 1e11, p)[0])
+    assert np.isnan(kernels.bubble_point_1(0.5, 1e11, p)[0])
 
 # --- 20. permissions ----------------------------------------------------------------------------------
 
@@ -568,3 +566,28 @@ def test_outputs_honour_the_umask(tmp_path, umask, file_mode, dir_mode):
     assert stat.S_IMODE(out.stat().st_mode) == dir_mode
     for f in out.iterdir():
         assert stat.S_IMODE(f.stat().st_mode) == file_mode, f
+
+
+def test_a_signal_inside_a_finaliser_is_delivered_again_not_swallowed(monkeypatch):
+    # found by the long adversarial run: a KeyboardInterrupt raised in a weakref callback is
+    # printed as "Exception ignored" with a traceback, and lost
+    import sys as _sys
+    import threading
+
+    from batchstill import cli as cli_mod
+
+    timers = []
+    monkeypatch.setattr(threading, "Timer", lambda delay, fn, args: timers.append((delay, fn, args)) or
+                        type("T", (), {"start": lambda self: None})())
+    monkeypatch.setitem(cli_mod._STATE, "armed", True)
+    monkeypatch.setitem(cli_mod._STATE, "raised", False)
+    monkeypatch.setitem(cli_mod._STATE, "signal", None)
+
+    class Finalised:
+        def __del__(self):
+            cli_mod._on_signal(signal.SIGINT, _sys._getframe())  # must not raise here
+
+    Finalised()  # collected at once
+    assert len(timers) == 1 and timers[0][2][1] == signal.SIGINT and not cli_mod._STATE["raised"]
+    with pytest.raises(KeyboardInterrupt):  # the redelivered signal, in ordinary code
+        cli_mod._on_signal(signal.SIGINT, _sys._getframe())

@@ -36,7 +36,7 @@ class RunFailed(Exception):
     """A failure during a run, reported as one line (exit 1)."""
 
 
-_STATE = {"running": False, "signal": None, "quiet": False, "armed": False}
+_STATE = {"running": False, "signal": None, "quiet": False, "armed": False, "raised": False}
 
 
 @contextmanager
@@ -118,11 +118,12 @@ def _check_file_target(path: Path, option: str, suffixes: tuple[str, ...]) -> No
         raise UserError(f"{option} {path} is a folder; name a file")
     if suffixes and path.suffix.lower() not in suffixes:
         raise UserError(f"{option} {path}: the file name must end in one of {', '.join(suffixes)}")
-    for q in path.parents:
-        if q.exists():
-            if not q.is_dir():
-                raise UserError(f"{option} {path}: {q} exists and is not a directory")
-            break
+    from .io import check_parents
+
+    try:
+        check_parents(path, option)
+    except ValueError as err:
+        raise UserError(str(err)) from None
 
 
 class Fmt(str, Enum):
@@ -470,7 +471,7 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
         if st.get("n"):
             typer.echo(f"  {c:>9}: ISE median {st['median']:.4g}, q05-q95 {st['q05']:.3g}-{st['q95']:.3g} ({st['n']} ok)")
     if any(failed.values()):
-        typer.echo(f"warning: failed runs (recorded with their error in runs.parquet): "
+        typer.echo("warning: failed runs (recorded with their error in runs.parquet): "
                    + ", ".join(f"{c} {n}" for c, n in failed.items() if n), err=True)
 
 
@@ -498,16 +499,31 @@ def _interrupted_code() -> int | None:
     return None if sig is None else 128 + sig
 
 
+def _in_finalizer(frame) -> bool:
+    """Whether Python would swallow an exception raised here (a weakref callback or ``__del__``,
+    run by the garbage collector at any moment): it prints "Exception ignored" and goes on."""
+    code = getattr(frame, "f_code", None)
+    return code is not None and (code.co_name == "__del__" or code.co_filename.endswith(("weakref.py", "_weakrefset.py")))
+
+
 def _on_signal(signum, frame):
     from ._interrupts import deferring
 
-    if _STATE["signal"] is None and _STATE.get("armed"):
-        _STATE["signal"] = signum
-        if deferring():  # a lock or a folder swap in progress: raised when it ends
-            return
-        raise KeyboardInterrupt
-    # a second signal while unwinding (the first is being handled), or one after the work is
-    # done and written (the command's own status stands): nothing to interrupt
+    if not _STATE.get("armed") or _STATE.get("raised"):
+        # after the work is done and written (the command's own status stands), or a second
+        # signal while the first one unwinds: nothing to interrupt
+        return
+    _STATE["signal"] = _STATE["signal"] or signum
+    if deferring():  # a lock or a folder swap in progress: raised when it ends
+        _STATE["raised"] = True
+        return
+    if _in_finalizer(frame):  # deliver it again a moment later, in ordinary code
+        import threading
+
+        threading.Timer(0.05, os.kill, (os.getpid(), signum)).start()
+        return
+    _STATE["raised"] = True
+    raise KeyboardInterrupt
 
 
 def _say(lines) -> None:
@@ -527,7 +543,7 @@ def main(argv: list[str] | None = None, *, early_signals: list | None = None) ->
 
     ``early_signals``: where signals that arrived while the program was importing were noted.
     """
-    _STATE.update(running=False, signal=None, quiet=False)
+    _STATE.update(running=False, signal=None, quiet=False, raised=False)
     handlers = {}
     try:
         for sig in (signal.SIGINT, signal.SIGTERM):

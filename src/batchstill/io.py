@@ -171,15 +171,22 @@ def check_output_folder(out, option: str = "--out") -> Path:
     if str(out) == "":
         raise ValueError(f"{option} is empty: name the output folder")
     p = Path(out)
-    for q in [p, *p.parents]:
-        if q.exists():
-            if not q.is_dir():
-                raise ValueError(f"{option} {p}: {q} exists and is not a directory")
-            break
+    check_parents(p, option, include_self=True)
     if p.is_dir() and not _replaceable(p):
         raise ValueError(f"{option} {p}: the folder holds files that are not a batchstill run's; "
                          "choose a new or empty folder")
     return p
+
+
+def check_parents(path, option: str, *, include_self: bool = False) -> None:
+    """``ValueError`` if the nearest existing one of ``path``'s folders (and ``path`` itself with
+    ``include_self``) is not a folder: nothing could be written there."""
+    p = Path(path)
+    for q in ([p] if include_self else []) + list(p.parents):
+        if q.exists():
+            if not q.is_dir():
+                raise ValueError(f"{option} {p}: {q} exists and is not a directory")
+            break
 
 
 def _replaceable(p: Path) -> bool:

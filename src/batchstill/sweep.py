@@ -68,8 +68,6 @@ METRICS = ("ise", "iae", "max_abs_error", "reflux_total_variation", "time_at_ref
            "controller_fallbacks", "conservation_total_rel_error", "conservation_ethanol_rel_error")
 #: Metrics the figures and the summary's comparisons show.
 SHOWN = ("ise", "iae", "max_abs_error", "distillate_on_spec_mol", "reflux_total_variation", "time_at_reflux_bound_min")
-#: Top-level tables whose keys leave the startup unchanged.
-_PRODUCTION_ONLY = ("schedule", "controller", "estimator", "measurement")
 _PATH = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\.[A-Za-z_][A-Za-z0-9_]*)*)((?:\[\d+\])*)$")
 
 
@@ -88,11 +86,6 @@ class Parameter:
     path: str
     distribution: str
     args: dict = field(default_factory=dict, compare=False, hash=False)
-
-    @property
-    def column(self) -> str:
-        """Its column name in runs.parquet."""
-        return self.path
 
     def draw(self, rng: np.random.Generator, run: int) -> float:
         a = self.args
@@ -128,10 +121,6 @@ class Sweep:
         """The parameters of run ``run`` (from ``(seed, run)`` alone)."""
         rng = np.random.default_rng([self.seed, run])
         return {p.path: p.draw(rng, run) for p in self.parameters}
-
-    @property
-    def shares_startup(self) -> bool:
-        return all(p.path.split(".")[0].split("[")[0] in _PRODUCTION_ONLY for p in self.parameters)
 
     def as_dict(self) -> dict:
         return {"base": self.base, "controllers": list(self.controllers), "runs": self.runs, "seed": self.seed,
@@ -282,8 +271,6 @@ def load_sweep(path) -> Sweep:
             problems.append(f"{where}: lognormal needs median > 0 and sigma >= 0 (got {args['median']}, {args['sigma']})")
         if "low" in args and "high" in args and not args["low"] <= args["high"]:
             problems.append(f"{where}: the bounds are reversed: low = {args['low']} > high = {args['high']}")
-        if dist == "uniform" and "low" in args and "high" in args and args["low"] == args["high"]:
-            pass  # a constant: allowed
         params.append(Parameter(path_, dist, args))
     # every parameter's extreme values must give a valid scenario (checked on the base)
     if scn is not None and not problems:
@@ -392,7 +379,7 @@ def _sweep_from_dict(d: dict, base_toml: dict) -> Sweep:
 # ------------------------------------------------------------------------------------------
 
 def _columns(sweep: Sweep) -> list[str]:
-    return ["run", "controller", *[p.column for p in sweep.parameters], *METRICS, "status", "error", "wall_s"]
+    return ["run", "controller", *[p.path for p in sweep.parameters], *METRICS, "status", "error", "wall_s"]
 
 
 def _frame(rows: list[dict], sweep: Sweep):
@@ -471,15 +458,19 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
             progress(finished, sweep.runs)
         sd, bt = sweep.as_dict(), sweep.base_toml
 
-        def save(i, rows):
+        def save(i, rows):  # a finished chunk: kept on disk at once, and counted
+            nonlocal finished
             _write_parquet(chunks_dir / f"chunk-{i:05d}-{plan[i][0]}-{plan[i][-1]}.parquet", _frame(rows, sweep))
             done_rows[i] = rows
+            finished += len(plan[i])
+            if progress:
+                progress(finished, sweep.runs)
 
         if todo:
             if scheduler:
-                _run_dask(scheduler, sd, bt, plan, todo, save, sweep, progress, finished)
+                _run_dask(scheduler, sd, bt, plan, todo, save, sweep.fingerprint())
             else:
-                _run_local(workers, sd, bt, plan, todo, save, sweep, progress, finished)
+                _run_local(workers, sd, bt, plan, todo, save)
         df = _frame([r for i in range(len(plan)) for r in done_rows[i]], sweep)
         _write_parquet(out / "runs.parquet", df)
         summary = summarize(df, sweep)
@@ -489,34 +480,27 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
     return summary
 
 
-def _run_local(workers, sd, bt, plan, todo, save, sweep, progress, finished):
+def _run_local(workers, sd, bt, plan, todo, save):
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     if workers == 1:
         for i in todo:
             save(i, run_chunk(sd, bt, plan[i]))
-            finished += len(plan[i])
-            if progress:
-                progress(finished, sweep.runs)
         return
     ctx = mp.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_limit_threads) as pool:
         futures = {pool.submit(run_chunk, sd, bt, plan[i]): i for i in todo}
         try:
             for fut in as_completed(futures):
-                i = futures[fut]
-                save(i, fut.result())
-                finished += len(plan[i])
-                if progress:
-                    progress(finished, sweep.runs)
+                save(futures[fut], fut.result())
         except BaseException:
             for f in futures:
                 f.cancel()
             raise
 
 
-def _run_dask(address, sd, bt, plan, todo, save, sweep, progress, finished):
+def _run_dask(address, sd, bt, plan, todo, save, fingerprint):
     from distributed import Client, as_completed
 
     try:
@@ -524,14 +508,10 @@ def _run_dask(address, sd, bt, plan, todo, save, sweep, progress, finished):
     except (OSError, TimeoutError) as err:
         raise ValueError(f"--scheduler {address}: cannot reach the Dask scheduler ({err})") from None
     try:
-        futures = {client.submit(run_chunk, sd, bt, plan[i], pure=False, retries=3, key=f"batchstill-chunk-{i}-"
-                                 f"{sweep.fingerprint()}"): i for i in todo}
-        for fut in as_completed(futures):
-            i = futures[fut]
-            save(i, fut.result())
-            finished += len(plan[i])
-            if progress:
-                progress(finished, sweep.runs)
+        futures = {client.submit(run_chunk, sd, bt, plan[i], pure=False, retries=3,
+                                 key=f"batchstill-chunk-{i}-{fingerprint}"): i for i in todo}
+        for fut in as_completed(futures):  # a chunk lost with a worker is rerun by the scheduler
+            save(futures[fut], fut.result())
     finally:
         client.close()
 
@@ -608,7 +588,7 @@ def _figures(df, sweep: Sweep, out: Path) -> None:
         for ax, m in zip(axes.flat, SHOWN):
             for c in sweep.controllers:
                 s = ok[ok.controller == c]
-                ax.plot(s[p.column], s[m], ".", ms=3, label=c)
+                ax.plot(s[p.path], s[m], ".", ms=3, label=c)
             ax.set_xlabel(p.path, fontsize=8)
             ax.set_title(m, fontsize=9)
             ax.grid(alpha=0.3)

@@ -32,7 +32,6 @@ def _type_ok(value, hint) -> bool:
     import numbers
     import types
     import typing
-    from dataclasses import is_dataclass
 
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if hint is typing.Any:

@@ -30,11 +30,9 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-import numba as nb
 import numpy as np
 
 from ..signals import N_EST, Estimate, Measurement, estimate_from_array, measurement_array
-from ..thermo.kernels import bubble_T_y, liquid_enthalpy_1, vapor_enthalpy_1
 from ..thermo.mixture import Mixture
 from ..validation import check_range, check_types
 from .farza import FarzaObserver

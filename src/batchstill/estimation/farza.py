@@ -80,38 +80,13 @@ def _affine_flow_2(A, b, slope, z0, h):
 
 
 def _flow2(a11, a12, a21, a22, b1, b2, s1, s2, z1, z2, h):
-    """``z(h)`` of ``z' = A z + b + s t`` for 2 x 2 ``A``, in plain floats; None if singular.
+    """``z(h)`` of ``z' = A z + b + s t`` for 2 x 2 ``A``; None if singular (the compiled
+    :func:`batchstill.estimation.kernels.flow2`, which the built-in ASE steps with too)."""
+    from .kernels import flow2
 
-    ``exp(A h) = c I + s (A - tau I)`` (tau = tr A / 2, disc = tau^2 - det A) written with
-    exponentials that cannot overflow for a stable ``A``; the particular solution is
-    ``p(t) = c0 + c1 t`` with ``A c1 = -s`` and ``A c0 = c1 - b``.
-    """
-    tau = 0.5 * (a11 + a22)
-    det = a11 * a22 - a12 * a21
-    scale = max(abs(a11), abs(a12 * a21) ** 0.5, abs(a22), 1e-300)
-    if abs(det) < 1e-12 * scale * scale:
-        return None
-    disc = tau * tau - det
-    if disc > 1e-14 * scale * scale:
-        d = math.sqrt(disc)
-        ep, em = math.exp((tau + d) * h), math.exp((tau - d) * h)
-        c, sh = 0.5 * (ep + em), 0.5 * (ep - em) / d
-    elif disc < -1e-14 * scale * scale:
-        w = math.sqrt(-disc)
-        et = math.exp(tau * h)
-        c, sh = et * math.cos(w * h), et * math.sin(w * h) / w
-    else:
-        et = math.exp(tau * h)
-        c, sh = et, et * h
-    p11, p12, p21, p22 = c + sh * (a11 - tau), sh * a12, sh * a21, c + sh * (a22 - tau)
-    # A^-1 v = [a22 v1 - a12 v2, -a21 v1 + a11 v2] / det
-    c11 = -(a22 * s1 - a12 * s2) / det
-    c12 = -(-a21 * s1 + a11 * s2) / det
-    r1, r2 = c11 - b1, c12 - b2
-    c01 = (a22 * r1 - a12 * r2) / det
-    c02 = (-a21 * r1 + a11 * r2) / det
-    e1, e2 = z1 - c01, z2 - c02
-    return (c01 + c11 * h + p11 * e1 + p12 * e2, c02 + c12 * h + p21 * e1 + p22 * e2)
+    ok, x1, x2 = flow2(float(a11), float(a12), float(a21), float(a22), float(b1), float(b2), float(s1), float(s2),
+                       float(z1), float(z2), float(h))
+    return (x1, x2) if ok else None
 
 
 def _scalar(v) -> float:

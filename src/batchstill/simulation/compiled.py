@@ -221,7 +221,7 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
             if reinit:
                 restarts += 1
             t_out[0] = tc
-            got = sundials.segment(h, ud, t, y, t_out, reinit, Yseg, info)
+            sundials.segment(h, ud, t, y, t_out, reinit, Yseg, info)
             if info[0] < 0:  # solver failure: no row for this segment
                 stop_kind = 2
                 stop_info[1], stop_info[2] = info[0], t
@@ -339,7 +339,7 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
     from ..column.layout import N_INPUTS as NI
     from ..signals import Measurement, estimate_array, estimate_from_array, measurement_array
     from .integrators import IntegrationError, STOP_REASONS
-    from .simulator import Event
+    from .simulator import Event, loop_event
 
     plant, st, sched = sim.plant, sim.settings, sim.schedule
     col, op = sim.column, sim.operation
@@ -409,21 +409,9 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
     name = getattr(controller, "name", "controller")
     for t, code, value, fb in E_rows[:n_ev]:
         code = int(code)
-        if code == EV_INVALID:
-            msg = "estimate invalid (missing reading or diverged)"
-        elif code == EV_VALID:
-            msg = "estimate valid again"
-        elif code == EV_FALLBACK:
-            msg = f"{name} fell back to a safe reflux of {value:.2f} mol/min (estimate or reading not usable)"
-        elif code == EV_RECOVERED:
-            msg = f"{name} back on its law"
-        else:
-            who = "level controller" if code == EV_LEVEL_NAN else "reflux controller"
-            msg = f"{who} output {float(value)!r} is not a finite number; held {fb:.2f} mol/min"
-        src = "estimator" if code in (EV_INVALID, EV_VALID) else (name if code in (EV_FALLBACK, EV_RECOVERED) else
-                                                                   ("level controller" if code == EV_LEVEL_NAN
-                                                                    else "reflux controller"))
-        events.append(Event(float(t), _EVENT_KIND[code], src, msg))
+        who = {EV_INVALID: "estimator", EV_VALID: "estimator", EV_LEVEL_NAN: "level controller",
+               EV_REFLUX_NAN: "reflux controller"}.get(code, name)
+        events.append(loop_event(float(t), _EVENT_KIND[code], who, float(value), float(fb)))
     stop_kind = int(stop_info[0])
     error = None
     if stop_kind == 1:

@@ -16,7 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from ..column.config import Column
-from ..column.layout import N_INPUTS, pack_parameters
+from ..column.layout import pack_parameters
 
 STOP_REASONS = ("a tray dried out", "the still ran dry")
 

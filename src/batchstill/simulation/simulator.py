@@ -449,6 +449,20 @@ class ProductionOutcome:
         return join_samples(self.plant.result().timeseries, self.samples)
 
 
+_EVENT_TEXT = {
+    "estimate_invalid": "estimate invalid (missing reading or diverged)",
+    "estimate_valid": "estimate valid again",
+    "fallback": "{who} fell back to a safe reflux of {value:.2f} mol/min (estimate or reading not usable)",
+    "recovered": "{who} back on its law",
+    "not_finite": "{who} output {value!r} is not a finite number; held {fallback:.2f} mol/min",
+}
+
+
+def loop_event(t: float, kind: str, who: str, value=None, fallback=None) -> Event:
+    """An event of the built-in loop, worded the same by both lanes (Python and compiled)."""
+    return Event(t, kind, who, _EVENT_TEXT[kind].format(who=who, value=value, fallback=fallback))
+
+
 def _guard(value, fallback: float, who: str, t: float, events: list) -> float:
     """A flow demand that is a finite number, else ``fallback`` (noted in ``events``)."""
     try:
@@ -457,8 +471,7 @@ def _guard(value, fallback: float, who: str, t: float, events: list) -> float:
         v = math.nan
     if math.isfinite(v):
         return v
-    events.append(Event(t, "not_finite", who, f"{who} output {value!r} is not a finite number; held "
-                                               f"{fallback:.2f} mol/min"))
+    events.append(loop_event(t, "not_finite", who, value, fallback))
     return fallback
 
 
@@ -504,9 +517,7 @@ def run_closed_loop(sim: Simulator, *, controller=None, estimator=None, open_loo
                 est = estimator.update(meas)
             if est is not None and est.valid != est_valid:
                 est_valid = est.valid
-                events.append(Event(t0, "estimate_valid" if est_valid else "estimate_invalid", "estimator",
-                                    "estimate valid again" if est_valid else
-                                    "estimate invalid (missing reading or diverged)"))
+                events.append(loop_event(t0, "estimate_valid" if est_valid else "estimate_invalid", "estimator"))
             sp = sim.setpoint
             D = _guard(sim.level_demand(), sim._demand[1] if sim._demand else sim.operation.distillate_flow,
                        "level controller", t0, events)
@@ -520,10 +531,9 @@ def run_closed_loop(sim: Simulator, *, controller=None, estimator=None, open_loo
                            sim._demand[0] if sim._demand else open_loop_reflux, "reflux controller", t0, events)
                 fell_back = getattr(controller, "fallbacks", 0) > before
                 if fell_back and not in_fallback:
-                    events.append(Event(t0, "fallback", name, f"{name} fell back to a safe reflux of {R:.2f} mol/min "
-                                                              "(estimate or reading not usable)"))
+                    events.append(loop_event(t0, "fallback", name, R))
                 elif in_fallback and not fell_back:
-                    events.append(Event(t0, "recovered", name, f"{name} back on its law"))
+                    events.append(loop_event(t0, "recovered", name))
                 in_fallback = fell_back
             meas = sim.step(R, estimate=est)
         if estimator is not None and sim.message is None:
