@@ -569,9 +569,9 @@ def test_outputs_honour_the_umask(tmp_path, umask, file_mode, dir_mode):
 
 
 def test_a_signal_inside_a_finaliser_is_delivered_again_not_swallowed(monkeypatch):
-    # found by the long adversarial run: a KeyboardInterrupt raised in a weakref callback is
-    # printed as "Exception ignored" with a traceback, and lost
-    import sys as _sys
+    # found by the long adversarial run and by hand: a KeyboardInterrupt raised in a weakref
+    # callback (matplotlib's, the garbage collector's) is printed as "Exception ignored" with
+    # a traceback, and lost
     import threading
 
     from batchstill import cli as cli_mod
@@ -582,12 +582,23 @@ def test_a_signal_inside_a_finaliser_is_delivered_again_not_swallowed(monkeypatc
     monkeypatch.setitem(cli_mod._STATE, "armed", True)
     monkeypatch.setitem(cli_mod._STATE, "raised", False)
     monkeypatch.setitem(cli_mod._STATE, "signal", None)
+    printed = []
+    monkeypatch.setitem(cli_mod._STATE, "unraisable_hook", printed.append)
+    monkeypatch.setattr(sys, "unraisablehook", cli_mod._unraisable)
 
     class Finalised:
         def __del__(self):
-            cli_mod._on_signal(signal.SIGINT, _sys._getframe())  # must not raise here
+            cli_mod._on_signal(signal.SIGINT, None)  # raises KeyboardInterrupt, which Python swallows here
 
     Finalised()  # collected at once
+    assert printed == []  # not printed as "Exception ignored"
     assert len(timers) == 1 and timers[0][2][1] == signal.SIGINT and not cli_mod._STATE["raised"]
     with pytest.raises(KeyboardInterrupt):  # the redelivered signal, in ordinary code
-        cli_mod._on_signal(signal.SIGINT, _sys._getframe())
+        cli_mod._on_signal(signal.SIGINT, None)
+    # anything else unraisable is still reported as Python would
+    class Broken:
+        def __del__(self):
+            raise ValueError("boom")
+
+    Broken()
+    assert len(printed) == 1 and printed[0].exc_type is ValueError

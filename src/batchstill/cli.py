@@ -499,11 +499,17 @@ def _interrupted_code() -> int | None:
     return None if sig is None else 128 + sig
 
 
-def _in_finalizer(frame) -> bool:
-    """Whether Python would swallow an exception raised here (a weakref callback or ``__del__``,
-    run by the garbage collector at any moment): it prints "Exception ignored" and goes on."""
-    code = getattr(frame, "f_code", None)
-    return code is not None and (code.co_name == "__del__" or code.co_filename.endswith(("weakref.py", "_weakrefset.py")))
+def _unraisable(info) -> None:
+    """Python swallows an exception raised where it cannot propagate (a weakref callback, a
+    ``__del__``, run by the garbage collector at any moment) and prints "Exception ignored": when
+    that exception is our interrupt, deliver the signal again a moment later, in ordinary code."""
+    if issubclass(info.exc_type, KeyboardInterrupt) and _STATE.get("raised") and _STATE.get("signal"):
+        import threading
+
+        _STATE["raised"] = False
+        threading.Timer(0.05, os.kill, (os.getpid(), _STATE["signal"])).start()
+        return
+    _STATE["unraisable_hook"](info)
 
 
 def _on_signal(signum, frame):
@@ -514,16 +520,10 @@ def _on_signal(signum, frame):
         # signal while the first one unwinds: nothing to interrupt
         return
     _STATE["signal"] = _STATE["signal"] or signum
-    if deferring():  # a lock or a folder swap in progress: raised when it ends
-        _STATE["raised"] = True
-        return
-    if _in_finalizer(frame):  # deliver it again a moment later, in ordinary code
-        import threading
-
-        threading.Timer(0.05, os.kill, (os.getpid(), signum)).start()
-        return
     _STATE["raised"] = True
-    raise KeyboardInterrupt
+    if deferring():  # a lock or a folder swap in progress: raised when it ends
+        return
+    raise KeyboardInterrupt  # where it cannot propagate, _unraisable delivers it again
 
 
 def _say(lines) -> None:
@@ -555,6 +555,7 @@ def main(argv: list[str] | None = None, *, early_signals: list | None = None) ->
         _say(["error: interrupted" if sig == signal.SIGINT else "error: terminated"])
         return 128 + sig
     _STATE["armed"] = True
+    _STATE["unraisable_hook"], sys.unraisablehook = sys.unraisablehook, _unraisable
     try:
         try:
             code = _main(argv)
@@ -569,6 +570,7 @@ def main(argv: list[str] | None = None, *, early_signals: list | None = None) ->
         return code
     finally:
         _STATE["armed"] = False
+        sys.unraisablehook = _STATE["unraisable_hook"]
         for sig, h in handlers.items():
             signal.signal(sig, h)
 
