@@ -27,8 +27,11 @@ Inputs ``u`` over one segment::
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
+from ..thermo.kernels import GUESS_SIZE, bubble_guess_table
 from ..thermo.mixture import N_MIX_PARAMS
 from .config import Column
 
@@ -49,6 +52,9 @@ P_TRAYDRY = N_MIX_PARAMS + 7  # tray dry-out holdup [mol]
 P_STILLDRY = N_MIX_PARAMS + 8  # still dry holdup [mol]
 P_DRUM_EQ19 = N_MIX_PARAMS + 9  # 1: the drum obeys the paper's eq. 19 (no x_D m_D' term), 0: physical
 N_PARAMS = N_MIX_PARAMS + 10
+#: Start of the bubble-temperature table (:func:`batchstill.thermo.kernels.bubble_guess_table`)
+#: for the column's pressure, after the column parameters.
+P_GUESS = N_PARAMS
 
 # Internal variables returned by the kernel (rows of the `internals` array, per stage).
 I_X, I_T, I_YSTAR, I_Y, I_L, I_V, I_H, I_HV = range(8)
@@ -57,10 +63,18 @@ N_INTERNAL_ROWS = 8
 S_R, S_D, S_KB, S_DRUM_LIMIT = range(4)
 
 
+@functools.lru_cache(maxsize=64)
+def _guess_table(mixture, pressure: float) -> np.ndarray:
+    table = bubble_guess_table(mixture, pressure)
+    table.flags.writeable = False
+    return table
+
+
 def pack_parameters(column: Column) -> np.ndarray:
     """Mixture and column constants in one float vector for the kernels."""
-    p = np.zeros(N_PARAMS)
+    p = np.zeros(N_PARAMS + GUESS_SIZE)
     p[:N_MIX_PARAMS] = column.mixture.packed()
+    p[P_GUESS:] = _guess_table(column.mixture, column.pressure)
     p[P_NT] = column.n_trays
     p[P_AREA] = column.trays.active_area
     p[P_LW] = column.trays.weir_length

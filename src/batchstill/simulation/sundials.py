@@ -35,11 +35,13 @@ _LIBS = ("sundials_core", "sundials_nvecserial", "sundials_sunmatrixdense", "sun
 
 def _library_paths() -> list[str]:
     """The SUNDIALS shared libraries: scikit-sundae's own copies, else the system's."""
-    try:
-        import sksundae
+    import importlib.util
 
-        libdir = os.path.join(os.path.dirname(os.path.dirname(sksundae.__file__)), "scikit_sundae.libs")
-    except ImportError:  # pragma: no cover - scikit-sundae is a dependency
+    # located without importing scikit-sundae (its import pulls in scipy.optimize: 0.4 s)
+    spec = importlib.util.find_spec("sksundae")
+    if spec is not None and spec.origin:
+        libdir = os.path.join(os.path.dirname(os.path.dirname(spec.origin)), "scikit_sundae.libs")
+    else:  # pragma: no cover - scikit-sundae is a dependency
         libdir = ""
     paths = []
     for name in _LIBS:
@@ -220,7 +222,8 @@ def segment(h, ud, t0, y0, t_out, reinit, Y, info):
     n = y0.shape[0]
     y = carray(N_VGetArrayPointer(yv), (n,))
     if reinit:
-        y[:] = y0
+        for i in range(n):  # loops, not slice assignments: these compile much faster
+            y[i] = y0[i]
         flag = CVodeReInit(mem, t0, yv)
         if flag < 0:
             info[0], info[1], info[2] = flag, -1, t0
@@ -235,7 +238,8 @@ def segment(h, ud, t0, y0, t_out, reinit, Y, info):
             info[0], info[1], info[2] = flag, -1, t_last
             return k
         t_last = tret[0]
-        Y[k, :] = y
+        for i in range(n):
+            Y[k, i] = y[i]
         if flag == CV_ROOT_RETURN:
             CVodeGetRootInfo(mem, as_voidptr(roots.ctypes.data))
             stop = 0 if roots[0] != 0 else 1

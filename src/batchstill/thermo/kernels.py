@@ -17,7 +17,7 @@ from .mixture import (IA1, IA2, IB1, IB2, IC1, IC2, ICP1, ICP2, IH1, IH2, IR12, 
 
 _JIT = dict(cache=True, fastmath=False, nogil=True)
 
-BUBBLE_TOL = 1e-10  # accept T when the Newton step is below this times T (error ~1e-8 K or less)
+BUBBLE_TOL = 1e-12  # accept T when the Newton step is below this times T (T within ~4e-10 K)
 BUBBLE_MAX_ITER = 30
 
 
@@ -95,21 +95,78 @@ def bubble_point_1(x, P, p):
     return T, y, K1, dT_dx, dy_dx, dT_dP
 
 
+#: Points of the bubble-temperature table that starts the column kernel's Newton iterations.
+GUESS_N = 129
+#: Length of the table block ``[pressure, T(s_0..s_128), dT/ds(s_0..s_128)]`` on the grid
+#: ``s_i = sqrt(x_i) = i / 128`` (dense near x = 0, where T(x) is steepest).
+GUESS_SIZE = 1 + 2 * GUESS_N
+
+
+def bubble_guess_table(mixture, P: float) -> np.ndarray:
+    """The table block for ``mixture`` at pressure ``P`` [Pa] (see :func:`bubble_guess`);
+    all NaN (no table: the cold start is used) if the bubble points cannot be computed."""
+    from .vle import bubble_point
+
+    table = np.full(GUESS_SIZE, np.nan)
+    try:
+        s = np.linspace(0.0, 1.0, GUESS_N)
+        bp = bubble_point(mixture, s * s, P)
+    except (ValueError, RuntimeError, ArithmeticError):
+        return table
+    if np.all(np.isfinite(bp.T)) and np.all(np.isfinite(bp.dT_dx)):
+        table[0] = P
+        table[1:1 + GUESS_N] = bp.T
+        table[1 + GUESS_N:] = bp.dT_dx * 2.0 * s
+    return table
+
+
+@nb.njit(**_JIT)
+def bubble_guess(x, P, p, start):
+    """Starting temperature for the bubble point of ``x`` (in [0, 1]) at ``P``: the cubic
+    Hermite interpolant in ``sqrt(x)`` of the table block at ``p[start:]`` if it was made for
+    this pressure (within 1e-6 K for ethanol/water, so Newton needs two evaluations instead of
+    four), else the mole-fraction average of the pure boiling points.  Either start converges
+    to the same bubble point."""
+    if start >= 0 and p[start] == P:
+        h = 1.0 / (GUESS_N - 1)
+        r = math.sqrt(x) / h
+        i = int(r)
+        if i > GUESS_N - 2:
+            i = GUESS_N - 2
+        s = r - i
+        t0 = p[start + 1 + i]
+        t1 = p[start + 2 + i]
+        d0 = p[start + 1 + GUESS_N + i] * h
+        d1 = p[start + 2 + GUESS_N + i] * h
+        s2 = s * s
+        s3 = s2 * s
+        return ((2.0 * s3 - 3.0 * s2 + 1.0) * t0 + (s3 - 2.0 * s2 + s) * d0 + (-2.0 * s3 + 3.0 * s2) * t1
+                + (s3 - s2) * d1)
+    lnp_kpa = math.log(P / 1000.0)
+    return x * (p[IB1] / (p[IA1] - lnp_kpa) - p[IC1] + T0_C) + (1.0 - x) * (
+        p[IB2] / (p[IA2] - lnp_kpa) - p[IC2] + T0_C)
+
+
 @nb.njit(**_JIT)
 def bubble_T_y(x, P, p):
     """Lean bubble point for the right-hand side: ``(T, y, K1)`` without derivatives.
 
     Same Newton iteration as :func:`bubble_point_1`, but it accepts the iterate whose Newton
-    step is below ``BUBBLE_TOL * T`` (so T is within ~1e-8 K) and returns the vapour
+    step is below ``BUBBLE_TOL * T`` (so T is within ~4e-10 K) and returns the vapour
     composition computed at that iterate, saving the final re-evaluation.
     """
+    return bubble_T_y_from(x, P, p, -1)
+
+
+@nb.njit(**_JIT)
+def bubble_T_y_from(x, P, p, start):
+    """:func:`bubble_T_y` started from :func:`bubble_guess` with the table at ``p[start:]``
+    (``start < 0``: no table)."""
     if x < 0.0:
         x = 0.0
     elif x > 1.0:
         x = 1.0
-    lnp_kpa = math.log(P / 1000.0)
-    T = x * (p[IB1] / (p[IA1] - lnp_kpa) - p[IC1] + T0_C) + (1.0 - x) * (
-        p[IB2] / (p[IA2] - lnp_kpa) - p[IC2] + T0_C)
+    T = bubble_guess(x, P, p, start)
     lnP = math.log(P)
     x2 = 1.0 - x
     ep1 = 0.0
