@@ -25,9 +25,9 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..thermo.kernels import (bubble_T_y_from, liquid_enthalpy_1, liquid_molar_volume_1,
+from ..thermo.kernels import (bubble_T_y, liquid_enthalpy_1, liquid_molar_volume_1,
                               vapor_enthalpy_1)
-from .layout import (P_GUESS, I_H, I_HV, I_L, I_T, I_V, I_X, I_Y, I_YSTAR, N_INTERNAL_ROWS, P_AREA, P_CW,
+from .layout import (I_H, I_HV, I_L, I_T, I_V, I_X, I_Y, I_YSTAR, N_INTERNAL_ROWS, P_AREA, P_CW,
                      P_DRUM_EQ19, P_HW, P_LW, P_MDBAND, P_MDMIN, P_NT, P_STILLDRY, P_TRAYDRY, S_D, S_DRUM_LIMIT,
                      S_KB, S_R, U_D, U_D_END, U_EFF, U_MODE, U_P, U_QR, U_R,
                      U_R_END, U_T0, U_T1)
@@ -51,7 +51,7 @@ def stage_properties(y, u, p, out, scal, k):
     elif x > 1.0:
         x = 1.0
     out[I_X, k] = x
-    T, ys, K1 = bubble_T_y_from(x, u[U_P], p, P_GUESS)
+    T, ys, K1 = bubble_T_y(x, u[U_P], p)
     out[I_T, k] = T
     out[I_YSTAR, k] = ys
     out[I_H, k] = liquid_enthalpy_1(x, T, p)

@@ -27,12 +27,9 @@ Inputs ``u`` over one segment::
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
-from ..thermo.kernels import GUESS_SIZE, bubble_guess_table
-from ..thermo.mixture import N_MIX_PARAMS
+from ..thermo.mixture import N_MIX_TABLE
 from .config import Column
 
 U_QR, U_P, U_EFF, U_R, U_D, U_MODE, U_R_END, U_D_END, U_T0, U_T1 = range(10)
@@ -41,20 +38,17 @@ MODE_TOTAL_REFLUX = 0.0
 MODE_PRODUCTION = 1.0
 
 # Column parameters after the mixture's in the packed vector.
-P_NT = N_MIX_PARAMS + 0  # number of trays
-P_AREA = N_MIX_PARAMS + 1  # active area [m2]
-P_LW = N_MIX_PARAMS + 2  # weir length [m]
-P_HW = N_MIX_PARAMS + 3  # weir height [m]
-P_CW = N_MIX_PARAMS + 4  # Francis coefficient [m^0.5/s]
-P_MDMIN = N_MIX_PARAMS + 5  # drum minimum holdup [mol]
-P_MDBAND = N_MIX_PARAMS + 6  # drum limit band [mol]
-P_TRAYDRY = N_MIX_PARAMS + 7  # tray dry-out holdup [mol]
-P_STILLDRY = N_MIX_PARAMS + 8  # still dry holdup [mol]
-P_DRUM_EQ19 = N_MIX_PARAMS + 9  # 1: the drum obeys the paper's eq. 19 (no x_D m_D' term), 0: physical
-N_PARAMS = N_MIX_PARAMS + 10
-#: Start of the bubble-temperature table (:func:`batchstill.thermo.kernels.bubble_guess_table`)
-#: for the column's pressure, after the column parameters.
-P_GUESS = N_PARAMS
+P_NT = N_MIX_TABLE + 0  # number of trays
+P_AREA = N_MIX_TABLE + 1  # active area [m2]
+P_LW = N_MIX_TABLE + 2  # weir length [m]
+P_HW = N_MIX_TABLE + 3  # weir height [m]
+P_CW = N_MIX_TABLE + 4  # Francis coefficient [m^0.5/s]
+P_MDMIN = N_MIX_TABLE + 5  # drum minimum holdup [mol]
+P_MDBAND = N_MIX_TABLE + 6  # drum limit band [mol]
+P_TRAYDRY = N_MIX_TABLE + 7  # tray dry-out holdup [mol]
+P_STILLDRY = N_MIX_TABLE + 8  # still dry holdup [mol]
+P_DRUM_EQ19 = N_MIX_TABLE + 9  # 1: the drum obeys the paper's eq. 19 (no x_D m_D' term), 0: physical
+N_PARAMS = N_MIX_TABLE + 10
 
 # Internal variables returned by the kernel (rows of the `internals` array, per stage).
 I_X, I_T, I_YSTAR, I_Y, I_L, I_V, I_H, I_HV = range(8)
@@ -63,18 +57,10 @@ N_INTERNAL_ROWS = 8
 S_R, S_D, S_KB, S_DRUM_LIMIT = range(4)
 
 
-@functools.lru_cache(maxsize=64)
-def _guess_table(mixture, pressure: float) -> np.ndarray:
-    table = bubble_guess_table(mixture, pressure)
-    table.flags.writeable = False
-    return table
-
-
 def pack_parameters(column: Column) -> np.ndarray:
     """Mixture and column constants in one float vector for the kernels."""
-    p = np.zeros(N_PARAMS + GUESS_SIZE)
-    p[:N_MIX_PARAMS] = column.mixture.packed()
-    p[P_GUESS:] = _guess_table(column.mixture, column.pressure)
+    p = np.zeros(N_PARAMS)
+    p[:N_MIX_TABLE] = column.mixture.packed(column.pressure)  # with its bubble-point table
     p[P_NT] = column.n_trays
     p[P_AREA] = column.trays.active_area
     p[P_LW] = column.trays.weir_length

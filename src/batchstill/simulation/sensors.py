@@ -26,7 +26,7 @@ class Sensors:
         self.faults = tuple(faults)
         self._stuck: dict[int, float] = {}
         self.model = SensorModel(column.mixture, column.pressure)
-        self._packed = column.mixture.packed()
+        self._packed = column.mixture.packed(column.pressure)
         self._rng = np.random.default_rng(noise.seed)
         self._rng_top = np.random.default_rng([noise.seed, 1])  # the top-tray sensor's own stream
         self._sd = np.array([noise.T_D, noise.T_B, noise.T_1])

@@ -12,7 +12,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .mixture import (IA1, IA2, IB1, IB2, IC1, IC2, ICP1, ICP2, IH1, IH2, IR12, IR21, ITB1,
+from .mixture import (GUESS_N, N_MIX_PARAMS, N_MIX_TABLE, IA1, IA2, IB1, IB2, IC1, IC2, ICP1, ICP2, IH1, IH2, IR12, IR21, ITB1,
                       ITB2, ITC1, ITC2, ITREF, IV1, IV2, IW12, IW21, T0_C)
 
 _JIT = dict(cache=True, fastmath=False, nogil=True)
@@ -50,14 +50,18 @@ def bubble_point_1(x, P, p):
     not converge in ``BUBBLE_MAX_ITER`` iterations.  Newton on ``ln(sum x_i gamma_i P_i^s) - ln P`` from the
     mole-fraction average of the pure boiling points.
     """
+    return bubble_point_from(x, P, p, math.nan)
+
+
+@nb.njit(**_JIT)
+def bubble_point_from(x, P, p, T_start):
+    """:func:`bubble_point_1` with Newton started from ``T_start`` [K] (NaN: :func:`bubble_guess`);
+    a start near the root (an inversion's previous iterate) saves two or three evaluations."""
     if x < 0.0:
         x = 0.0
     elif x > 1.0:
         x = 1.0
-    lnp_kpa = math.log(P / 1000.0)
-    tb1 = p[IB1] / (p[IA1] - lnp_kpa) - p[IC1] + T0_C
-    tb2 = p[IB2] / (p[IA2] - lnp_kpa) - p[IC2] + T0_C
-    T = x * tb1 + (1.0 - x) * tb2
+    T = T_start if T_start > 0.0 else bubble_guess(x, P, p)
     lnP = math.log(P)
     for _ in range(BUBBLE_MAX_ITER):
         lg1, lg2, lg1_x, lg2_x, lg1_t, lg2_t = _ln_gammas(x, T, p)
@@ -95,49 +99,30 @@ def bubble_point_1(x, P, p):
     return T, y, K1, dT_dx, dy_dx, dT_dP
 
 
-#: Points of the bubble-temperature table that starts the column kernel's Newton iterations.
-GUESS_N = 129
-#: Length of the table block ``[pressure, T(s_0..s_128), dT/ds(s_0..s_128)]`` on the grid
-#: ``s_i = sqrt(x_i) = i / 128`` (dense near x = 0, where T(x) is steepest).
-GUESS_SIZE = 1 + 2 * GUESS_N
-
-
-def bubble_guess_table(mixture, P: float) -> np.ndarray:
-    """The table block for ``mixture`` at pressure ``P`` [Pa] (see :func:`bubble_guess`);
-    all NaN (no table: the cold start is used) if the bubble points cannot be computed."""
-    from .vle import bubble_point
-
-    table = np.full(GUESS_SIZE, np.nan)
-    try:
-        s = np.linspace(0.0, 1.0, GUESS_N)
-        bp = bubble_point(mixture, s * s, P)
-    except (ValueError, RuntimeError, ArithmeticError):
-        return table
-    if np.all(np.isfinite(bp.T)) and np.all(np.isfinite(bp.dT_dx)):
-        table[0] = P
-        table[1:1 + GUESS_N] = bp.T
-        table[1 + GUESS_N:] = bp.dT_dx * 2.0 * s
-    return table
+@nb.njit(**_JIT)
+def has_table(P, p):
+    """Whether ``p`` carries a bubble-temperature table for pressure ``P`` (``Mixture.packed(P)``)."""
+    return p.shape[0] >= N_MIX_TABLE and p[N_MIX_PARAMS] == P
 
 
 @nb.njit(**_JIT)
-def bubble_guess(x, P, p, start):
+def bubble_guess(x, P, p):
     """Starting temperature for the bubble point of ``x`` (in [0, 1]) at ``P``: the cubic
-    Hermite interpolant in ``sqrt(x)`` of the table block at ``p[start:]`` if it was made for
-    this pressure (within 1e-6 K for ethanol/water, so Newton needs two evaluations instead of
-    four), else the mole-fraction average of the pure boiling points.  Either start converges
-    to the same bubble point."""
-    if start >= 0 and p[start] == P:
+    Hermite interpolant in ``sqrt(x)`` of the table in ``p`` if it was made for this pressure
+    (within 1e-6 K for ethanol/water, so Newton needs two evaluations instead of four), else
+    the mole-fraction average of the pure boiling points.  Either start converges to the same
+    bubble point."""
+    if has_table(P, p):
         h = 1.0 / (GUESS_N - 1)
         r = math.sqrt(x) / h
         i = int(r)
         if i > GUESS_N - 2:
             i = GUESS_N - 2
         s = r - i
-        t0 = p[start + 1 + i]
-        t1 = p[start + 2 + i]
-        d0 = p[start + 1 + GUESS_N + i] * h
-        d1 = p[start + 2 + GUESS_N + i] * h
+        t0 = p[N_MIX_PARAMS + 1 + i]
+        t1 = p[N_MIX_PARAMS + 2 + i]
+        d0 = p[N_MIX_PARAMS + 1 + GUESS_N + i] * h
+        d1 = p[N_MIX_PARAMS + 2 + GUESS_N + i] * h
         s2 = s * s
         s3 = s2 * s
         return ((2.0 * s3 - 3.0 * s2 + 1.0) * t0 + (s3 - 2.0 * s2 + s) * d0 + (-2.0 * s3 + 3.0 * s2) * t1
@@ -148,25 +133,66 @@ def bubble_guess(x, P, p, start):
 
 
 @nb.njit(**_JIT)
-def bubble_T_y(x, P, p):
-    """Lean bubble point for the right-hand side: ``(T, y, K1)`` without derivatives.
-
-    Same Newton iteration as :func:`bubble_point_1`, but it accepts the iterate whose Newton
-    step is below ``BUBBLE_TOL * T`` (so T is within ~4e-10 K) and returns the vapour
-    composition computed at that iterate, saving the final re-evaluation.
-    """
-    return bubble_T_y_from(x, P, p, -1)
+def composition_guess(T, P, p, x_top):
+    """Starting ``x`` in [0, x_top] for the inversion of ``T_bubble(x, P) = T`` from the table
+    in ``p`` (NaN without a table for ``P``): the cubic Hermite piece that brackets ``T``,
+    solved by Newton on its parameter."""
+    if not has_table(P, p):
+        return math.nan
+    h = 1.0 / (GUESS_N - 1)
+    T0 = N_MIX_PARAMS + 1
+    D0 = N_MIX_PARAMS + 1 + GUESS_N
+    top = int(math.sqrt(x_top) / h) + 1  # T decreases on the grid points 0..top (x up to x_top)
+    if top > GUESS_N - 1:
+        top = GUESS_N - 1
+    lo, hi = 0, top
+    if not (p[T0 + lo] >= T >= p[T0 + hi]):
+        return math.nan
+    while hi - lo > 1:  # p[T0 + lo] >= T >= p[T0 + hi]
+        mid = (lo + hi) // 2
+        if p[T0 + mid] >= T:
+            lo = mid
+        else:
+            hi = mid
+    t0, t1 = p[T0 + lo], p[T0 + hi]
+    d0, d1 = p[D0 + lo] * h, p[D0 + hi] * h
+    s = (t0 - T) / (t0 - t1) if t0 > t1 else 0.5
+    for _ in range(8):
+        s2 = s * s
+        s3 = s2 * s
+        f = ((2.0 * s3 - 3.0 * s2 + 1.0) * t0 + (s3 - 2.0 * s2 + s) * d0 + (-2.0 * s3 + 3.0 * s2) * t1
+             + (s3 - s2) * d1) - T
+        df = (6.0 * s2 - 6.0 * s) * t0 + (3.0 * s2 - 4.0 * s + 1.0) * d0 + (6.0 * s - 6.0 * s2) * t1 \
+            + (3.0 * s2 - 2.0 * s) * d1
+        if not df < 0.0:
+            break
+        sn = s - f / df
+        if sn < 0.0:
+            sn = 0.0
+        elif sn > 1.0:
+            sn = 1.0
+        done = abs(sn - s) < 1e-12
+        s = sn
+        if done:
+            break
+    x = ((lo + s) * h) ** 2
+    return x if x < x_top else x_top
 
 
 @nb.njit(**_JIT)
-def bubble_T_y_from(x, P, p, start):
-    """:func:`bubble_T_y` started from :func:`bubble_guess` with the table at ``p[start:]``
-    (``start < 0``: no table)."""
+def bubble_T_y(x, P, p):
+    """Lean bubble point for the right-hand side: ``(T, y, K1)`` without derivatives.
+
+    Same Newton iteration as :func:`bubble_point_1` (from :func:`bubble_guess`), but it
+    accepts the iterate whose Newton step is below ``BUBBLE_TOL * T`` (so T is within
+    ~4e-10 K) and returns the vapour composition computed at that iterate, saving the final
+    re-evaluation.
+    """
     if x < 0.0:
         x = 0.0
     elif x > 1.0:
         x = 1.0
-    T = bubble_guess(x, P, p, start)
+    T = bubble_guess(x, P, p)
     lnP = math.log(P)
     x2 = 1.0 - x
     ep1 = 0.0
@@ -279,10 +305,13 @@ def composition_from_temperature_ends(T, P, p, x_top, T_lo, T_hi):
         return x_top
     a = 0.0
     b = x_top
-    # initial guess by linear interpolation between the ends
-    x = (T_lo - T) / (T_lo - T_hi) * x_top
+    # initial guess from the table in p, else by linear interpolation between the ends
+    x = composition_guess(T, P, p, x_top)
+    if not (a <= x <= b):
+        x = (T_lo - T) / (T_lo - T_hi) * x_top
+    T_start = T  # the inner bubble points start from the last one, moved along its slope
     for _ in range(100):
-        Tx, _, _, dT_dx, _, _ = bubble_point_1(x, P, p)
+        Tx, _, _, dT_dx, _, _ = bubble_point_from(x, P, p, T_start)
         f = Tx - T
         if abs(f) < 1e-10:
             return x
@@ -293,6 +322,7 @@ def composition_from_temperature_ends(T, P, p, x_top, T_lo, T_hi):
         xn = x - f / dT_dx if dT_dx < 0.0 else 0.5 * (a + b)
         if not (a < xn < b):
             xn = 0.5 * (a + b)
+        T_start = Tx + dT_dx * (xn - x) if math.isfinite(Tx) and math.isfinite(dT_dx) else math.nan
         x = xn
         if b - a < 1e-14:
             return x

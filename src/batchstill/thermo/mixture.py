@@ -12,6 +12,7 @@ are always mole fractions of component 1.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -128,6 +129,13 @@ ICP1, ICP2 = 12, 13  # Cp_L [kJ/(mol K)]
 IH1, IH2, ITB1, ITB2, ITC1, ITC2 = 14, 15, 16, 17, 18, 19  # dHvap [kJ/mol], Tb, Tc [K]
 ITREF = 20  # enthalpy reference temperature [K]
 N_MIX_PARAMS = 21
+#: Points of the bubble-temperature table packed after the constants by ``packed(pressure)``.
+GUESS_N = 129
+#: Length of the table block ``[pressure, T(s_0..s_128), dT/ds(s_0..s_128)]`` on the grid
+#: ``s_i = sqrt(x_i) = i / 128`` (dense near x = 0, where T(x) is steepest).
+GUESS_SIZE = 1 + 2 * GUESS_N
+#: Length of a packed vector with its table.
+N_MIX_TABLE = N_MIX_PARAMS + GUESS_SIZE
 
 #: Enthalpy reference temperature [K]: liquid at 25 degC has zero enthalpy.
 T_REF = 298.15
@@ -159,8 +167,14 @@ class Mixture:
         """The same components with other Wilson parameters."""
         return Mixture(self.light, self.heavy, wilson)
 
-    def packed(self) -> np.ndarray:
-        """Constants packed in one float array for the compiled kernels (indices ``I*``)."""
+    def packed(self, pressure: float | None = None) -> np.ndarray:
+        """Constants packed in one float array for the compiled kernels (indices ``I*``).
+
+        With ``pressure`` [Pa] a table of bubble temperatures at that pressure follows (see
+        :func:`_bubble_table`): the kernels then start their Newton iterations from it, at that
+        pressure only (same roots, two to five times fewer evaluations)."""
+        if pressure is not None:
+            return np.concatenate([self.packed(), _bubble_table(self, float(pressure))])
         p = np.zeros(N_MIX_PARAMS)
         c1, c2 = self.light, self.heavy
         p[IA1], p[IB1], p[IC1] = c1.antoine_a, c1.antoine_b, c1.antoine_c
@@ -175,6 +189,27 @@ class Mixture:
         p[ITC1], p[ITC2] = c1.t_crit, c2.t_crit
         p[ITREF] = T_REF
         return p
+
+
+@functools.lru_cache(maxsize=64)
+def _bubble_table(mixture: Mixture, P: float) -> np.ndarray:
+    """The table block ``[P, T(s_i), dT/ds(s_i)]`` (``x = s^2``, ``s_i = i / (GUESS_N - 1)``) of
+    ``mixture`` at ``P`` [Pa]; all NaN (no table: the kernels' cold start) if a bubble point
+    cannot be computed there."""
+    from .vle import bubble_point
+
+    table = np.full(GUESS_SIZE, np.nan)
+    s = np.linspace(0.0, 1.0, GUESS_N)
+    try:
+        bp = bubble_point(mixture, s * s, P)
+    except (ValueError, RuntimeError, ArithmeticError):
+        bp = None
+    if bp is not None and np.all(np.isfinite(bp.T)) and np.all(np.isfinite(bp.dT_dx)):
+        table[0] = P
+        table[1:1 + GUESS_N] = bp.T
+        table[1 + GUESS_N:] = bp.dT_dx * 2.0 * s
+    table.flags.writeable = False
+    return table
 
 
 # --------------------------------------------------------------------------------------------

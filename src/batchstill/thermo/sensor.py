@@ -46,7 +46,7 @@ class SensorModel:
         if not (self.pressure > 0.0 and np.isfinite(self.pressure)):
             raise ValueError(f"pressure = {self.pressure!r} Pa must be positive")
         object.__setattr__(self, "x_top", _x_top(self.mixture, float(self.pressure)))
-        object.__setattr__(self, "_packed", self.mixture.packed())
+        object.__setattr__(self, "_packed", self.mixture.packed(float(self.pressure)))
 
     @property
     def temperature_range(self) -> tuple[float, float]:
