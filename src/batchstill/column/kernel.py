@@ -251,12 +251,8 @@ def stop_events(y, p, g):
 
 
 @nb.njit(**_JIT)
-def internals_rows(T, Y, U, p):
-    """:func:`internals` for every row of ``T`` (times), ``Y`` (states), ``U`` (inputs)."""
-    n = Y.shape[0]
-    ns = int(p[P_NT]) + 2
-    out = np.empty((n, N_INTERNAL_ROWS, ns))
-    scal = np.empty((n, 4))
-    for i in range(n):
+def internals_rows(T, Y, U, p, out, scal):
+    """:func:`internals` for every row of ``T`` (times), ``Y`` (states), ``U`` (inputs) into
+    ``out[row]`` (``(rows, N_INTERNAL_ROWS, n_stages)``) and ``scal[row]`` (``(rows, 4)``)."""
+    for i in range(Y.shape[0]):
         internals(T[i], Y[i], U[i], p, out[i], scal[i])
-    return out, scal

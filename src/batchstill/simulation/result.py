@@ -9,7 +9,7 @@ import pandas as pd
 
 from ..column import kernel
 from ..column.config import Charge, Column
-from ..column.layout import (I_L, I_T, I_V, I_X, I_Y, S_D, S_DRUM_LIMIT, S_KB,
+from ..column.layout import (I_L, I_T, I_V, I_X, I_Y, N_INTERNAL_ROWS, S_D, S_DRUM_LIMIT, S_KB,
                              S_R, U_EFF, U_P, U_QR, pack_parameters)
 
 
@@ -25,8 +25,9 @@ def algebraic_table(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray)
     ns, nt = column.n_stages, column.n_trays
     n = len(t)
     u = np.asarray(u, dtype=float)
-    out, scal = kernel.internals_rows(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(y, dtype=float),
-                                      np.ascontiguousarray(u, dtype=float), p)
+    out, scal = np.empty((n, N_INTERNAL_ROWS, ns)), np.empty((n, 4))
+    kernel.internals_rows(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(y, dtype=float),
+                          np.ascontiguousarray(u, dtype=float), p, out, scal)
     X, T = out[:, I_X, :], out[:, I_T, :]
     cols = {"R": scal[:, S_R], "D": scal[:, S_D], "V_NT": out[:, I_V, nt], "y_NT": out[:, I_Y, nt],
             "V_B": out[:, I_V, 0], "L_1": out[:, I_L, 1], "k_B": scal[:, S_KB],

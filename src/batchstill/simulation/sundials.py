@@ -119,6 +119,17 @@ def as_voidptr(typingctx, addr):
 
 
 @intrinsic
+def _as_double_ptr(typingctx, ptr):
+    """A ``void*`` as a ``double*``."""
+    sig = dptr(ptr)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.PointerType(ir.DoubleType()))
+
+    return sig, codegen
+
+
+@intrinsic
 def voidptr_to_int(typingctx, ptr):
     """A ``void*`` as an integer address."""
     sig = i64(ptr)
@@ -163,14 +174,17 @@ def _events(t, y, g, ud):
 
 RHS_ADDR, JAC_ADDR, EVENTS_ADDR = _rhs.address, _jac.address, _events.address
 
-# handle vector layout (int64): context, cvode memory, state vector, matrix, linear solver
-H_CTX, H_MEM, H_Y, H_A, H_LS, N_HANDLES = range(6)
+# handle vector layout (int64): context, cvode memory, state vector, matrix, linear solver, and
+# two scratch words: the stop events' directions and root flags (two int32 each), the time reached.
+# (Scratch in the handles rather than arrays made in compiled code: fewer numba specialisations,
+# a shorter first run.)
+H_CTX, H_MEM, H_Y, H_A, H_LS, H_ROOTS, H_TRET, N_HANDLES = range(8)
 
 
 @nb.njit(cache=True)
-def create(n, ud, rtol, atol, max_step, max_num_steps, rhs_addr, jac_addr, events_addr):
-    """A CVODE solver for ``n`` states with user data ``ud``; returns ``(handles, flag)``."""
-    h = np.zeros(N_HANDLES, dtype=np.int64)
+def create(h, n, ud, rtol, atol, max_step, max_num_steps, rhs_addr, jac_addr, events_addr):
+    """A CVODE solver for ``n`` states with user data ``ud`` into the handles ``h`` (int64,
+    ``N_HANDLES`` long, zero); returns the OR of the set-up flags (0: all went well)."""
     flag = SUNContext_Create(0, as_voidptr(h.ctypes.data + 8 * H_CTX))
     ctx = as_voidptr(h[H_CTX])
     flag |= SUNContext_ClearErrHandlers(ctx)  # report failures by flag, never on stderr
@@ -187,13 +201,13 @@ def create(n, ud, rtol, atol, max_step, max_num_steps, rhs_addr, jac_addr, event
     if max_step > 0.0:
         flag |= CVodeSetMaxStep(mem, max_step)
     flag |= CVodeRootInit(mem, 2, as_voidptr(events_addr))
-    direction = np.array([-1, -1], dtype=np.int32)
-    flag |= CVodeSetRootDirection(mem, as_voidptr(direction.ctypes.data))
+    h[H_ROOTS] = -1  # both int32 halves -1: both events only when crossing downward
+    flag |= CVodeSetRootDirection(mem, as_voidptr(h.ctypes.data + 8 * H_ROOTS))
     h[H_MEM] = voidptr_to_int(mem)
     h[H_Y] = voidptr_to_int(y)
     h[H_A] = voidptr_to_int(A)
     h[H_LS] = voidptr_to_int(LS)
-    return h, flag
+    return flag
 
 
 @nb.njit(cache=True)
@@ -229,20 +243,20 @@ def segment(h, ud, t0, y0, t_out, reinit, Y, info):
             info[0], info[1], info[2] = flag, -1, t0
             return 0
     CVodeSetStopTime(mem, t_out[t_out.shape[0] - 1])
-    tret = np.zeros(1)
-    roots = np.zeros(2, dtype=np.int32)
+    tret = as_voidptr(h.ctypes.data + 8 * H_TRET)  # a double in the handles' scratch word
     t_last = t0
     for k in range(t_out.shape[0]):
-        flag = CVode(mem, t_out[k], yv, as_voidptr(tret.ctypes.data), CV_NORMAL)
+        flag = CVode(mem, t_out[k], yv, tret, CV_NORMAL)
         if flag < 0:
             info[0], info[1], info[2] = flag, -1, t_last
             return k
-        t_last = tret[0]
+        t_last = carray(_as_double_ptr(tret), (1,))[0]
         for i in range(n):
             Y[k, i] = y[i]
         if flag == CV_ROOT_RETURN:
-            CVodeGetRootInfo(mem, as_voidptr(roots.ctypes.data))
-            stop = 0 if roots[0] != 0 else 1
+            h[H_ROOTS] = 0
+            CVodeGetRootInfo(mem, as_voidptr(h.ctypes.data + 8 * H_ROOTS))
+            stop = 0 if (h[H_ROOTS] & 0xFFFFFFFF) != 0 else 1  # the first int32: the tray event
             info[0], info[1], info[2] = 0, stop, t_last
             return k + 1
     info[0], info[1], info[2] = 0, -1, t_last
@@ -262,8 +276,9 @@ class Solver:
         self.ud = np.zeros(UD_U + NU + len(params))
         self.ud[0], self.ud[1] = n_states, len(params)
         self.ud[UD_U + NU:] = params
-        self.h, flag = create(self.n, self.ud, float(rtol), float(atol), float(max_step), int(max_num_steps),
-                              RHS_ADDR, JAC_ADDR, EVENTS_ADDR)
+        self.h = np.zeros(N_HANDLES, dtype=np.int64)
+        flag = create(self.h, self.n, self.ud, float(rtol), float(atol), float(max_step), int(max_num_steps),
+                      RHS_ADDR, JAC_ADDR, EVENTS_ADDR)
         if flag != 0:
             free(self.h)
             raise RuntimeError(f"CVODE could not be set up (flag {flag})")

@@ -249,16 +249,19 @@ def bubble_points_with_derivatives(x, P, p):
 
 
 @nb.njit(**_JIT)
-def heat_of_vaporization_1(T, p, which):
-    """Watson correlation for component ``which`` (0 light, 1 heavy) [kJ/mol]."""
-    if which == 0:
-        h, tb, tc = p[IH1], p[ITB1], p[ITC1]
-    else:
-        h, tb, tc = p[IH2], p[ITB2], p[ITC2]
+def _watson(T, h, tb, tc):
     tr = (tc - T) / (tc - tb)
     if tr < 0.0:
         tr = 0.0
     return h * tr**0.38
+
+
+@nb.njit(**_JIT)
+def heat_of_vaporization_1(T, p, which):
+    """Watson correlation for component ``which`` (0 light, 1 heavy) [kJ/mol]."""
+    if which == 0:
+        return _watson(T, p[IH1], p[ITB1], p[ITC1])
+    return _watson(T, p[IH2], p[ITB2], p[ITC2])
 
 
 @nb.njit(**_JIT)
@@ -271,8 +274,8 @@ def liquid_enthalpy_1(x, T, p):
 def vapor_enthalpy_1(y, T, p):
     """``H = sum y_i [Cp_i (T - T_ref) + dHvap_i(T)]`` [kJ/mol]."""
     dt = T - p[ITREF]
-    h1 = p[ICP1] * dt + heat_of_vaporization_1(T, p, 0)
-    h2 = p[ICP2] * dt + heat_of_vaporization_1(T, p, 1)
+    h1 = p[ICP1] * dt + _watson(T, p[IH1], p[ITB1], p[ITC1])
+    h2 = p[ICP2] * dt + _watson(T, p[IH2], p[ITB2], p[ITC2])
     return y * h1 + (1.0 - y) * h2
 
 
