@@ -132,6 +132,41 @@ def test_an_interrupted_sweep_exits_130_and_resumes(reference, tmp_path):
     pd.testing.assert_frame_equal(results(d), reference)
 
 
+@pytest.mark.parametrize("runs_done", [1, 3])
+def test_an_interrupt_inside_a_serial_run_is_not_recorded_as_a_failed_run(reference, tmp_path, runs_done):
+    # with --workers 1 the runs execute in the signalled process itself: a Ctrl-C that lands
+    # inside compiled code surfaces as a SystemError caused by the KeyboardInterrupt; it must
+    # stop the sweep, never become a "failed" row that a resume would keep
+    f = spec(tmp_path, chunk=1)
+    d = tmp_path / "o"
+    p = subprocess.Popen([PY, "-m", "batchstill", "sweep", str(f), "--out", str(d), "--workers", "1"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((d / "chunks").glob("*.parquet"))) < runs_done:
+        time.sleep(0.005)
+    time.sleep(0.03 * runs_done)  # inside the next run's production loop
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode in (0, 130) and "Traceback" not in err, err
+    kept = [pd.read_parquet(c) for c in sorted((d / "chunks").glob("*.parquet"))]
+    assert kept and all((c.status == "ok").all() for c in kept), [c.error.tolist() for c in kept]
+    assert main(["sweep", str(f), "--out", str(d), "--workers", "1"]) == 0
+    pd.testing.assert_frame_equal(results(d), reference)
+
+
+def test_an_interrupt_is_found_behind_the_error_compiled_code_raises():
+    from batchstill._interrupts import interrupt_in
+
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as ki:
+            raise SystemError("returned a result with an exception set") from ki
+    except SystemError as err:
+        assert isinstance(interrupt_in(err), KeyboardInterrupt)
+    assert interrupt_in(ValueError("a real failure")) is None
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

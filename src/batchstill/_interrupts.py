@@ -31,3 +31,19 @@ def critical():
     if _state["depth"] == 0 and _state["pending"]:
         _state["pending"] = False
         raise KeyboardInterrupt
+
+
+def interrupt_in(err: BaseException) -> BaseException | None:
+    """The interrupt (``KeyboardInterrupt``, ``SystemExit``) behind ``err``, if any.
+
+    A signal handler that raises while compiled code runs surfaces as ``SystemError("... returned
+    a result with an exception set")`` caused by the ``KeyboardInterrupt``: code that records
+    an ``Exception`` as a failed run must re-raise the interrupt instead."""
+    seen = set()
+    e: BaseException | None = err
+    while e is not None and id(e) not in seen:
+        if isinstance(e, (KeyboardInterrupt, SystemExit)):
+            return e
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return None

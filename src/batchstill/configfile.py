@@ -20,6 +20,7 @@ allowed.  A missing key takes its default (the built-in scenario's value when on
 
 from __future__ import annotations
 
+import functools
 import re
 import tomllib
 import types
@@ -302,6 +303,11 @@ def _coerce(path: str, value, hint, problems: list[str]):
     raise TypeError(f"no reader for {path} of type {hint!r}")  # a programming error
 
 
+@functools.cache
+def _type_hints(cls) -> dict:
+    return typing.get_type_hints(cls)
+
+
 def _build(cls, table, path: str, base, problems: list[str], *, skip=(), extra=None):
     """An instance of dataclass ``cls`` from TOML ``table`` over defaults ``base``.
 
@@ -311,7 +317,7 @@ def _build(cls, table, path: str, base, problems: list[str], *, skip=(), extra=N
     if not isinstance(table, dict):
         problems.append(f"{path} must be a table, not {_type_name(table)}")
         return base
-    hints = typing.get_type_hints(cls)
+    hints = _type_hints(cls)
     names = {f.name for f in fields(cls)} - set(skip)
     for key in table:
         if key not in names:

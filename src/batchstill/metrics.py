@@ -106,8 +106,8 @@ def setpoint_settling(t, x, sp, band: float = STEADY_STATE_BAND) -> list[dict]:
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
     sp = np.asarray(sp, dtype=float)
-    starts = [0] + [i for i in range(1, len(sp))
-                    if np.isfinite(sp[i]) and np.isfinite(sp[i - 1]) and sp[i] != sp[i - 1]]
+    steps = np.flatnonzero(np.isfinite(sp[1:]) & np.isfinite(sp[:-1]) & (sp[1:] != sp[:-1])) + 1
+    starts = [0] + [int(i) for i in steps]
     out = []
     for j, i0 in enumerate(starts):
         i1 = starts[j + 1] if j + 1 < len(starts) else len(sp)

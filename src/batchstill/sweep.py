@@ -306,6 +306,7 @@ def _limit_threads() -> None:
 
 def run_one(sweep_dict: dict, base_toml: dict, run: int) -> list[dict]:
     """The rows of run ``run``: one per controller (a failed run gives rows with its error)."""
+    from ._interrupts import interrupt_in
     from .configfile import scenario_from_dict
     from .scenarios.runner import run_scenario
 
@@ -338,6 +339,8 @@ def run_one(sweep_dict: dict, base_toml: dict, run: int) -> list[dict]:
                 row.update(status=status, error=msg or "", wall_s=wall / len(sweep.controllers))
             rows.append(row)
     except Exception as err:  # noqa: BLE001 - a run that fails is recorded and the sweep goes on
+        if (stop := interrupt_in(err)) is not None:  # an interrupt is not a failed run
+            raise stop from None
         wall = time.perf_counter() - t0
         for name in sweep.controllers:
             rows.append({"run": run, "controller": name, **values, **{k: math.nan for k in METRICS},
@@ -562,6 +565,9 @@ def summarize(df, sweep: Sweep) -> dict:
     return out
 
 
+_GRID = dict(left=0.05, right=0.99, bottom=0.08, top=0.9, wspace=0.32, hspace=0.42)
+
+
 def _figures(df, sweep: Sweep, out: Path) -> None:
     from .io import save_figure
     from .plots import plt
@@ -579,7 +585,7 @@ def _figures(df, sweep: Sweep, out: Path) -> None:
             ax.set_yscale("log")
         ax.grid(alpha=0.3)
     fig.suptitle(f"batchstill sweep of {sweep.base}: {sweep.runs} runs ({len(ok)} results ok)", fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(**_GRID)  # fixed margins: tight_layout takes a third of a second per figure
     save_figure(out / "distributions.png", fig)
     from .io import safe_name
 
@@ -594,5 +600,5 @@ def _figures(df, sweep: Sweep, out: Path) -> None:
             ax.grid(alpha=0.3)
         axes.flat[0].legend(fontsize=7)
         fig.suptitle(f"batchstill sweep of {sweep.base}: metrics against {p.path}", fontsize=10)
-        fig.tight_layout()
+        fig.subplots_adjust(**_GRID)
         save_figure(out / f"vs_{safe_name(p.path)}.png", fig)

@@ -542,6 +542,10 @@ def run_closed_loop(sim: Simulator, *, controller=None, estimator=None, open_loo
     except IntegrationError:
         pass
     except Exception as err:  # a failure in a controller or estimator: the run ends here, its data kept
+        from .._interrupts import interrupt_in
+
+        if (stop := interrupt_in(err)) is not None:  # an interrupt is not a failure of the run
+            raise stop from None
         msg = f"run failed at t = {sim.t:.4f} min: {type(err).__name__}: {err}"
         sim.message = msg
         events.append(Event(sim.t, "failed", name if controller is not None else "loop", msg))
