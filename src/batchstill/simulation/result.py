@@ -28,28 +28,24 @@ def algebraic_table(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray)
     out, scal = np.empty((n, N_INTERNAL_ROWS, ns)), np.empty((n, 4))
     kernel.internals_rows(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(y, dtype=float),
                           np.ascontiguousarray(u, dtype=float), p, out, scal)
-    X, T = out[:, I_X, :], out[:, I_T, :]
-    cols = {"R": scal[:, S_R], "D": scal[:, S_D], "V_NT": out[:, I_V, nt], "y_NT": out[:, I_Y, nt],
-            "V_B": out[:, I_V, 0], "L_1": out[:, I_L, 1], "k_B": scal[:, S_KB],
-            "drum_limit": scal[:, S_DRUM_LIMIT]}
-    data = {"t_min": np.asarray(t, dtype=float)}
-    for k in range(ns):
-        data[f"m_{k}"] = y[:, k]
-    for k in range(ns):
-        data[f"x_{k}"] = X[:, k]
-    for k in range(ns):
-        data[f"T_{k}"] = T[:, k]
-    data["R"], data["D"] = cols["R"], cols["D"]
-    data["Q_R"], data["P_Pa"], data["efficiency"] = u[:, U_QR], u[:, U_P], u[:, U_EFF]
-    data["V_NT"], data["y_NT"] = cols["V_NT"], cols["y_NT"]
-    data["Vy"] = cols["V_NT"] * cols["y_NT"]
-    data["V_B"], data["L_1"] = cols["V_B"], cols["L_1"]
-    data["k_B"], data["drum_limit"] = cols["k_B"], cols["drum_limit"]
-    data["receiver_mol"] = y[:, 2 * ns]
+    # one float block (faster to build and to read than a column-by-column frame)
+    names = (["t_min"] + [f"m_{k}" for k in range(ns)] + [f"x_{k}" for k in range(ns)] + [f"T_{k}" for k in range(ns)]
+             + ["R", "D", "Q_R", "P_Pa", "efficiency", "V_NT", "y_NT", "Vy", "V_B", "L_1", "k_B", "drum_limit",
+                "receiver_mol", "receiver_x", "ethanol_mol"])
+    block = np.empty((n, len(names)))
+    block[:, 0] = t
+    block[:, 1:1 + ns] = y[:, :ns]
+    block[:, 1 + ns:1 + 2 * ns] = out[:, I_X, :]
+    block[:, 1 + 2 * ns:1 + 3 * ns] = out[:, I_T, :]
+    c = 1 + 3 * ns
     rec = y[:, 2 * ns]
-    data["receiver_x"] = np.divide(y[:, 2 * ns + 1], rec, out=np.zeros(n), where=rec > 0)
-    data["ethanol_mol"] = y[:, ns:2 * ns].sum(axis=1) + y[:, 2 * ns + 1]
-    return pd.DataFrame(data)
+    V_NT, y_NT = out[:, I_V, nt], out[:, I_Y, nt]
+    for j, col in enumerate((scal[:, S_R], scal[:, S_D], u[:, U_QR], u[:, U_P], u[:, U_EFF], V_NT, y_NT, V_NT * y_NT,
+                             out[:, I_V, 0], out[:, I_L, 1], scal[:, S_KB], scal[:, S_DRUM_LIMIT], rec,
+                             np.divide(y[:, 2 * ns + 1], rec, out=np.zeros(n), where=rec > 0),
+                             y[:, ns:2 * ns].sum(axis=1) + y[:, 2 * ns + 1])):
+        block[:, c + j] = col
+    return pd.DataFrame(block, columns=names)
 
 
 def conservation_errors(column: Column, charge: Charge, y: np.ndarray) -> dict:

@@ -27,7 +27,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from ..column import kernel
-from ..column.layout import N_INPUTS
+from ..column.layout import N_INPUTS, N_INTERNAL_ROWS, P_NT
 
 _LIBS = ("sundials_core", "sundials_nvecserial", "sundials_sunmatrixdense", "sundials_sunlinsoldense",
          "sundials_cvode")
@@ -59,35 +59,16 @@ for _path in _library_paths():
     llvm.load_library_permanently(_path)
 
 vp, f64, i32, i64 = types.voidptr, types.float64, types.int32, types.int64
+# the C functions called from compiled code (the solver's set-up and release are ctypes calls below)
 dptr = types.CPointer(types.float64)
 EF = types.ExternalFunction
 
-SUNContext_Create = EF("SUNContext_Create", i32(i32, vp))
-SUNContext_ClearErrHandlers = EF("SUNContext_ClearErrHandlers", i32(vp))
-SUNContext_Free = EF("SUNContext_Free", types.void(vp))
-N_VNew_Serial = EF("N_VNew_Serial", vp(i32, vp))
-N_VDestroy = EF("N_VDestroy", types.void(vp))
 N_VGetArrayPointer = EF("N_VGetArrayPointer", dptr(vp))
-SUNDenseMatrix = EF("SUNDenseMatrix", vp(i32, i32, vp))
 SUNDenseMatrix_Data = EF("SUNDenseMatrix_Data", dptr(vp))
-SUNMatDestroy = EF("SUNMatDestroy", types.void(vp))
-SUNLinSol_Dense = EF("SUNLinSol_Dense", vp(vp, vp, vp))
-SUNLinSolFree = EF("SUNLinSolFree", i32(vp))
-CVodeCreate = EF("CVodeCreate", vp(i32, vp))
-CVodeInit = EF("CVodeInit", i32(vp, vp, f64, vp))
 CVodeReInit = EF("CVodeReInit", i32(vp, f64, vp))
-CVodeSStolerances = EF("CVodeSStolerances", i32(vp, f64, f64))
-CVodeSetLinearSolver = EF("CVodeSetLinearSolver", i32(vp, vp, vp))
-CVodeSetJacFn = EF("CVodeSetJacFn", i32(vp, vp))
-CVodeSetUserData = EF("CVodeSetUserData", i32(vp, vp))
-CVodeSetMaxNumSteps = EF("CVodeSetMaxNumSteps", i32(vp, i64))
-CVodeSetMaxStep = EF("CVodeSetMaxStep", i32(vp, f64))
 CVodeSetStopTime = EF("CVodeSetStopTime", i32(vp, f64))
-CVodeRootInit = EF("CVodeRootInit", i32(vp, i32, vp))
-CVodeSetRootDirection = EF("CVodeSetRootDirection", i32(vp, vp))
 CVodeGetRootInfo = EF("CVodeGetRootInfo", i32(vp, vp))
 CVode = EF("CVode", i32(vp, f64, vp, vp, i32))
-CVodeFree = EF("CVodeFree", types.void(vp))
 
 CV_BDF = 2
 CV_NORMAL = 1
@@ -129,17 +110,6 @@ def _as_double_ptr(typingctx, ptr):
     return sig, codegen
 
 
-@intrinsic
-def voidptr_to_int(typingctx, ptr):
-    """A ``void*`` as an integer address."""
-    sig = i64(ptr)
-
-    def codegen(context, builder, signature, args):
-        return builder.ptrtoint(args[0], ir.IntType(64))
-
-    return sig, codegen
-
-
 # The user data is one float vector: [n, n_params, u (N_INPUTS), p (n_params)].
 NU = N_INPUTS
 UD_U = 2  # offset of the inputs
@@ -149,8 +119,13 @@ UD_U = 2  # offset of the inputs
 def _rhs(t, y, ydot, ud):
     n = int(ud[0])
     buf = carray(ud, (UD_U + NU + int(ud[1]),))
-    kernel.rhs(t, carray(N_VGetArrayPointer(y), (n,)), buf[UD_U:UD_U + NU], buf[UD_U + NU:],
-               carray(N_VGetArrayPointer(ydot), (n,)))
+    # kernel.rhs's two steps (calling them, not kernel.rhs, compiles one function less on a first run)
+    yv = carray(N_VGetArrayPointer(y), (n,))
+    p = buf[UD_U + NU:]
+    out = np.empty((N_INTERNAL_ROWS, int(p[P_NT]) + 2))
+    scal = np.empty(4)
+    kernel.internals(t, yv, buf[UD_U:UD_U + NU], p, out, scal)
+    kernel.rhs_from_internals(yv, p, out, scal, carray(N_VGetArrayPointer(ydot), (n,)))
     return 0
 
 
@@ -181,44 +156,64 @@ RHS_ADDR, JAC_ADDR, EVENTS_ADDR = _rhs.address, _jac.address, _events.address
 H_CTX, H_MEM, H_Y, H_A, H_LS, H_ROOTS, H_TRET, N_HANDLES = range(8)
 
 
-@nb.njit(cache=True)
-def create(h, n, ud, rtol, atol, max_step, max_num_steps, rhs_addr, jac_addr, events_addr):
+def _c_function(name: str, restype, *argtypes):
+    f = getattr(_CLIB, name)
+    f.restype, f.argtypes = restype, argtypes
+    return f
+
+
+# Set-up and release run once per solver: plain ctypes calls (no compilation on a first run).
+_CLIB = ctypes.CDLL(None)  # the SUNDIALS libraries above are loaded with RTLD_GLOBAL
+_vp, _int, _dbl, _long = ctypes.c_void_p, ctypes.c_int, ctypes.c_double, ctypes.c_long
+_C_SIGNATURES = {
+    "SUNContext_Create": (_int, _int, _vp), "SUNContext_ClearErrHandlers": (_int, _vp),
+    "SUNContext_Free": (None, _vp), "N_VNew_Serial": (_vp, _int, _vp), "N_VDestroy": (None, _vp),
+    "SUNDenseMatrix": (_vp, _int, _int, _vp), "SUNMatDestroy": (None, _vp), "SUNLinSol_Dense": (_vp, _vp, _vp, _vp),
+    "SUNLinSolFree": (_int, _vp), "CVodeCreate": (_vp, _int, _vp), "CVodeInit": (_int, _vp, _vp, _dbl, _vp),
+    "CVodeSStolerances": (_int, _vp, _dbl, _dbl), "CVodeSetLinearSolver": (_int, _vp, _vp, _vp),
+    "CVodeSetJacFn": (_int, _vp, _vp), "CVodeSetUserData": (_int, _vp, _vp), "CVodeSetMaxNumSteps": (_int, _vp, _long),
+    "CVodeSetMaxStep": (_int, _vp, _dbl), "CVodeRootInit": (_int, _vp, _int, _vp),
+    "CVodeSetRootDirection": (_int, _vp, _vp), "CVodeFree": (None, _vp),
+}
+_C = {name: _c_function(name, sig[0], *sig[1:]) for name, sig in _C_SIGNATURES.items()}
+
+
+def create(h, n, ud, rtol, atol, max_step, max_num_steps, rhs_addr, jac_addr, events_addr) -> int:
     """A CVODE solver for ``n`` states with user data ``ud`` into the handles ``h`` (int64,
     ``N_HANDLES`` long, zero); returns the OR of the set-up flags (0: all went well)."""
-    flag = SUNContext_Create(0, as_voidptr(h.ctypes.data + 8 * H_CTX))
-    ctx = as_voidptr(h[H_CTX])
-    flag |= SUNContext_ClearErrHandlers(ctx)  # report failures by flag, never on stderr
-    mem = CVodeCreate(CV_BDF, ctx)
-    y = N_VNew_Serial(n, ctx)
-    flag |= CVodeInit(mem, as_voidptr(rhs_addr), 0.0, y)
-    flag |= CVodeSStolerances(mem, rtol, atol)
-    A = SUNDenseMatrix(n, n, ctx)
-    LS = SUNLinSol_Dense(y, A, ctx)
-    flag |= CVodeSetLinearSolver(mem, LS, A)
-    flag |= CVodeSetJacFn(mem, as_voidptr(jac_addr))
-    flag |= CVodeSetUserData(mem, as_voidptr(ud.ctypes.data))
-    flag |= CVodeSetMaxNumSteps(mem, max_num_steps)
+    base = h.ctypes.data
+    flag = _C["SUNContext_Create"](0, base + 8 * H_CTX)
+    ctx = int(h[H_CTX])
+    flag |= _C["SUNContext_ClearErrHandlers"](ctx)  # report failures by flag, never on stderr
+    mem = _C["CVodeCreate"](CV_BDF, ctx)
+    y = _C["N_VNew_Serial"](n, ctx)
+    flag |= _C["CVodeInit"](mem, rhs_addr, 0.0, y)
+    flag |= _C["CVodeSStolerances"](mem, rtol, atol)
+    A = _C["SUNDenseMatrix"](n, n, ctx)
+    LS = _C["SUNLinSol_Dense"](y, A, ctx)
+    flag |= _C["CVodeSetLinearSolver"](mem, LS, A)
+    flag |= _C["CVodeSetJacFn"](mem, jac_addr)
+    flag |= _C["CVodeSetUserData"](mem, ud.ctypes.data)
+    flag |= _C["CVodeSetMaxNumSteps"](mem, max_num_steps)
     if max_step > 0.0:
-        flag |= CVodeSetMaxStep(mem, max_step)
-    flag |= CVodeRootInit(mem, 2, as_voidptr(events_addr))
+        flag |= _C["CVodeSetMaxStep"](mem, max_step)
+    flag |= _C["CVodeRootInit"](mem, 2, events_addr)
     h[H_ROOTS] = -1  # both int32 halves -1: both events only when crossing downward
-    flag |= CVodeSetRootDirection(mem, as_voidptr(h.ctypes.data + 8 * H_ROOTS))
-    h[H_MEM] = voidptr_to_int(mem)
-    h[H_Y] = voidptr_to_int(y)
-    h[H_A] = voidptr_to_int(A)
-    h[H_LS] = voidptr_to_int(LS)
+    flag |= _C["CVodeSetRootDirection"](mem, base + 8 * H_ROOTS)
+    h[H_MEM], h[H_Y], h[H_A], h[H_LS] = (v or 0 for v in (mem, y, A, LS))
+    if not (mem and y and A and LS):
+        flag |= -1
     return flag
 
 
-@nb.njit(cache=True)
-def free(h):
+def free(h) -> None:
     """Release everything :func:`create` made."""
     if h[H_MEM] != 0:
-        CVodeFree(as_voidptr(h.ctypes.data + 8 * H_MEM))
-        SUNLinSolFree(as_voidptr(h[H_LS]))
-        SUNMatDestroy(as_voidptr(h[H_A]))
-        N_VDestroy(as_voidptr(h[H_Y]))
-        SUNContext_Free(as_voidptr(h.ctypes.data + 8 * H_CTX))
+        _C["CVodeFree"](h.ctypes.data + 8 * H_MEM)
+        _C["SUNLinSolFree"](int(h[H_LS]))
+        _C["SUNMatDestroy"](int(h[H_A]))
+        _C["N_VDestroy"](int(h[H_Y]))
+        _C["SUNContext_Free"](h.ctypes.data + 8 * H_CTX)
         h[:] = 0
 
 

@@ -100,19 +100,13 @@ def bubble_point_from(x, P, p, T_start):
 
 
 @nb.njit(**_JIT)
-def has_table(P, p):
-    """Whether ``p`` carries a bubble-temperature table for pressure ``P`` (``Mixture.packed(P)``)."""
-    return p.shape[0] >= N_MIX_TABLE and p[N_MIX_PARAMS] == P
-
-
-@nb.njit(**_JIT)
 def bubble_guess(x, P, p):
     """Starting temperature for the bubble point of ``x`` (in [0, 1]) at ``P``: the cubic
     Hermite interpolant in ``sqrt(x)`` of the table in ``p`` if it was made for this pressure
     (within 1e-6 K for ethanol/water, so Newton needs two evaluations instead of four), else
     the mole-fraction average of the pure boiling points.  Either start converges to the same
     bubble point."""
-    if has_table(P, p):
+    if p.shape[0] >= N_MIX_TABLE and p[N_MIX_PARAMS] == P:  # a table for this pressure
         h = 1.0 / (GUESS_N - 1)
         r = math.sqrt(x) / h
         i = int(r)
@@ -137,7 +131,7 @@ def composition_guess(T, P, p, x_top):
     """Starting ``x`` in [0, x_top] for the inversion of ``T_bubble(x, P) = T`` from the table
     in ``p`` (NaN without a table for ``P``): the cubic Hermite piece that brackets ``T``,
     solved by Newton on its parameter."""
-    if not has_table(P, p):
+    if not (p.shape[0] >= N_MIX_TABLE and p[N_MIX_PARAMS] == P):  # no table for this pressure
         return math.nan
     h = 1.0 / (GUESS_N - 1)
     T0 = N_MIX_PARAMS + 1
