@@ -218,3 +218,49 @@ def test_fitted_set_agrees_with_an_independent_unifac_prediction(mixture):
         yu = x * gammas(x, Tu)[0] * vle.vapor_pressure(ETHANOL, Tu) / P
         assert abs(T - Tu) < 1.2
         assert abs(y - yu) < 0.03
+
+
+@pytest.mark.parametrize("wilson", ["fitted", "chemsep"])
+def test_the_bubble_point_table_changes_the_start_not_the_root(wilson):
+    # Mixture.packed(P) carries a table of bubble temperatures that starts Newton near the root;
+    # the roots must be those of the cold start (and of the numpy reference), at every x
+    from batchstill.thermo.mixture import GUESS_SIZE, N_MIX_PARAMS, ethanol_water
+
+    mix = ethanol_water(wilson)
+    P = 101325.0
+    cold, table = mix.packed(), mix.packed(P)
+    assert len(table) == N_MIX_PARAMS + GUESS_SIZE and table[N_MIX_PARAMS] == P
+    assert np.array_equal(table[:N_MIX_PARAMS], cold)
+    x = np.concatenate([np.linspace(0.0, 1.0, 401), np.random.default_rng(3).uniform(0, 0.02, 200)])
+    ref = vle.bubble_point(mix, x, P, tol=1e-14)
+    # the table's own interpolation is already within 1e-6 K (so Newton needs two evaluations)
+    guess = np.array([kernels.bubble_guess(xi, P, table) for xi in x])
+    assert np.max(np.abs(guess - ref.T)) < 2e-6
+    for p in (cold, table):
+        T = np.array([kernels.bubble_T_y(xi, P, p)[0] for xi in x])
+        y = np.array([kernels.bubble_T_y(xi, P, p)[1] for xi in x])
+        T1 = np.array([kernels.bubble_point_1(xi, P, p)[0] for xi in x])
+        assert np.max(np.abs(T - ref.T)) < 1e-9 and np.max(np.abs(T1 - ref.T)) < 1e-9
+        assert np.max(np.abs(y - ref.y)) < 1e-11
+    # at another pressure the table is not used: the same bits as without it
+    for xi in (0.01, 0.3, 0.8):
+        assert kernels.bubble_T_y(xi, 90000.0, table) == kernels.bubble_T_y(xi, 90000.0, cold)
+
+
+def test_the_sensor_inversion_started_from_the_table_finds_the_same_composition(mixture):
+    sm = SensorModel(mixture, 101325.0)
+    hot, cold = reversed(sm.temperature_range)
+    T = np.linspace(cold + 1e-6, hot - 1e-6, 300)
+    with_table = np.array([kernels.composition_from_temperature_ends(t, 101325.0, sm._packed, sm.x_top, hot, cold)
+                           for t in T])
+    without = np.array([kernels.composition_from_temperature_ends(t, 101325.0, mixture.packed(), sm.x_top, hot,
+                                                                  cold) for t in T])
+    assert np.max(np.abs(with_table - without)) < 1e-9
+    assert np.max(np.abs(vle.bubble_point(mixture, with_table, 101325.0).T - T)) < 1e-9
+    # the guess alone is already close (a start, not an answer); NaN (the linear start is used)
+    # only within the last grid piece below the azeotrope, where T(x) turns
+    g = np.array([kernels.composition_guess(t, 101325.0, sm._packed, sm.x_top) for t in T])
+    ok = np.isfinite(g)
+    assert ok.mean() > 0.95 and np.all(with_table[~ok] > 0.85)
+    assert np.max(np.abs(g[ok] - with_table[ok])) < 1e-5
+    assert np.isnan(kernels.composition_guess(T[10], 101325.0, mixture.packed(), sm.x_top))
