@@ -87,8 +87,10 @@ def per_sample_us(repeat: int = 3) -> float:
 
 
 def sweep_figures(runs: int = 200, workers: int | None = None) -> dict:
-    """A ``runs``-batch sweep of fig8 (GMC-ASE and PI; efficiency and heat input varied) on
-    local processes: batches per second in parallel, and the serial time over the parallel one."""
+    """A ``runs``-run sweep of fig8 (GMC-ASE and PI; efficiency and heat input varied) on
+    local processes, end to end (workers' start, runs, tables, summary, figures): runs per second
+    in parallel (a run is one startup and one production batch per controller), production
+    batches per second (rows of ``runs.parquet``), and the serial time over the parallel one."""
     import os
     import tempfile
     from pathlib import Path
@@ -109,6 +111,7 @@ def sweep_figures(runs: int = 200, workers: int | None = None) -> dict:
             run_sweep(sw, Path(d) / label, workers=w)
             times[label] = time.perf_counter() - t0
     return {"sweep_runs_per_s": round(runs / times["parallel"], 2),
+            "sweep_batches_per_s": round(runs * len(sw.controllers) / times["parallel"], 2),
             "sweep_parallel_speedup": round(times["serial"] / times["parallel"], 3),
             "sweep_workers": workers}
 

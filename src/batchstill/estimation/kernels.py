@@ -110,7 +110,8 @@ def ase_start(st, par, m, Vy0, kB0, est):
     st[ASE_XD], st[ASE_TH1] = m[M_XD], Vy0
     st[ASE_XB], st[ASE_TH2] = m[M_XB], kB0
     st[ASE_FRESH] = 1.0
-    st[ASE_PREV:ASE_PREV + N_MEAS] = m
+    for i in range(N_MEAS):  # a loop, not a slice assignment (a much shorter compile)
+        st[ASE_PREV + i] = m[i]
     ase_estimate(st, est)
 
 
@@ -140,7 +141,8 @@ def ase_update(st, par, m1, est):
         st[ASE_FRESH] = 0.0  # no boil-up: k_B is not observable; hold
         ase_estimate(st, est)
         return 0
-    st[ASE_PREV:ASE_PREV + N_MEAS] = m1
+    for i in range(N_MEAS):
+        st[ASE_PREV + i] = m1[i]
     st[ASE_FRESH] = 1.0
     mdot = (m1[M_MD] - m0[M_MD]) / h if par[ASE_CORR] > 0.5 else 0.0
     ok, x, th = farza1_step(st[ASE_XD], st[ASE_TH1], m0[M_XD], m1[M_XD], 1.0 / m0[M_MD], 1.0 / m1[M_MD],

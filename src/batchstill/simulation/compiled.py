@@ -57,7 +57,8 @@ def _measure(t, y, ns, p_mix, P_true, P_sensor, x_top, T_lo, T_hi, draws, noise_
     noise = np.zeros(4)
     if noise_active:
         k = int(math.floor((t - noise_t0) / noise_interval + 1e-9))
-        noise[:] = draws[k]
+        for i in range(noise.shape[0]):  # loops, not slice assignments (a much shorter compile)
+            noise[i] = draws[k, i]
     tot = noise.copy()
     if faults.shape[0] > 0:
         have_clean = False
@@ -149,7 +150,8 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
         if ctl_kind == CTL_OPEN:
             R = open_R
         else:
-            mc[:] = m
+            for i in range(N_MEAS):
+                mc[i] = m[i]
             mc[M_D] = D
             before = ctl_st[CK.PI_FALLBACKS] if ctl_kind == CTL_PI else (
                 ctl_st[CK.GMC_FALLBACKS] if ctl_kind == CTL_GMC else ctl_st[CK.CG_FALLBACKS])
@@ -180,8 +182,10 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
             R = V
         if level_ff and math.isfinite(V):
             D = min(max(D - D_s + V - R, lev_par[CK.PP_LOW]), lev_par[CK.PP_HIGH])
-        S_rows[n_samp, :N_MEAS] = m
-        S_rows[n_samp, N_MEAS:N_MEAS + N_EST] = est
+        for i in range(N_MEAS):
+            S_rows[n_samp, i] = m[i]
+        for i in range(N_EST):
+            S_rows[n_samp, N_MEAS + i] = est[i]
         S_rows[n_samp, N_MEAS + N_EST] = R
         S_rows[n_samp, N_MEAS + N_EST + 1] = D
         n_samp += 1
@@ -216,7 +220,8 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
             u[U_R], u[U_D], u[U_R_END], u[U_D_END] = sR, sD, R, D
             u[U_T0], u[U_T1] = t0, t1
             u[U_MODE] = 1.0
-            ud[sundials.UD_U:sundials.UD_U + N_INPUTS] = u
+            for i in range(N_INPUTS):
+                ud[sundials.UD_U + i] = u[i]
             reinit = not (continuous and t_last == t)
             if reinit:
                 restarts += 1
@@ -230,8 +235,10 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
             t_seg = tc if info[1] < 0 else info[2]
             y = Yseg[0].copy()
             T_rows[n_rows] = t_seg
-            Y_rows[n_rows] = y
-            U_rows[n_rows] = u
+            for i in range(y.shape[0]):
+                Y_rows[n_rows, i] = y[i]
+            for i in range(N_INPUTS):
+                U_rows[n_rows, i] = u[i]
             n_rows += 1
             if info[1] >= 0:
                 stop_kind = 1
@@ -244,9 +251,11 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
         if stop_kind == 2:  # the plant stays at its last recorded row (time, state and inputs)
             t_now = stop_info[2]
             if n_rows > 0:
-                u_last[:] = U_rows[n_rows - 1]
+                for i in range(N_INPUTS):
+                    u_last[i] = U_rows[n_rows - 1, i]
         else:
-            u_last[:] = u
+            for i in range(N_INPUTS):
+                u_last[i] = u[i]
         Rm, Dm, Vm = _flows(t_now, y, u_last, p, ns, nt)
         Q_told = _at(heat_t, heat_v, heat0, t_now) if told else Q_nominal
         _measure(t_now, y, ns, p_mix, _at(pr_t, pr_v, pr0, t_now), P_sensor, x_top, T_lo, T_hi, draws, noise_t0,
@@ -258,10 +267,12 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
             EK.ase_update(est_st, est_par, m, est)
         else:
             EK.cascade_obs_update(est_st, est_par, m, est)
-        S_rows[n_samp, N_MEAS:N_MEAS + N_EST] = est
+        for i in range(N_EST):
+            S_rows[n_samp, N_MEAS + i] = est[i]
     else:
         S_rows[n_samp, N_MEAS:N_MEAS + N_EST] = np.nan
-    S_rows[n_samp, :N_MEAS] = m
+    for i in range(N_MEAS):
+        S_rows[n_samp, i] = m[i]
     S_rows[n_samp, N_MEAS + N_EST] = np.nan
     S_rows[n_samp, N_MEAS + N_EST + 1] = np.nan
     n_samp += 1
