@@ -102,7 +102,7 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
                     ctl_kind, ctl_st, ctl_par, ctl_ceiling, open_R,
                     est_kind, est_st, est_par, est0,
                     reflux_ceiling, level_ff, ramp,
-                    u0, T_rows, Y_rows, U_rows, S_rows, E_rows, counts, stop_info):
+                    u0, T_rows, Y_rows, U_rows, I_rows, C_rows, S_rows, E_rows, counts, stop_info):
     """The built-in loop from t_p (the first reading ``m0``, the estimate ``est0`` after the
     estimator's start, controllers started) to ``t_end``; see the module docstring.
 
@@ -239,6 +239,8 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
                 Y_rows[n_rows, i] = y[i]
             for i in range(N_INPUTS):
                 U_rows[n_rows, i] = u[i]
+            # the row's internals, for the flow meters below and for the output table
+            kernel.internals(t_seg, y, u, p, I_rows[n_rows], C_rows[n_rows])
             n_rows += 1
             if info[1] >= 0:
                 stop_kind = 1
@@ -256,7 +258,10 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
         else:
             for i in range(N_INPUTS):
                 u_last[i] = u[i]
-        Rm, Dm, Vm = _flows(t_now, y, u_last, p, ns, nt)
+        if stop_kind == 2 or n_rows == 0:
+            Rm, Dm, Vm = _flows(t_now, y, u_last, p, ns, nt)
+        else:  # the last row's (same time, state and inputs)
+            Rm, Dm, Vm = C_rows[n_rows - 1, S_R], C_rows[n_rows - 1, S_D], I_rows[n_rows - 1, I_V, nt]
         Q_told = _at(heat_t, heat_v, heat0, t_now) if told else Q_nominal
         _measure(t_now, y, ns, p_mix, _at(pr_t, pr_v, pr0, t_now), P_sensor, x_top, T_lo, T_hi, draws, noise_t0,
                  noise_interval, noise_active, faults, stuck, Rm, Dm, Vm, Q_told, m)
@@ -380,6 +385,7 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
     ny = plant.y.shape[0]
     T_rows, Y_rows = np.empty(m_rows), np.empty((m_rows, ny))
     U_rows, S_rows = np.empty((m_rows, NI)), np.empty((n + 1, N_MEAS + N_EST + 2))
+    I_rows, C_rows = np.empty((m_rows, N_INTERNAL_ROWS, col.n_stages)), np.empty((m_rows, 4))
     E_rows = np.full((4 * (n + 1), 4), np.nan)
     counts, stop_info = np.zeros(4, dtype=np.int64), np.zeros(3)
     t_last = integ._t_last if integ._t_last is not None else np.nan
@@ -402,7 +408,8 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
         bool(noise.active), faults, stuck, m0, lev.state, lev.par, float(sim._level_sp),
         ctl_kind, ctl_st, ctl_par, bool(ceiling), float(open_loop_reflux if open_loop_reflux is not None else 0.0),
         est_kind, est_st, est_par, e0, bool(st.reflux_ceiling), bool(st.level_feedforward), st.actuation == "ramp",
-        np.array(plant._u[-1][-1], dtype=float), T_rows, Y_rows, U_rows, S_rows, E_rows, counts, stop_info)
+        np.array(plant._u[-1][-1], dtype=float), T_rows, Y_rows, U_rows, I_rows, C_rows, S_rows, E_rows, counts,
+        stop_info)
     n_rows, n_samp, n_ev, restarts = (int(c) for c in counts)
     integ.restarts += restarts
     # the plant's record, as the Python lane leaves it
@@ -410,6 +417,7 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
         plant._t.append(T_rows[:n_rows].copy())
         plant._y.append(Y_rows[:n_rows].copy())
         plant._u.append(U_rows[:n_rows].copy())
+        plant._int.append((I_rows[:n_rows].copy(), C_rows[:n_rows].copy()))
         plant.t, plant.y = float(T_rows[n_rows - 1]), Y_rows[n_rows - 1].copy()
     for i, f in enumerate(sensors.faults):  # the frozen readings, as Sensors would hold them
         if np.isfinite(stuck[i]):

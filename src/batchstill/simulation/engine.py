@@ -51,6 +51,9 @@ class Plant:
         self._t = [np.array([0.0])]
         self._y = [self.y[None, :].copy()]
         self._u: list[np.ndarray] = []
+        # per recorded chunk: the internals (out, scal) of its rows if the compiled loop made
+        # them while running, else None (computed when the table is made)
+        self._int: list = [None]
         self.stop_time: float | None = None
         self.stop_reason: str | None = None
 
@@ -88,6 +91,7 @@ class Plant:
         self._t.append(seg.t)
         self._y.append(seg.y)
         self._u.append(u_rows)
+        self._int.append(None)
         self.t = float(seg.t[-1])
         self.y = seg.y[-1].copy()
         if seg.stop is not None:
@@ -106,6 +110,7 @@ class Plant:
         other._params = self._params
         other.t, other.y = self.t, self.y.copy()
         other._t, other._y, other._u = list(self._t), list(self._y), list(self._u)
+        other._int = list(self._int)
         other.stop_time, other.stop_reason = self.stop_time, self.stop_reason
         return other
 
@@ -132,7 +137,22 @@ class Plant:
         t = np.concatenate(self._t)
         y = np.vstack(self._y)
         u = np.vstack(self._u) if self._u else np.zeros((len(t), N_INPUTS))
-        table = algebraic_table(self.column, t, y, u)
+        internals = None
+        if any(i is not None for i in self._int):  # reuse what the compiled loop computed
+            from ..column import kernel
+            from ..column.layout import N_INTERNAL_ROWS
+
+            out, scal = np.empty((len(t), N_INTERNAL_ROWS, self.column.n_stages)), np.empty((len(t), 4))
+            r = 0
+            for tt, yy, uu, done in zip(self._t, self._y, self._u, self._int):
+                k = len(tt)
+                if done is None:
+                    kernel.internals_rows(tt, yy, uu, self._params, out[r:r + k], scal[r:r + k])
+                else:
+                    out[r:r + k], scal[r:r + k] = done
+                r += k
+            internals = (out, scal)
+        table = algebraic_table(self.column, t, y, u, internals)
         return SimulationResult(self.column, self.charge, table, y, self.stop_time,
                                 self.stop_reason, dict(meta or {}))
 

@@ -13,21 +13,25 @@ from ..column.layout import (I_L, I_T, I_V, I_X, I_Y, N_INTERNAL_ROWS, S_D, S_DR
                              S_R, U_EFF, U_P, U_QR, pack_parameters)
 
 
-def algebraic_table(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray) -> pd.DataFrame:
+def algebraic_table(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray, internals=None) -> pd.DataFrame:
     """The output columns for states ``y`` (rows) at times ``t`` with inputs ``u`` (rows).
 
     Columns: ``t_min``; per stage k = 0..NT+1 ``m_k`` [mol], ``x_k``, ``T_k`` [K]; ``R``, ``D``
     [mol/min], ``Q_R`` [kJ/min], ``P_Pa``, ``efficiency``, ``V_NT`` [mol/min], ``y_NT``,
     ``Vy`` [mol/min], ``V_B`` [mol/min], ``L_1`` [mol/min], ``k_B``, ``drum_limit``,
-    ``receiver_mol``, ``receiver_x``.
+    ``receiver_mol``, ``receiver_x``.  ``internals``: ``(out, scal)`` of
+    :func:`batchstill.column.kernel.internals_rows` for these rows if already computed.
     """
     p = pack_parameters(column)
     ns, nt = column.n_stages, column.n_trays
     n = len(t)
     u = np.asarray(u, dtype=float)
-    out, scal = np.empty((n, N_INTERNAL_ROWS, ns)), np.empty((n, 4))
-    kernel.internals_rows(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(y, dtype=float),
-                          np.ascontiguousarray(u, dtype=float), p, out, scal)
+    if internals is None:
+        out, scal = np.empty((n, N_INTERNAL_ROWS, ns)), np.empty((n, 4))
+        kernel.internals_rows(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(y, dtype=float),
+                              np.ascontiguousarray(u, dtype=float), p, out, scal)
+    else:  # kernel.internals of every row, already made (by the compiled loop)
+        out, scal = internals
     # one float block (faster to build and to read than a column-by-column frame)
     names = (["t_min"] + [f"m_{k}" for k in range(ns)] + [f"x_{k}" for k in range(ns)] + [f"T_{k}" for k in range(ns)]
              + ["R", "D", "Q_R", "P_Pa", "efficiency", "V_NT", "y_NT", "Vy", "V_B", "L_1", "k_B", "drum_limit",
