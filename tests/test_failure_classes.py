@@ -13,6 +13,7 @@ import re
 import signal
 import stat
 import subprocess
+import textwrap
 import sys
 import time
 from pathlib import Path
@@ -578,7 +579,9 @@ def test_a_signal_inside_a_finaliser_is_delivered_again_not_swallowed(monkeypatc
 
     timers = []
     monkeypatch.setattr(threading, "Timer", lambda delay, fn, args: timers.append((delay, fn, args)) or
-                        type("T", (), {"start": lambda self: None})())
+                        type("T", (), {"start": lambda self: None, "cancel": lambda self: None,
+                                       "join": lambda self: None})())
+    monkeypatch.setitem(cli_mod._STATE, "redeliver", None)
     monkeypatch.setitem(cli_mod._STATE, "armed", True)
     monkeypatch.setitem(cli_mod._STATE, "raised", False)
     monkeypatch.setitem(cli_mod._STATE, "signal", None)
@@ -592,7 +595,7 @@ def test_a_signal_inside_a_finaliser_is_delivered_again_not_swallowed(monkeypatc
 
     Finalised()  # collected at once
     assert printed == []  # not printed as "Exception ignored"
-    assert len(timers) == 1 and timers[0][2][1] == signal.SIGINT and not cli_mod._STATE["raised"]
+    assert len(timers) == 1 and timers[0][2] == (signal.SIGINT,) and not cli_mod._STATE["raised"]
     with pytest.raises(KeyboardInterrupt):  # the redelivered signal, in ordinary code
         cli_mod._on_signal(signal.SIGINT, None)
     # anything else unraisable is still reported as Python would
@@ -602,3 +605,38 @@ def test_a_signal_inside_a_finaliser_is_delivered_again_not_swallowed(monkeypatc
 
     Broken()
     assert len(printed) == 1 and printed[0].exc_type is ValueError
+
+
+def test_a_signal_swallowed_in_a_finaliser_does_not_kill_the_process_after_the_command_ends(tmp_path):
+    # found by the adversarial signals: the interrupt raised inside a finaliser is delivered
+    # again 50 ms later; when the command ended sooner, that delivery arrived after the handlers
+    # were restored and killed the process (or raised a KeyboardInterrupt with a traceback).
+    # Now the command ends as interrupted: status 130, one message, nothing after it
+    script = tmp_path / "s.py"
+    script.write_text(textwrap.dedent("""
+        import gc, os, signal, sys, time
+        from batchstill import cli
+
+        class Finalised:
+            def __del__(self):
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.01)  # the handler runs here, inside the finaliser
+
+        command = cli._main
+
+        def patched(argv):
+            code = command(argv)
+            f = Finalised()
+            f.cycle = f
+            del f
+            gc.collect()  # the finaliser runs as the command ends
+            return code
+
+        cli._main = patched
+        code = cli.main(["vle", "--x", "0.3"])
+        time.sleep(0.3)  # a delivery that outlived main would land here
+        sys.exit(code)
+    """))
+    r = subprocess.run([PY, str(script)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 130, (r.returncode, r.stderr)
+    assert "Traceback" not in r.stderr and r.stderr.count("error: interrupted") == 1, r.stderr

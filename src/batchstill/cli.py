@@ -507,9 +507,27 @@ def _unraisable(info) -> None:
         import threading
 
         _STATE["raised"] = False
-        threading.Timer(0.05, os.kill, (os.getpid(), _STATE["signal"])).start()
+        timer = threading.Timer(0.05, _deliver_again, (_STATE["signal"],))
+        _STATE["redeliver"] = timer  # cancelled by main if the command ends first
+        timer.start()
         return
     _STATE["unraisable_hook"](info)
+
+
+def _deliver_again(signum) -> None:
+    _STATE["redelivered"] = True
+    os.kill(os.getpid(), signum)
+
+
+def _swallowed_interrupt() -> bool:
+    """Cancel a pending second delivery (see :func:`_unraisable`); True if the interrupt was
+    swallowed and never surfaced (the command then ends as interrupted all the same)."""
+    timer = _STATE.pop("redeliver", None)
+    if timer is None:
+        return False
+    timer.cancel()
+    timer.join()
+    return not _STATE.pop("redelivered", False)
 
 
 def _on_signal(signum, frame):
@@ -543,7 +561,7 @@ def main(argv: list[str] | None = None, *, early_signals: list | None = None) ->
 
     ``early_signals``: where signals that arrived while the program was importing were noted.
     """
-    _STATE.update(running=False, signal=None, quiet=False, raised=False)
+    _STATE.update(running=False, signal=None, quiet=False, raised=False, redelivered=False)
     handlers = {}
     try:
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -563,6 +581,12 @@ def main(argv: list[str] | None = None, *, early_signals: list | None = None) ->
             code = _interrupted_code() or 130
             _say(["error: interrupted" if code == 130 else "error: terminated"])
         _STATE["armed"] = False
+        if _swallowed_interrupt() and code != _interrupted_code():
+            # the interrupt was raised inside a finaliser and lost, and the command ended before
+            # it was delivered again: it ends as interrupted all the same, never killed after
+            # reporting (a second delivery after our handlers are gone would kill the process)
+            code = _interrupted_code() or 130
+            _say(["error: interrupted" if code == 130 else "error: terminated"])
         try:
             sys.stdout.flush()
         except BrokenPipeError:
@@ -570,6 +594,7 @@ def main(argv: list[str] | None = None, *, early_signals: list | None = None) ->
         return code
     finally:
         _STATE["armed"] = False
+        _swallowed_interrupt()  # no second delivery may outlive our handlers
         sys.unraisablehook = _STATE["unraisable_hook"]
         for sig, h in handlers.items():
             signal.signal(sig, h)
