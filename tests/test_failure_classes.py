@@ -640,3 +640,26 @@ def test_a_signal_swallowed_in_a_finaliser_does_not_kill_the_process_after_the_c
     r = subprocess.run([PY, str(script)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 130, (r.returncode, r.stderr)
     assert "Traceback" not in r.stderr and r.stderr.count("error: interrupted") == 1, r.stderr
+
+
+def test_an_interrupt_that_python_remembers_does_not_turn_the_status_into_killed(tmp_path):
+    # found by the signal tests under load (one run in five with two busy cores): CPython
+    # remembers a KeyboardInterrupt raised inside code that a C extension runs through PyRun_*
+    # (even one that was handled) and, at exit, kills itself with SIGINT whatever status the
+    # program returns: "error: terminated" was printed and the status was -2, not 143
+    script = tmp_path / "interrupted_entry.py"  # run with -m, as `python -m batchstill` is
+    script.write_text(textwrap.dedent("""
+        import ctypes, signal, sys
+        from batchstill import cli, __main__ as entry_point
+
+        def interrupted(argv):
+            ctypes.pythonapi.PyRun_SimpleString(b"raise KeyboardInterrupt")  # sets CPython's flag
+            cli._STATE["signal"] = signal.SIGTERM
+            raise KeyboardInterrupt
+
+        cli._main = interrupted
+        sys.exit(entry_point.entry())
+    """))
+    r = subprocess.run([PY, "-m", "interrupted_entry"], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert r.returncode == 143, (r.returncode, r.stderr)
+    assert r.stderr.strip().endswith("error: terminated"), r.stderr

@@ -4,6 +4,7 @@ A signal that arrives while the program is still importing is remembered (not ra
 middle of an import) and reported by :func:`batchstill.cli.main` as an interruption.
 """
 
+import os
 import signal
 import sys
 
@@ -24,6 +25,17 @@ def entry() -> int:
     # the status into "killed" (Python resets its own handlers to the default while finalising)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, signal.SIG_IGN)
+    if code in (128 + signal.SIGINT, 128 + signal.SIGTERM):
+        # interrupted, reported, and every output complete or removed: leave now.  CPython
+        # remembers a KeyboardInterrupt that was raised inside code a C extension ran through
+        # PyRun_* -- even one our handler raised and main then handled -- and at exit kills the
+        # process with SIGINT whatever status we return (status -2 instead of 130/143)
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError, AttributeError):
+                pass
+        os._exit(code)
     return code
 
 
