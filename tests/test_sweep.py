@@ -101,14 +101,23 @@ def test_the_summary_and_the_figures(reference, tmp_path):
     pd.testing.assert_frame_equal(results(d), reference[reference.run < 6].reset_index(drop=True))
 
 
+def _sweep_until(f: Path, d: Path, workers: int, *, chunks: int, poll: float = 0.1, **popen) -> subprocess.Popen:
+    """``batchstill sweep f --out d --workers N`` started in a new process, returned once it has
+    written ``chunks`` chunk files (or after 120 s)."""
+    popen = popen or dict(stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen([PY, "-m", "batchstill", "sweep", str(f), "--out", str(d), "--workers", str(workers)],
+                         **popen)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((d / "chunks").glob("*.parquet"))) < chunks:
+        time.sleep(poll)
+    return p
+
+
 def test_killed_half_way_the_same_command_finishes_with_the_same_results(reference, tmp_path):
     f = spec(tmp_path)
     d = tmp_path / "o"
-    p = subprocess.Popen([PY, "-m", "batchstill", "sweep", str(f), "--out", str(d), "--workers", "2"],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and len(list((d / "chunks").glob("*.parquet"))) < 2:
-        time.sleep(0.1)
+    p = _sweep_until(f, d, 2, chunks=2, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                     start_new_session=True)
     os.killpg(p.pid, signal.SIGKILL)
     p.wait(timeout=30)
     kept = len(list((d / "chunks").glob("*.parquet")))
@@ -120,11 +129,7 @@ def test_killed_half_way_the_same_command_finishes_with_the_same_results(referen
 def test_an_interrupted_sweep_exits_130_and_resumes(reference, tmp_path):
     f = spec(tmp_path)
     d = tmp_path / "o"
-    p = subprocess.Popen([PY, "-m", "batchstill", "sweep", str(f), "--out", str(d), "--workers", "2"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and len(list((d / "chunks").glob("*.parquet"))) < 1:
-        time.sleep(0.1)
+    p = _sweep_until(f, d, 2, chunks=1)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
     assert p.returncode in (0, 130) and "Traceback" not in err, err
@@ -139,11 +144,7 @@ def test_an_interrupt_inside_a_serial_run_is_not_recorded_as_a_failed_run(refere
     # stop the sweep, never become a "failed" row that a resume would keep
     f = spec(tmp_path, chunk=1)
     d = tmp_path / "o"
-    p = subprocess.Popen([PY, "-m", "batchstill", "sweep", str(f), "--out", str(d), "--workers", "1"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and len(list((d / "chunks").glob("*.parquet"))) < runs_done:
-        time.sleep(0.005)
+    p = _sweep_until(f, d, 1, chunks=runs_done, poll=0.005)
     time.sleep(0.03 * runs_done)  # inside the next run's production loop
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)

@@ -100,6 +100,14 @@ def bubble_point_from(x, P, p, T_start):
 
 
 @nb.njit(**_JIT)
+def _hermite(s, t0, d0, t1, d1):
+    """The cubic Hermite piece through ``(0, t0)`` and ``(1, t1)`` with slopes ``d0``, ``d1``, at ``s``."""
+    s2 = s * s
+    s3 = s2 * s
+    return (2.0 * s3 - 3.0 * s2 + 1.0) * t0 + (s3 - 2.0 * s2 + s) * d0 + (-2.0 * s3 + 3.0 * s2) * t1 + (s3 - s2) * d1
+
+
+@nb.njit(**_JIT)
 def bubble_guess(x, P, p):
     """Starting temperature for the bubble point of ``x`` (in [0, 1]) at ``P``: the cubic
     Hermite interpolant in ``sqrt(x)`` of the table in ``p`` if it was made for this pressure
@@ -112,15 +120,8 @@ def bubble_guess(x, P, p):
         i = int(r)
         if i > GUESS_N - 2:
             i = GUESS_N - 2
-        s = r - i
-        t0 = p[N_MIX_PARAMS + 1 + i]
-        t1 = p[N_MIX_PARAMS + 2 + i]
-        d0 = p[N_MIX_PARAMS + 1 + GUESS_N + i] * h
-        d1 = p[N_MIX_PARAMS + 2 + GUESS_N + i] * h
-        s2 = s * s
-        s3 = s2 * s
-        return ((2.0 * s3 - 3.0 * s2 + 1.0) * t0 + (s3 - 2.0 * s2 + s) * d0 + (-2.0 * s3 + 3.0 * s2) * t1
-                + (s3 - s2) * d1)
+        return _hermite(r - i, p[N_MIX_PARAMS + 1 + i], p[N_MIX_PARAMS + 1 + GUESS_N + i] * h,
+                        p[N_MIX_PARAMS + 2 + i], p[N_MIX_PARAMS + 2 + GUESS_N + i] * h)
     lnp_kpa = math.log(P / 1000.0)
     return x * (p[IB1] / (p[IA1] - lnp_kpa) - p[IC1] + T0_C) + (1.0 - x) * (
         p[IB2] / (p[IA2] - lnp_kpa) - p[IC2] + T0_C)
@@ -153,9 +154,7 @@ def composition_guess(T, P, p, x_top):
     s = (t0 - T) / (t0 - t1) if t0 > t1 else 0.5
     for _ in range(8):
         s2 = s * s
-        s3 = s2 * s
-        f = ((2.0 * s3 - 3.0 * s2 + 1.0) * t0 + (s3 - 2.0 * s2 + s) * d0 + (-2.0 * s3 + 3.0 * s2) * t1
-             + (s3 - s2) * d1) - T
+        f = _hermite(s, t0, d0, t1, d1) - T
         df = (6.0 * s2 - 6.0 * s) * t0 + (3.0 * s2 - 4.0 * s + 1.0) * d0 + (6.0 * s - 6.0 * s2) * t1 \
             + (3.0 * s2 - 2.0 * s) * d1
         if not df < 0.0:
