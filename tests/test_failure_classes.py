@@ -598,13 +598,20 @@ def test_a_signal_inside_a_finaliser_is_delivered_again_not_swallowed(monkeypatc
     assert len(timers) == 1 and timers[0][2] == (signal.SIGINT,) and not cli_mod._STATE["raised"]
     with pytest.raises(KeyboardInterrupt):  # the redelivered signal, in ordinary code
         cli_mod._on_signal(signal.SIGINT, None)
-    # anything else unraisable is still reported as Python would
+    # anything else unraisable is still reported as Python would (no interrupt under way)
+    monkeypatch.setitem(cli_mod._STATE, "signal", None)
+
     class Broken:
         def __del__(self):
             raise ValueError("boom")
 
     Broken()
     assert len(printed) == 1 and printed[0].exc_type is ValueError
+    # once an interrupt is under way, a finaliser of an object it cut in half fails as a
+    # consequence (seen in CI: llvmlite's, interrupted mid-compilation): not printed
+    monkeypatch.setitem(cli_mod._STATE, "signal", signal.SIGINT)
+    Broken()
+    assert len(printed) == 1
 
 
 def test_a_signal_swallowed_in_a_finaliser_does_not_kill_the_process_after_the_command_ends(tmp_path):

@@ -502,7 +502,8 @@ def _interrupted_code() -> int | None:
 def _unraisable(info) -> None:
     """Python swallows an exception raised where it cannot propagate (a weakref callback, a
     ``__del__``, run by the garbage collector at any moment) and prints "Exception ignored": when
-    that exception is our interrupt, deliver the signal again a moment later, in ordinary code."""
+    that exception is our interrupt, deliver the signal again a moment later, in ordinary code;
+    once an interrupt is under way, finalisers' failures are its consequences and not printed."""
     if issubclass(info.exc_type, KeyboardInterrupt) and _STATE.get("raised") and _STATE.get("signal"):
         import threading
 
@@ -510,6 +511,10 @@ def _unraisable(info) -> None:
         timer = threading.Timer(0.05, _deliver_again, (_STATE["signal"],))
         _STATE["redeliver"] = timer  # cancelled by main if the command ends first
         timer.start()
+        return
+    if _STATE.get("signal"):
+        # an interrupt is under way: a finaliser of an object it cut in half (one of llvmlite's
+        # mid-compilation, say) fails as a consequence; that is not news, and no traceback
         return
     _STATE["unraisable_hook"](info)
 
