@@ -126,6 +126,33 @@ def test_killed_half_way_the_same_command_finishes_with_the_same_results(referen
     pd.testing.assert_frame_equal(results(d), reference)
 
 
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (FileNotFoundError, IndexError):
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_command_killed_alone_leaves_no_worker_behind_and_its_folder_free(reference, tmp_path):
+    # SIGKILL to the command only (not its process group): its workers must not live on waiting
+    # for work, nor keep the folder's lock
+    f = spec(tmp_path)
+    d = tmp_path / "o"
+    p = _sweep_until(f, d, 2, chunks=1, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    workers = [int(w) for w in subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True,
+                                              text=True).stdout.split()]
+    p.kill()
+    p.wait(timeout=30)
+    assert workers
+    deadline = time.time() + 15
+    while time.time() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.1)
+    assert not any(_alive(w) for w in workers)
+    assert main(["sweep", str(f), "--out", str(d), "--workers", "2"]) == 0
+    pd.testing.assert_frame_equal(results(d), reference)
+
+
 def test_an_interrupted_sweep_exits_130_and_resumes(reference, tmp_path):
     f = spec(tmp_path)
     d = tmp_path / "o"

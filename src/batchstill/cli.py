@@ -458,10 +458,13 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
     console = Console(stderr=True)
     cols = ("{task.description}", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), "left", TimeRemainingColumn())
     try:
-        with running(), Progress(*cols, console=console, disable=_STATE["quiet"] or not console.is_terminal) as prog:
+        # local workers: no refresh thread (the sweep refreshes the bar every half second), so
+        # that the workers can be forked from this process
+        with running(), Progress(*cols, console=console, disable=_STATE["quiet"] or not console.is_terminal,
+                                 auto_refresh=bool(scheduler)) as prog:
             task = prog.add_task(f"sweep of {sw.base}", total=sw.runs)
             summary = run_sweep(sw, o, scheduler=scheduler, workers=workers,
-                                progress=lambda n, total: prog.update(task, completed=n))
+                                progress=lambda n, total: prog.update(task, completed=n, refresh=not scheduler))
     except FolderBusy as err:
         raise UserError(str(err)) from None
     failed = {c: v.get("failed", 0) for c, v in summary["status"].items()}

@@ -208,6 +208,26 @@ def _tidy(p: Path) -> None:
         shutil.rmtree(e, ignore_errors=True)
 
 
+#: Descriptors of the folder locks this process holds (a forked child closes its copies: see
+#: :func:`_forget_locks_in_child`).
+_HELD_LOCKS: set[int] = set()
+
+
+def _forget_locks_in_child() -> None:
+    """In a forked child (a sweep's local worker): close the inherited descriptors of the
+    parent's folder locks.  The parent keeps its locks, and a parent killed while the child
+    finishes its chunk leaves its folder free for the resume at once."""
+    for fd in list(_HELD_LOCKS):
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    _HELD_LOCKS.clear()
+
+
+os.register_at_fork(after_in_child=_forget_locks_in_child)
+
+
 @contextmanager
 def folder_lock(out):
     """Hold the lock of output folder ``out`` (:class:`FolderBusy` at once if another run holds
@@ -232,6 +252,7 @@ def folder_lock(out):
             except FileNotFoundError:
                 same = False
             if same:
+                _HELD_LOCKS.add(fd)
                 break
             os.close(fd)
     try:
@@ -242,6 +263,7 @@ def folder_lock(out):
                 os.unlink(lock)
             except FileNotFoundError:
                 pass
+            _HELD_LOCKS.discard(fd)
             os.close(fd)
 
 

@@ -423,7 +423,8 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
 
     ``scheduler``: a Dask scheduler address (``tcp://host:8786``); otherwise a local process
     pool of ``workers`` processes (default: every core).  ``progress(done, total)`` is told
-    how many runs are finished.
+    how many runs are finished (when a chunk finishes, and at least every half second while
+    local workers run).
     """
     from .io import folder_lock, write_json, write_manifest
 
@@ -473,30 +474,72 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
             if scheduler:
                 _run_dask(scheduler, sd, bt, plan, todo, save, sweep.fingerprint())
             else:
-                _run_local(workers, sd, bt, plan, todo, save)
+                _run_local(workers, sd, bt, plan, todo, save,
+                           tick=None if progress is None else (lambda: progress(finished, sweep.runs)))
         df = _frame([r for i in range(len(plan)) for r in done_rows[i]], sweep)
         _write_parquet(out / "runs.parquet", df)
         summary = summarize(df, sweep)
         write_json(out / "summary.json", summary)
-        _figures(df, sweep, out)
+        _figures(df, sweep, out, workers)
         write_manifest(out, {"sweep": sweep.base})
     return summary
 
 
-def _run_local(workers, sd, bt, plan, todo, save):
+def _pool_context():
+    """How the local workers start: forked on Linux when this process runs no other thread (in
+    milliseconds, with every module and compiled kernel this process already holds), else
+    spawned (a new interpreter that imports and loads the kernels: about a second each)."""
     import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    import sys
+    import threading
+
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
+        return mp.get_context("fork")
+    return mp.get_context("spawn")
+
+
+def _worker_start(parent: int) -> None:
+    """A local worker's start: it dies with the command (process ``parent``), uses one thread
+    for BLAS and numba, and has the signal handling of a new interpreter (a forked worker
+    inherits the command's handlers)."""
+    import signal
+    import sys
+
+    if sys.platform.startswith("linux"):
+        # a forked worker holds both ends of the pipes it reads: without this, the workers of a
+        # command killed with SIGKILL would wait for work forever
+        import ctypes
+
+        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # the command died before the line above
+        os._exit(1)
+    _limit_threads()
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    sys.unraisablehook = sys.__unraisablehook__
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)  # a forked worker's BLAS was started with the parent's thread count
+
+
+def _run_local(workers, sd, bt, plan, todo, save, tick=None):
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     if workers == 1:
         for i in todo:
             save(i, run_chunk(sd, bt, plan[i]))
         return
-    ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_limit_threads) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context(), initializer=_worker_start,
+                             initargs=(os.getpid(),)) as pool:
         futures = {pool.submit(run_chunk, sd, bt, plan[i]): i for i in todo}
+        pending = set(futures)
         try:
-            for fut in as_completed(futures):
-                save(futures[fut], fut.result())
+            while pending:  # waits of at most half a second: ``tick`` keeps a progress display alive
+                finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    save(futures[fut], fut.result())
+                if tick is not None:
+                    tick()
         except BaseException:
             for f in futures:
                 f.cancel()
@@ -568,37 +611,54 @@ def summarize(df, sweep: Sweep) -> dict:
 _GRID = dict(left=0.05, right=0.99, bottom=0.08, top=0.9, wspace=0.32, hspace=0.42)
 
 
-def _figures(df, sweep: Sweep, out: Path) -> None:
-    from .io import save_figure
+def _figures(df, sweep: Sweep, out: Path, workers: int = 1) -> None:
+    """``distributions.png`` and ``vs_<parameter>.png`` (one figure per varied parameter), drawn
+    side by side by up to ``workers`` forked processes where the local pool forks."""
+    jobs = [None] + [p.path for p in sweep.parameters]
+    ctx = _pool_context()
+    if workers > 1 and len(jobs) > 1 and ctx.get_start_method() == "fork":
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
+                                 initializer=_worker_start, initargs=(os.getpid(),)) as pool:
+            for _ in pool.map(_figure, [df] * len(jobs), [sweep] * len(jobs), [out] * len(jobs), jobs):
+                pass
+        return
+    for job in jobs:
+        _figure(df, sweep, out, job)
+
+
+def _figure(df, sweep: Sweep, out: Path, path: str | None) -> None:
+    """One figure of the sweep: the distributions (``path`` None) or the metrics against the
+    varied parameter ``path``."""
+    from .io import safe_name, save_figure
     from .plots import plt
 
     ok = df[df.status == "ok"]
     n = len(SHOWN)
     fig, axes = plt.subplots(2, (n + 1) // 2, figsize=(12, 6.5))
-    for ax, m in zip(axes.flat, SHOWN):
-        data = [ok.loc[ok.controller == c, m].dropna().to_numpy() for c in sweep.controllers]
-        if any(len(d) for d in data):
-            ax.boxplot([d if len(d) else [np.nan] for d in data], showfliers=True)
-            ax.set_xticks(range(1, len(sweep.controllers) + 1), sweep.controllers, fontsize=8)
-        ax.set_title(m, fontsize=9)
-        if m in ("ise", "iae") and len(ok) and (ok[m] > 0).all():
-            ax.set_yscale("log")
-        ax.grid(alpha=0.3)
-    fig.suptitle(f"batchstill sweep of {sweep.base}: {sweep.runs} runs ({len(ok)} results ok)", fontsize=10)
-    fig.subplots_adjust(**_GRID)  # fixed margins: tight_layout takes a third of a second per figure
-    save_figure(out / "distributions.png", fig)
-    from .io import safe_name
-
-    for p in sweep.parameters:
-        fig, axes = plt.subplots(2, (n + 1) // 2, figsize=(12, 6.5))
+    if path is None:
         for ax, m in zip(axes.flat, SHOWN):
-            for c in sweep.controllers:
-                s = ok[ok.controller == c]
-                ax.plot(s[p.path], s[m], ".", ms=3, label=c)
-            ax.set_xlabel(p.path, fontsize=8)
+            data = [ok.loc[ok.controller == c, m].dropna().to_numpy() for c in sweep.controllers]
+            if any(len(d) for d in data):
+                ax.boxplot([d if len(d) else [np.nan] for d in data], showfliers=True)
+                ax.set_xticks(range(1, len(sweep.controllers) + 1), sweep.controllers, fontsize=8)
             ax.set_title(m, fontsize=9)
+            if m in ("ise", "iae") and len(ok) and (ok[m] > 0).all():
+                ax.set_yscale("log")
             ax.grid(alpha=0.3)
-        axes.flat[0].legend(fontsize=7)
-        fig.suptitle(f"batchstill sweep of {sweep.base}: metrics against {p.path}", fontsize=10)
-        fig.subplots_adjust(**_GRID)
-        save_figure(out / f"vs_{safe_name(p.path)}.png", fig)
+        fig.suptitle(f"batchstill sweep of {sweep.base}: {sweep.runs} runs ({len(ok)} results ok)", fontsize=10)
+        fig.subplots_adjust(**_GRID)  # fixed margins: tight_layout takes a third of a second per figure
+        save_figure(out / "distributions.png", fig)
+        return
+    for ax, m in zip(axes.flat, SHOWN):
+        for c in sweep.controllers:
+            s = ok[ok.controller == c]
+            ax.plot(s[path], s[m], ".", ms=3, label=c)
+        ax.set_xlabel(path, fontsize=8)
+        ax.set_title(m, fontsize=9)
+        ax.grid(alpha=0.3)
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle(f"batchstill sweep of {sweep.base}: metrics against {path}", fontsize=10)
+    fig.subplots_adjust(**_GRID)
+    save_figure(out / f"vs_{safe_name(path)}.png", fig)
