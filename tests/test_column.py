@@ -7,7 +7,7 @@ import pytest
 
 from batchstill.column import Charge, Column, Operation, TrayGeometry, initial_state
 from batchstill.column import kernel
-from batchstill.column.layout import I_L, I_V, make_inputs, pack_parameters
+from batchstill.column.layout import I_L, I_V, N_INTERNAL_ROWS, make_inputs, pack_parameters
 from batchstill.column.model import ReferenceModel
 from batchstill.simulation.engine import BatchStopped, Plant, simulate_startup
 
@@ -66,7 +66,7 @@ def test_kernel_matches_reference_on_the_drum_limit_and_on_ramps(rng, drum_model
         f = np.empty_like(y)
         kernel.rhs(t, y, u, p, f)
         assert np.allclose(f, ref(t, y, u), rtol=1e-9, atol=1e-9)
-        out = np.empty((8, column.n_stages))
+        out = np.empty((N_INTERNAL_ROWS, column.n_stages))
         scal = np.empty(4)
         kernel.internals(t, y, u, p, out, scal)
         limited += scal[3] < 1.0
@@ -82,7 +82,7 @@ def test_paper_eq19_drum_is_eq_19_and_does_not_conserve_ethanol(rng):
                     production=True)
     f = np.empty_like(y)
     kernel.rhs(0.0, y, u, p, f)
-    out, scal = np.empty((8, ns)), np.empty(4)
+    out, scal = np.empty((N_INTERNAL_ROWS, ns)), np.empty(4)
     kernel.internals(0.0, y, u, p, out, scal)
     x_D, m_D = y[ns + d] / y[d], y[d]
     V, yv, R, D = out[I_V, d - 1], out[3, d - 1], scal[0], scal[1]
@@ -126,7 +126,7 @@ def test_total_reflux_keeps_drum_holdup_and_returns_all_condensate(column, rng):
     p = pack_parameters(column)
     y = _random_state(column, rng)
     u = _inputs(False, rng)
-    out = np.empty((8, column.n_stages))
+    out = np.empty((N_INTERNAL_ROWS, column.n_stages))
     scal = np.empty(4)
     kernel.internals(0.0, y, u, p, out, scal)
     assert scal[0] == pytest.approx(out[I_V, column.n_trays], rel=1e-12)  # R = V_NT
@@ -142,7 +142,7 @@ def test_francis_weir_no_flow_below_weir_and_grows_above(column):
     u = make_inputs(heat_input=5000, pressure=101325, efficiency=0.8)
     y = initial_state(column, Charge())
     ns = column.n_stages
-    out = np.empty((8, ns))
+    out = np.empty((N_INTERNAL_ROWS, ns))
     scal = np.empty(4)
     flows = []
     for m in (5.0, 45.0, 55.0, 70.0):  # the weir holds ~41 mol of x = 0.3

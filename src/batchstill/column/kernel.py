@@ -25,9 +25,9 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..thermo.kernels import (bubble_T_y, liquid_enthalpy_1, liquid_molar_volume_1,
-                              vapor_enthalpy_1)
-from .layout import (I_H, I_HV, I_L, I_T, I_V, I_X, I_Y, I_YSTAR, N_INTERNAL_ROWS, P_AREA, P_CW,
+from ..thermo.kernels import (bubble_T_y, component_vapor_enthalpies, liquid_enthalpy_1,
+                              liquid_molar_volume_1)
+from .layout import (I_H, I_H1V, I_H2V, I_HV, I_L, I_T, I_V, I_X, I_Y, I_YSTAR, N_INTERNAL_ROWS, P_AREA, P_CW,
                      P_DRUM_EQ19, P_HW, P_LW, P_MDBAND, P_MDMIN, P_NT, P_STILLDRY, P_TRAYDRY, S_D, S_DRUM_LIMIT,
                      S_KB, S_R, U_D, U_D_END, U_EFF, U_MODE, U_P, U_QR, U_R,
                      U_R_END, U_T0, U_T1)
@@ -60,6 +60,30 @@ def stage_properties(y, u, p, out, scal, k):
 
 
 @nb.njit(**_JIT)
+def vapour_and_weir(y, p, out, k0, k1):
+    """For the stages ``k0 .. k1 - 1`` below the drum, from their properties in ``out``: the
+    pure components' vapour enthalpies at the stage temperature (rows ``I_H1V``, ``I_H2V``)
+    and, on the trays, the Francis-weir liquid flow ``L_n = 60 c_w l_w h_ow^1.5 / v(x_n)``
+    (row ``I_L``; the still has none).  What one stage's holdups fix beyond its bubble point:
+    a Jacobian column recomputes it for its stage only."""
+    nt = int(p[P_NT])
+    area = p[P_AREA]
+    hw = p[P_HW]
+    cw = p[P_CW] * p[P_LW] * 60.0  # [m^1.5 / min]
+    for n in range(k0, min(k1, nt + 1)):
+        out[I_H1V, n], out[I_H2V, n] = component_vapor_enthalpies(out[I_T, n], p)
+        if n == 0:
+            out[I_L, 0] = 0.0
+        else:
+            v = liquid_molar_volume_1(out[I_X, n], p)
+            how = y[n] * v / area - hw
+            out[I_L, n] = cw * how**1.5 / v if how > 0.0 else 0.0
+    if k1 > nt + 1:  # the drum: total condenser, no vapour leaves it
+        out[I_H1V, nt + 1] = 0.0
+        out[I_H2V, nt + 1] = 0.0
+
+
+@nb.njit(**_JIT)
 def demanded_flows(t, u):
     """Reflux and distillate demanded at ``t`` (linear ramp between U_T0 and U_T1, held outside)."""
     w = 0.0
@@ -76,19 +100,23 @@ def demanded_flows(t, u):
 def internals(t, y, u, p, out, scal):
     """Algebraic variables of the column at state ``y`` and inputs ``u``.
 
-    Fills ``out[row, stage]`` (rows ``I_X, I_T, I_YSTAR, I_Y, I_L, I_V, I_H, I_HV``: x, T [K],
-    equilibrium y*, vapour y leaving, liquid flow leaving [mol/min], vapour flow leaving
-    [mol/min], liquid and vapour enthalpies [kJ/mol]) and ``scal`` (R, D [mol/min], k_B, drum
-    limit factor in [0, 1]: 1 = R and D as demanded).
+    Fills ``out[row, stage]`` (rows ``I_X, I_T, I_YSTAR, I_Y, I_L, I_V, I_H, I_HV, I_H1V,
+    I_H2V``: x, T [K], equilibrium y*, vapour y leaving, liquid flow leaving [mol/min], vapour
+    flow leaving [mol/min], liquid and vapour enthalpies, the pure components' vapour
+    enthalpies at T [kJ/mol]) and ``scal`` (R, D [mol/min], k_B, drum limit factor in [0, 1]:
+    1 = R and D as demanded).
     """
-    for k in range(int(p[P_NT]) + 2):
+    ns = int(p[P_NT]) + 2
+    for k in range(ns):
         stage_properties(y, u, p, out, scal, k)
+    vapour_and_weir(y, p, out, 0, ns)
     flows(t, y, u, p, out, scal)
 
 
 @nb.njit(**_JIT)
 def flows(t, y, u, p, out, scal):
-    """Vapour compositions, enthalpies and flows from the stage properties already in ``out``."""
+    """Vapour compositions, enthalpies and flows from the stage properties and the weir flows
+    already in ``out`` (:func:`stage_properties`, :func:`vapour_and_weir`)."""
     nt = int(p[P_NT])
     drum = nt + 1
     eff = u[U_EFF]
@@ -97,19 +125,11 @@ def flows(t, y, u, p, out, scal):
     for n in range(1, nt + 1):
         out[I_Y, n] = out[I_Y, n - 1] + eff * (out[I_YSTAR, n] - out[I_Y, n - 1])
     out[I_Y, drum] = out[I_X, drum]
-    for n in range(nt + 1):
-        out[I_HV, n] = vapor_enthalpy_1(out[I_Y, n], out[I_T, n], p)
+    for n in range(nt + 1):  # ideal vapour: the mole-fraction average of the pure enthalpies
+        yn = out[I_Y, n]
+        out[I_HV, n] = yn * out[I_H1V, n] + (1.0 - yn) * out[I_H2V, n]
     out[I_HV, drum] = 0.0
-    # Francis weir on the trays; the still and the drum have no weir
-    area = p[P_AREA]
-    hw = p[P_HW]
-    cw = p[P_CW] * p[P_LW] * 60.0  # [m^1.5 / min]
-    out[I_L, 0] = 0.0
     out[I_V, drum] = 0.0
-    for n in range(1, nt + 1):
-        v = liquid_molar_volume_1(out[I_X, n], p)
-        how = y[n] * v / area - hw
-        out[I_L, n] = cw * how**1.5 / v if how > 0.0 else 0.0
     # Vapour flows upward from the energy balances
     h = out[I_H]
     Hv = out[I_HV]
@@ -201,9 +221,10 @@ def rhs(t, y, u, p, dydt):
 def jacobian(t, y, u, p, f0, J):
     """Forward-difference Jacobian ``J[i, j] = d f_i / d y_j`` around ``y`` (``f0 = f(y)``).
 
-    Perturbing stage k's holdups changes only stage k's bubble point, so the stage properties
-    are computed once and only that stage's are recomputed per column (16 times cheaper than
-    differencing the whole right-hand side).  The receiver states do not feed back: their
+    Perturbing stage k's holdups changes only stage k's bubble point, vapour enthalpies and weir
+    flow, so these are computed once and only that stage's are recomputed per column; the
+    cascades that follow need no power or exponential (for 14 trays 16 times cheaper than
+    differencing the whole right-hand side, for 112 about 100 times).  The receiver states do not feed back: their
     columns are zero.
     """
     n = y.shape[0]
@@ -231,6 +252,7 @@ def jacobian(t, y, u, p, f0, J):
         for r in range(4):
             scal[r] = scal0[r]
         stage_properties(yp, u, p, out, scal, k)
+        vapour_and_weir(yp, p, out, k, k + 1)
         flows(t, yp, u, p, out, scal)
         rhs_from_internals(yp, p, out, scal, f1)
         for i in range(n):

@@ -51,8 +51,10 @@ P_DRUM_EQ19 = N_MIX_TABLE + 9  # 1: the drum obeys the paper's eq. 19 (no x_D m_
 N_PARAMS = N_MIX_TABLE + 10
 
 # Internal variables returned by the kernel (rows of the `internals` array, per stage).
-I_X, I_T, I_YSTAR, I_Y, I_L, I_V, I_H, I_HV = range(8)
-N_INTERNAL_ROWS = 8
+# (I_H1V, I_H2V: the pure components' vapour enthalpies at the stage temperature, from which
+# the flows form I_HV; kept per stage so that a Jacobian column recomputes one stage's only)
+I_X, I_T, I_YSTAR, I_Y, I_L, I_V, I_H, I_HV, I_H1V, I_H2V = range(10)
+N_INTERNAL_ROWS = 10
 # Scalars (in the last row's first entries: see kernel.internals)
 S_R, S_D, S_KB, S_DRUM_LIMIT = range(4)
 

@@ -264,11 +264,16 @@ def liquid_enthalpy_1(x, T, p):
 
 
 @nb.njit(**_JIT)
+def component_vapor_enthalpies(T, p):
+    """The pure components' vapour enthalpies ``Cp_i (T - T_ref) + dHvap_i(T)`` [kJ/mol] at ``T``."""
+    dt = T - p[ITREF]
+    return p[ICP1] * dt + _watson(T, p[IH1], p[ITB1], p[ITC1]), p[ICP2] * dt + _watson(T, p[IH2], p[ITB2], p[ITC2])
+
+
+@nb.njit(**_JIT)
 def vapor_enthalpy_1(y, T, p):
     """``H = sum y_i [Cp_i (T - T_ref) + dHvap_i(T)]`` [kJ/mol]."""
-    dt = T - p[ITREF]
-    h1 = p[ICP1] * dt + _watson(T, p[IH1], p[ITB1], p[ITC1])
-    h2 = p[ICP2] * dt + _watson(T, p[IH2], p[ITB2], p[ITC2])
+    h1, h2 = component_vapor_enthalpies(T, p)
     return y * h1 + (1.0 - y) * h2
 
 
