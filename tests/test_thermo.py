@@ -221,9 +221,10 @@ def test_fitted_set_agrees_with_an_independent_unifac_prediction(mixture):
 
 
 @pytest.mark.parametrize("wilson", ["fitted", "chemsep"])
-def test_the_bubble_point_table_changes_the_start_not_the_root(wilson):
-    # Mixture.packed(P) carries a table of bubble temperatures that starts Newton near the root;
-    # the roots must be those of the cold start (and of the numpy reference), at every x
+def test_the_bubble_point_table_agrees_with_the_root(wilson):
+    # Mixture.packed(P) carries a table of bubble points: the right-hand side reads them from
+    # it, Newton elsewhere starts from it; both must give the root of the numpy reference (to
+    # machine precision), at every x, and the same as the cold start within its tolerance
     from batchstill.thermo.mixture import GUESS_SIZE, N_MIX_PARAMS, ethanol_water
 
     mix = ethanol_water(wilson)
@@ -233,9 +234,12 @@ def test_the_bubble_point_table_changes_the_start_not_the_root(wilson):
     assert np.array_equal(table[:N_MIX_PARAMS], cold)
     x = np.concatenate([np.linspace(0.0, 1.0, 401), np.random.default_rng(3).uniform(0, 0.02, 200)])
     ref = vle.bubble_point(mix, x, P, tol=1e-14)
-    # the table's own interpolation is already within 1e-6 K (so Newton needs two evaluations)
+    # the table's interpolant is closer to the root than Newton's acceptance (4e-10 K)
     guess = np.array([kernels.bubble_guess(xi, P, table) for xi in x])
-    assert np.max(np.abs(guess - ref.T)) < 2e-6
+    assert np.max(np.abs(guess - ref.T)) < 5e-11
+    T_tab, y_tab, K_tab = np.array([kernels.bubble_T_y(xi, P, table) for xi in x]).T
+    assert np.array_equal(T_tab, guess) and np.max(np.abs(y_tab - ref.y)) < 1e-12
+    assert np.max(np.abs(K_tab / ref.K1 - 1.0)) < 1e-11
     for p in (cold, table):
         T = np.array([kernels.bubble_T_y(xi, P, p)[0] for xi in x])
         y = np.array([kernels.bubble_T_y(xi, P, p)[1] for xi in x])

@@ -176,15 +176,28 @@ def composition_guess(T, P, p, x_top):
 def bubble_T_y(x, P, p):
     """Lean bubble point for the right-hand side: ``(T, y, K1)`` without derivatives.
 
-    Same Newton iteration as :func:`bubble_point_1` (from :func:`bubble_guess`), but it
-    accepts the iterate whose Newton step is below ``BUBBLE_TOL * T`` (so T is within
-    ~4e-10 K) and returns the vapour composition computed at that iterate, saving the final
-    re-evaluation.
+    With a table for ``P`` in ``p`` (:meth:`Mixture.packed`), its cubic Hermite interpolant in
+    ``sqrt(x)`` (T within 2e-11 K, y within 2e-13 of the root for ethanol/water); otherwise
+    the Newton iteration of :func:`bubble_point_1` from :func:`bubble_guess`, accepting the
+    iterate whose step is below ``BUBBLE_TOL * T`` (T within ~4e-10 K) and returning the
+    vapour composition computed at that iterate.
     """
     if x < 0.0:
         x = 0.0
     elif x > 1.0:
         x = 1.0
+    if p.shape[0] >= N_MIX_TABLE and p[N_MIX_PARAMS] == P:  # a table for this pressure
+        h = 1.0 / (GUESS_N - 1)
+        r = math.sqrt(x) / h
+        i = int(r)
+        if i > GUESS_N - 2:
+            i = GUESS_N - 2
+        r -= i
+        T0 = N_MIX_PARAMS + 1
+        K0 = N_MIX_PARAMS + 1 + 2 * GUESS_N
+        T = _hermite(r, p[T0 + i], p[T0 + GUESS_N + i] * h, p[T0 + 1 + i], p[T0 + 1 + GUESS_N + i] * h)
+        K1 = _hermite(r, p[K0 + i], p[K0 + GUESS_N + i] * h, p[K0 + 1 + i], p[K0 + 1 + GUESS_N + i] * h)
+        return T, x * K1, K1
     T = bubble_guess(x, P, p)
     lnP = math.log(P)
     x2 = 1.0 - x

@@ -129,11 +129,14 @@ ICP1, ICP2 = 12, 13  # Cp_L [kJ/(mol K)]
 IH1, IH2, ITB1, ITB2, ITC1, ITC2 = 14, 15, 16, 17, 18, 19  # dHvap [kJ/mol], Tb, Tc [K]
 ITREF = 20  # enthalpy reference temperature [K]
 N_MIX_PARAMS = 21
-#: Points of the bubble-temperature table packed after the constants by ``packed(pressure)``.
-GUESS_N = 129
-#: Length of the table block ``[pressure, T(s_0..s_128), dT/ds(s_0..s_128)]`` on the grid
-#: ``s_i = sqrt(x_i) = i / 128`` (dense near x = 0, where T(x) is steepest).
-GUESS_SIZE = 1 + 2 * GUESS_N
+#: Points of the bubble-point table packed after the constants by ``packed(pressure)``.
+GUESS_N = 2049
+#: Length of the table block ``[pressure, T(s_i), dT/ds(s_i), K1(s_i), dK1/ds(s_i)]`` on the
+#: grid ``s_i = sqrt(x_i) = i / 2048`` (dense near x = 0, where T(x) is steepest); ``K1`` is
+#: the light component's K-value (``y = K1 x``).  Its cubic Hermite interpolant is within
+#: 2e-11 K of the bubble temperature and 2e-13 of the vapour composition for ethanol/water,
+#: closer than the Newton iteration it replaces is asked to be (4e-10 K).
+GUESS_SIZE = 1 + 4 * GUESS_N
 #: Length of a packed vector with its table.
 N_MIX_TABLE = N_MIX_PARAMS + GUESS_SIZE
 
@@ -170,9 +173,9 @@ class Mixture:
     def packed(self, pressure: float | None = None) -> np.ndarray:
         """Constants packed in one float array for the compiled kernels (indices ``I*``).
 
-        With ``pressure`` [Pa] a table of bubble temperatures at that pressure follows (see
-        :func:`_bubble_table`): the kernels then start their Newton iterations from it, at that
-        pressure only (same roots, two to five times fewer evaluations)."""
+        With ``pressure`` [Pa] a table of bubble points at that pressure follows (see
+        :func:`_bubble_table`): at that pressure only, the kernels read bubble points from it
+        instead of iterating, and start their inversions from it."""
         if pressure is not None:
             return np.concatenate([self.packed(), _bubble_table(self, float(pressure))])
         p = np.zeros(N_MIX_PARAMS)
@@ -193,21 +196,29 @@ class Mixture:
 
 @functools.lru_cache(maxsize=64)
 def _bubble_table(mixture: Mixture, P: float) -> np.ndarray:
-    """The table block ``[P, T(s_i), dT/ds(s_i)]`` (``x = s^2``, ``s_i = i / (GUESS_N - 1)``) of
-    ``mixture`` at ``P`` [Pa]; all NaN (no table: the kernels' cold start) if a bubble point
-    cannot be computed there."""
+    """The table block ``[P, T(s_i), dT/ds(s_i), K1(s_i), dK1/ds(s_i)]`` (``x = s^2``,
+    ``s_i = i / (GUESS_N - 1)``) of ``mixture`` at ``P`` [Pa], from the numpy bubble point
+    converged to machine precision with its exact derivatives; all NaN (no table: the kernels
+    iterate from a cold start) if a bubble point cannot be computed there."""
     from .vle import bubble_point
 
     table = np.full(GUESS_SIZE, np.nan)
     s = np.linspace(0.0, 1.0, GUESS_N)
+    x = s * s
     try:
-        bp = bubble_point(mixture, s * s, P)
+        with np.errstate(all="ignore"):
+            bp = bubble_point(mixture, x, P, tol=1e-14)
+            # K1 = y / x: dK1/dx = (dy/dx - K1) / x, and dK1/ds = 2 s dK1/dx vanishes at s = 0
+            dK1_ds = np.where(x > 0.0, (bp.dy_dx - bp.K1) / np.where(x > 0.0, x, 1.0), 0.0) * 2.0 * s
     except (ValueError, RuntimeError, ArithmeticError):
         bp = None
-    if bp is not None and np.all(np.isfinite(bp.T)) and np.all(np.isfinite(bp.dT_dx)):
+    n = GUESS_N
+    if bp is not None and all(np.all(np.isfinite(v)) for v in (bp.T, bp.dT_dx, bp.K1, dK1_ds)):
         table[0] = P
-        table[1:1 + GUESS_N] = bp.T
-        table[1 + GUESS_N:] = bp.dT_dx * 2.0 * s
+        table[1:1 + n] = bp.T
+        table[1 + n:1 + 2 * n] = bp.dT_dx * 2.0 * s
+        table[1 + 2 * n:1 + 3 * n] = bp.K1
+        table[1 + 3 * n:] = dK1_ds
     table.flags.writeable = False
     return table
 
