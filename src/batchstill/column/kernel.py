@@ -22,11 +22,13 @@ Per stage n (0 still, 1..NT trays, NT+1 drum), with x = M/m:
 
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
 
-from ..thermo.kernels import (bubble_T_y, component_vapor_enthalpies, liquid_enthalpy_1,
-                              liquid_molar_volume_1)
+from ..thermo.kernels import (bubble_T_y, liquid_enthalpy_1, liquid_molar_volume_1,
+                              vapor_enthalpies_at_bubble)
 from .layout import (I_H, I_H1V, I_H2V, I_HV, I_L, I_T, I_V, I_X, I_Y, I_YSTAR, N_INTERNAL_ROWS, P_AREA, P_CW,
                      P_DRUM_EQ19, P_HW, P_LW, P_MDBAND, P_MDMIN, P_NT, P_STILLDRY, P_TRAYDRY, S_D, S_DRUM_LIMIT,
                      S_KB, S_R, U_D, U_D_END, U_EFF, U_MODE, U_P, U_QR, U_R,
@@ -60,7 +62,7 @@ def stage_properties(y, u, p, out, scal, k):
 
 
 @nb.njit(**_JIT)
-def vapour_and_weir(y, p, out, k0, k1):
+def vapour_and_weir(y, u, p, out, k0, k1):
     """For the stages ``k0 .. k1 - 1`` below the drum, from their properties in ``out``: the
     pure components' vapour enthalpies at the stage temperature (rows ``I_H1V``, ``I_H2V``)
     and, on the trays, the Francis-weir liquid flow ``L_n = 60 c_w l_w h_ow^1.5 / v(x_n)``
@@ -71,13 +73,13 @@ def vapour_and_weir(y, p, out, k0, k1):
     hw = p[P_HW]
     cw = p[P_CW] * p[P_LW] * 60.0  # [m^1.5 / min]
     for n in range(k0, min(k1, nt + 1)):
-        out[I_H1V, n], out[I_H2V, n] = component_vapor_enthalpies(out[I_T, n], p)
+        out[I_H1V, n], out[I_H2V, n] = vapor_enthalpies_at_bubble(out[I_X, n], out[I_T, n], u[U_P], p)
         if n == 0:
             out[I_L, 0] = 0.0
         else:
             v = liquid_molar_volume_1(out[I_X, n], p)
             how = y[n] * v / area - hw
-            out[I_L, n] = cw * how**1.5 / v if how > 0.0 else 0.0
+            out[I_L, n] = cw * how * math.sqrt(how) / v if how > 0.0 else 0.0
     if k1 > nt + 1:  # the drum: total condenser, no vapour leaves it
         out[I_H1V, nt + 1] = 0.0
         out[I_H2V, nt + 1] = 0.0
@@ -109,7 +111,7 @@ def internals(t, y, u, p, out, scal):
     ns = int(p[P_NT]) + 2
     for k in range(ns):
         stage_properties(y, u, p, out, scal, k)
-    vapour_and_weir(y, p, out, 0, ns)
+    vapour_and_weir(y, u, p, out, 0, ns)
     flows(t, y, u, p, out, scal)
 
 
@@ -252,7 +254,7 @@ def jacobian(t, y, u, p, f0, J):
         for r in range(4):
             scal[r] = scal0[r]
         stage_properties(yp, u, p, out, scal, k)
-        vapour_and_weir(yp, p, out, k, k + 1)
+        vapour_and_weir(yp, u, p, out, k, k + 1)
         flows(t, yp, u, p, out, scal)
         rhs_from_internals(yp, p, out, scal, f1)
         for i in range(n):

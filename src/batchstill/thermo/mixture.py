@@ -131,12 +131,13 @@ ITREF = 20  # enthalpy reference temperature [K]
 N_MIX_PARAMS = 21
 #: Points of the bubble-point table packed after the constants by ``packed(pressure)``.
 GUESS_N = 2049
-#: Length of the table block ``[pressure, T(s_i), dT/ds(s_i), K1(s_i), dK1/ds(s_i)]`` on the
-#: grid ``s_i = sqrt(x_i) = i / 2048`` (dense near x = 0, where T(x) is steepest); ``K1`` is
-#: the light component's K-value (``y = K1 x``).  Its cubic Hermite interpolant is within
-#: 2e-11 K of the bubble temperature and 2e-13 of the vapour composition for ethanol/water,
-#: closer than the Newton iteration it replaces is asked to be (4e-10 K).
-GUESS_SIZE = 1 + 4 * GUESS_N
+#: Length of the table block ``[pressure, T, dT/ds, K1, dK1/ds, H1, dH1/ds, H2, dH2/ds]`` (each
+#: at the grid points ``s_i = sqrt(x_i) = i / 2048``, dense near x = 0 where T(x) is steepest):
+#: the bubble temperature, the light component's K-value (``y = K1 x``) and the pure
+#: components' vapour enthalpies at the bubble temperature.  Its cubic Hermite interpolant is
+#: within 2e-11 K of the bubble temperature and 2e-13 of the vapour composition for
+#: ethanol/water, closer than the Newton iteration it replaces is asked to be (4e-10 K).
+GUESS_SIZE = 1 + 8 * GUESS_N
 #: Length of a packed vector with its table.
 N_MIX_TABLE = N_MIX_PARAMS + GUESS_SIZE
 
@@ -200,25 +201,27 @@ def _bubble_table(mixture: Mixture, P: float) -> np.ndarray:
     ``s_i = i / (GUESS_N - 1)``) of ``mixture`` at ``P`` [Pa], from the numpy bubble point
     converged to machine precision with its exact derivatives; all NaN (no table: the kernels
     iterate from a cold start) if a bubble point cannot be computed there."""
-    from .vle import bubble_point
+    from .vle import bubble_point, heat_of_vaporization, vapor_enthalpy
 
     table = np.full(GUESS_SIZE, np.nan)
     s = np.linspace(0.0, 1.0, GUESS_N)
     x = s * s
+    blocks = None
     try:
         with np.errstate(all="ignore"):
             bp = bubble_point(mixture, x, P, tol=1e-14)
+            T, dT_ds = bp.T, bp.dT_dx * 2.0 * s
             # K1 = y / x: dK1/dx = (dy/dx - K1) / x, and dK1/ds = 2 s dK1/dx vanishes at s = 0
-            dK1_ds = np.where(x > 0.0, (bp.dy_dx - bp.K1) / np.where(x > 0.0, x, 1.0), 0.0) * 2.0 * s
+            blocks = [T, dT_ds, bp.K1, np.where(x > 0.0, (bp.dy_dx - bp.K1) / np.where(x > 0.0, x, 1.0), 0.0) * 2.0 * s]
+            for y, c in ((1.0, mixture.light), (0.0, mixture.heavy)):  # H_i(T(s)) and its slope
+                tr = (c.t_crit - T) / (c.t_crit - c.t_boil)
+                dwatson_dT = -0.38 * heat_of_vaporization(c, T) / (tr * (c.t_crit - c.t_boil))
+                blocks += [vapor_enthalpy(mixture, y, T, T_REF), (c.cp_liquid * 1e-3 + dwatson_dT) * dT_ds]
     except (ValueError, RuntimeError, ArithmeticError):
-        bp = None
-    n = GUESS_N
-    if bp is not None and all(np.all(np.isfinite(v)) for v in (bp.T, bp.dT_dx, bp.K1, dK1_ds)):
+        blocks = None
+    if blocks is not None and all(np.all(np.isfinite(b)) for b in blocks):
         table[0] = P
-        table[1:1 + n] = bp.T
-        table[1 + n:1 + 2 * n] = bp.dT_dx * 2.0 * s
-        table[1 + 2 * n:1 + 3 * n] = bp.K1
-        table[1 + 3 * n:] = dK1_ds
+        table[1:] = np.concatenate(blocks)
     table.flags.writeable = False
     return table
 
