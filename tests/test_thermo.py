@@ -241,11 +241,11 @@ def test_the_bubble_point_table_agrees_with_the_root(wilson):
     assert np.array_equal(T_tab, guess) and np.max(np.abs(y_tab - ref.y)) < 1e-12
     assert np.max(np.abs(K_tab / ref.K1 - 1.0)) < 1e-11
     # the pure components' vapour enthalpies at the bubble temperature, read from the table
-    H_tab = np.array([kernels.vapor_enthalpies_at_bubble(xi, np.nan, P, table) for xi in x])
+    rows = np.array([kernels.tabulated(xi, P, table) for xi in x])
+    assert rows[:, 0].all() and np.array_equal(rows[:, 1], T_tab) and np.array_equal(rows[:, 2], K_tab)
     H_ref = np.array([kernels.component_vapor_enthalpies(t, cold) for t in ref.T])
-    assert np.max(np.abs(H_tab - H_ref)) < 1e-11  # kJ/mol, of ~40-50
-    assert np.array_equal(np.array([kernels.vapor_enthalpies_at_bubble(xi, t, 90000.0, table)
-                                    for xi, t in zip(x, ref.T)]), H_ref)  # no table at 0.9 bar
+    assert np.max(np.abs(rows[:, 3:] - H_ref)) < 1e-11  # kJ/mol, of ~40-50
+    assert not kernels.tabulated(0.3, 90000.0, table)[0] and not kernels.tabulated(0.3, P, cold)[0]
     for p in (cold, table):
         T = np.array([kernels.bubble_T_y(xi, P, p)[0] for xi in x])
         y = np.array([kernels.bubble_T_y(xi, P, p)[1] for xi in x])

@@ -27,8 +27,8 @@ import math
 import numba as nb
 import numpy as np
 
-from ..thermo.kernels import (bubble_T_y, liquid_enthalpy_1, liquid_molar_volume_1,
-                              vapor_enthalpies_at_bubble)
+from ..thermo.kernels import (bubble_T_y, component_vapor_enthalpies, liquid_enthalpy_1,
+                              liquid_molar_volume_1, tabulated)
 from .layout import (I_H, I_H1V, I_H2V, I_HV, I_L, I_T, I_V, I_X, I_Y, I_YSTAR, N_INTERNAL_ROWS, P_AREA, P_CW,
                      P_DRUM_EQ19, P_HW, P_LW, P_MDBAND, P_MDMIN, P_NT, P_STILLDRY, P_TRAYDRY, S_D, S_DRUM_LIMIT,
                      S_KB, S_R, U_D, U_D_END, U_EFF, U_MODE, U_P, U_QR, U_R,
@@ -42,8 +42,12 @@ M_FLOOR = 1e-9
 
 @nb.njit(**_JIT)
 def stage_properties(y, u, p, out, scal, k):
-    """Composition, bubble point and liquid enthalpy of stage ``k`` (columns of ``out``)."""
-    ns = int(p[P_NT]) + 2
+    """What stage ``k``'s own holdups fix (columns of ``out``): composition, bubble point,
+    liquid enthalpy, the pure components' vapour enthalpies at the bubble temperature (rows
+    ``I_H1V``, ``I_H2V``) and, on a tray, the Francis-weir liquid flow
+    ``L_n = 60 c_w l_w h_ow^1.5 / v(x_n)`` (the still and the drum have no weir)."""
+    nt = int(p[P_NT])
+    ns = nt + 2
     m = y[k]
     if m < M_FLOOR:
         m = M_FLOOR
@@ -53,36 +57,21 @@ def stage_properties(y, u, p, out, scal, k):
     elif x > 1.0:
         x = 1.0
     out[I_X, k] = x
-    T, ys, K1 = bubble_T_y(x, u[U_P], p)
+    found, T, K1, H1, H2 = tabulated(x, u[U_P], p)  # the mixture's table at this pressure
+    if not found:  # another pressure: Newton, and the enthalpies at its temperature
+        T, _, K1 = bubble_T_y(x, u[U_P], p)
+        H1, H2 = component_vapor_enthalpies(T, p)
     out[I_T, k] = T
-    out[I_YSTAR, k] = ys
+    out[I_YSTAR, k] = x * K1
     out[I_H, k] = liquid_enthalpy_1(x, T, p)
+    out[I_H1V, k], out[I_H2V, k] = H1, H2
     if k == 0:
         scal[S_KB] = K1
-
-
-@nb.njit(**_JIT)
-def vapour_and_weir(y, u, p, out, k0, k1):
-    """For the stages ``k0 .. k1 - 1`` below the drum, from their properties in ``out``: the
-    pure components' vapour enthalpies at the stage temperature (rows ``I_H1V``, ``I_H2V``)
-    and, on the trays, the Francis-weir liquid flow ``L_n = 60 c_w l_w h_ow^1.5 / v(x_n)``
-    (row ``I_L``; the still has none).  What one stage's holdups fix beyond its bubble point:
-    a Jacobian column recomputes it for its stage only."""
-    nt = int(p[P_NT])
-    area = p[P_AREA]
-    hw = p[P_HW]
-    cw = p[P_CW] * p[P_LW] * 60.0  # [m^1.5 / min]
-    for n in range(k0, min(k1, nt + 1)):
-        out[I_H1V, n], out[I_H2V, n] = vapor_enthalpies_at_bubble(out[I_X, n], out[I_T, n], u[U_P], p)
-        if n == 0:
-            out[I_L, 0] = 0.0
-        else:
-            v = liquid_molar_volume_1(out[I_X, n], p)
-            how = y[n] * v / area - hw
-            out[I_L, n] = cw * how * math.sqrt(how) / v if how > 0.0 else 0.0
-    if k1 > nt + 1:  # the drum: total condenser, no vapour leaves it
-        out[I_H1V, nt + 1] = 0.0
-        out[I_H2V, nt + 1] = 0.0
+        out[I_L, 0] = 0.0
+    elif k <= nt:
+        v = liquid_molar_volume_1(x, p)
+        how = y[k] * v / p[P_AREA] - p[P_HW]
+        out[I_L, k] = p[P_CW] * p[P_LW] * 60.0 * how * math.sqrt(how) / v if how > 0.0 else 0.0
 
 
 @nb.njit(**_JIT)
@@ -108,17 +97,15 @@ def internals(t, y, u, p, out, scal):
     enthalpies at T [kJ/mol]) and ``scal`` (R, D [mol/min], k_B, drum limit factor in [0, 1]:
     1 = R and D as demanded).
     """
-    ns = int(p[P_NT]) + 2
-    for k in range(ns):
+    for k in range(int(p[P_NT]) + 2):
         stage_properties(y, u, p, out, scal, k)
-    vapour_and_weir(y, u, p, out, 0, ns)
     flows(t, y, u, p, out, scal)
 
 
 @nb.njit(**_JIT)
 def flows(t, y, u, p, out, scal):
-    """Vapour compositions, enthalpies and flows from the stage properties and the weir flows
-    already in ``out`` (:func:`stage_properties`, :func:`vapour_and_weir`)."""
+    """Vapour compositions, enthalpies and flows from the stage properties already in ``out``
+    (:func:`stage_properties`)."""
     nt = int(p[P_NT])
     drum = nt + 1
     eff = u[U_EFF]
@@ -254,7 +241,6 @@ def jacobian(t, y, u, p, f0, J):
         for r in range(4):
             scal[r] = scal0[r]
         stage_properties(yp, u, p, out, scal, k)
-        vapour_and_weir(yp, u, p, out, k, k + 1)
         flows(t, yp, u, p, out, scal)
         rhs_from_internals(yp, p, out, scal, f1)
         for i in range(n):

@@ -108,22 +108,29 @@ def _hermite(s, t0, d0, t1, d1):
 
 
 @nb.njit(**_JIT)
-def has_table(P, p):
-    """Whether ``p`` carries a bubble-point table made at pressure ``P``."""
-    return p.shape[0] >= N_MIX_TABLE and p[N_MIX_PARAMS] == P
-
-
-@nb.njit(**_JIT)
-def _tabulated(x, p, block):
-    """The cubic Hermite interpolant in ``sqrt(x)`` of table ``block`` (0 T, 1 K1, 2 and 3 the
-    pure components' vapour enthalpies at T; see :data:`~batchstill.thermo.mixture.GUESS_SIZE`)."""
+def tabulated(x, P, p):
+    """``(found, T, K1, H1, H2)`` at ``x`` in [0, 1] from the bubble-point table in ``p``
+    (:data:`~batchstill.thermo.mixture.GUESS_SIZE`): cubic Hermite interpolants in
+    ``sqrt(x)`` of the bubble temperature [K], the light component's K-value and the pure
+    components' vapour enthalpies at that temperature [kJ/mol]; ``found`` False (and zeros)
+    if ``p`` has no table made at pressure ``P``."""
+    if not (p.shape[0] >= N_MIX_TABLE and p[N_MIX_PARAMS] == P):
+        return False, 0.0, 0.0, 0.0, 0.0
     h = 1.0 / (GUESS_N - 1)
     r = math.sqrt(x) / h
     i = int(r)
     if i > GUESS_N - 2:
         i = GUESS_N - 2
-    v = N_MIX_PARAMS + 1 + 2 * GUESS_N * block + i  # the values, then their slopes d/ds
-    return _hermite(r - i, p[v], p[v + GUESS_N] * h, p[v + 1], p[v + 1 + GUESS_N] * h)
+    r -= i
+    v = N_MIX_PARAMS + 1 + i  # block b: values at v + 2 b GUESS_N, slopes d/ds GUESS_N further
+    T = _hermite(r, p[v], p[v + GUESS_N] * h, p[v + 1], p[v + 1 + GUESS_N] * h)
+    v += 2 * GUESS_N
+    K1 = _hermite(r, p[v], p[v + GUESS_N] * h, p[v + 1], p[v + 1 + GUESS_N] * h)
+    v += 2 * GUESS_N
+    H1 = _hermite(r, p[v], p[v + GUESS_N] * h, p[v + 1], p[v + 1 + GUESS_N] * h)
+    v += 2 * GUESS_N
+    H2 = _hermite(r, p[v], p[v + GUESS_N] * h, p[v + 1], p[v + 1 + GUESS_N] * h)
+    return True, T, K1, H1, H2
 
 
 @nb.njit(**_JIT)
@@ -132,8 +139,9 @@ def bubble_guess(x, P, p):
     interpolant if ``p`` has a table for this pressure (within 2e-11 K of the root for
     ethanol/water), else the mole-fraction average of the pure boiling points.  Either start
     converges to the same bubble point."""
-    if has_table(P, p):
-        return _tabulated(x, p, 0)
+    found, T, _, _, _ = tabulated(x, P, p)
+    if found:
+        return T
     lnp_kpa = math.log(P / 1000.0)
     return x * (p[IB1] / (p[IA1] - lnp_kpa) - p[IC1] + T0_C) + (1.0 - x) * (
         p[IB2] / (p[IA2] - lnp_kpa) - p[IC2] + T0_C)
@@ -144,7 +152,7 @@ def composition_guess(T, P, p, x_top):
     """Starting ``x`` in [0, x_top] for the inversion of ``T_bubble(x, P) = T`` from the table
     in ``p`` (NaN without a table for ``P``): the cubic Hermite piece that brackets ``T``,
     solved by Newton on its parameter."""
-    if not has_table(P, p):
+    if not (p.shape[0] >= N_MIX_TABLE and p[N_MIX_PARAMS] == P):  # no table for this pressure
         return math.nan
     h = 1.0 / (GUESS_N - 1)
     T0 = N_MIX_PARAMS + 1
@@ -198,9 +206,9 @@ def bubble_T_y(x, P, p):
         x = 0.0
     elif x > 1.0:
         x = 1.0
-    if has_table(P, p):
-        K1 = _tabulated(x, p, 1)
-        return _tabulated(x, p, 0), x * K1, K1
+    found, T, K1, _, _ = tabulated(x, P, p)
+    if found:
+        return T, x * K1, K1
     T = bubble_guess(x, P, p)
     lnP = math.log(P)
     x2 = 1.0 - x
@@ -284,15 +292,6 @@ def component_vapor_enthalpies(T, p):
     """The pure components' vapour enthalpies ``Cp_i (T - T_ref) + dHvap_i(T)`` [kJ/mol] at ``T``."""
     dt = T - p[ITREF]
     return p[ICP1] * dt + _watson(T, p[IH1], p[ITB1], p[ITC1]), p[ICP2] * dt + _watson(T, p[IH2], p[ITB2], p[ITC2])
-
-
-@nb.njit(**_JIT)
-def vapor_enthalpies_at_bubble(x, T, P, p):
-    """:func:`component_vapor_enthalpies` at ``T``, the bubble temperature of ``x`` at ``P``:
-    read from the table if ``p`` has one for ``P`` (within 1e-12 kJ/mol), else computed."""
-    if has_table(P, p):
-        return _tabulated(x, p, 2), _tabulated(x, p, 3)
-    return component_vapor_enthalpies(T, p)
 
 
 @nb.njit(**_JIT)
