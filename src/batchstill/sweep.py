@@ -55,6 +55,7 @@ import os
 import re
 import time
 import tomllib
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -522,15 +523,35 @@ def _worker_start(parent: int) -> None:
     threadpool_limits(1)  # a forked worker's BLAS was started with the parent's thread count
 
 
+@contextmanager
+def _local_pool(workers: int):
+    """A process pool of ``workers`` local workers (see :func:`_pool_context`).  While it
+    lives, this process's objects are frozen out of the garbage collector, so that the
+    collections in forked workers do not touch, and copy, the pages they inherited."""
+    import gc
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = _pool_context()
+    frozen = ctx.get_start_method() == "fork"
+    if frozen:
+        gc.freeze()
+    try:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_start,
+                                 initargs=(os.getpid(),)) as pool:
+            yield pool
+    finally:
+        if frozen:
+            gc.unfreeze()
+
+
 def _run_local(workers, sd, bt, plan, todo, save, tick=None):
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, wait
 
     if workers == 1:
         for i in todo:
             save(i, run_chunk(sd, bt, plan[i]))
         return
-    with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context(), initializer=_worker_start,
-                             initargs=(os.getpid(),)) as pool:
+    with _local_pool(workers) as pool:
         futures = {pool.submit(run_chunk, sd, bt, plan[i]): i for i in todo}
         pending = set(futures)
         try:
@@ -615,12 +636,8 @@ def _figures(df, sweep: Sweep, out: Path, workers: int = 1) -> None:
     """``distributions.png`` and ``vs_<parameter>.png`` (one figure per varied parameter), drawn
     side by side by up to ``workers`` forked processes where the local pool forks."""
     jobs = [None] + [p.path for p in sweep.parameters]
-    ctx = _pool_context()
-    if workers > 1 and len(jobs) > 1 and ctx.get_start_method() == "fork":
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
-                                 initializer=_worker_start, initargs=(os.getpid(),)) as pool:
+    if workers > 1 and len(jobs) > 1 and _pool_context().get_start_method() == "fork":
+        with _local_pool(min(workers, len(jobs))) as pool:
             for _ in pool.map(_figure, [df] * len(jobs), [sweep] * len(jobs), [out] * len(jobs), jobs):
                 pass
         return
@@ -643,7 +660,7 @@ def _figure(df, sweep: Sweep, out: Path, path: str | None) -> None:
             if any(len(d) for d in data):
                 ax.boxplot([d if len(d) else [np.nan] for d in data], showfliers=True)
                 ax.set_xticks(range(1, len(sweep.controllers) + 1), sweep.controllers, fontsize=8)
-            ax.set_title(m, fontsize=9)
+            ax.set_title(m, fontsize=9, y=1.0)  # a fixed position: no bounding-box search per title
             if m in ("ise", "iae") and len(ok) and (ok[m] > 0).all():
                 ax.set_yscale("log")
             ax.grid(alpha=0.3)
@@ -656,7 +673,7 @@ def _figure(df, sweep: Sweep, out: Path, path: str | None) -> None:
             s = ok[ok.controller == c]
             ax.plot(s[path], s[m], ".", ms=3, label=c)
         ax.set_xlabel(path, fontsize=8)
-        ax.set_title(m, fontsize=9)
+        ax.set_title(m, fontsize=9, y=1.0)
         ax.grid(alpha=0.3)
     axes.flat[0].legend(fontsize=7)
     fig.suptitle(f"batchstill sweep of {sweep.base}: metrics against {path}", fontsize=10)
