@@ -527,17 +527,20 @@ def _worker_start(parent: int) -> None:
 def _local_pool(workers: int):
     """A process pool of ``workers`` local workers (see :func:`_pool_context`).  While it
     lives, this process's objects are frozen out of the garbage collector, so that the
-    collections in forked workers do not touch, and copy, the pages they inherited."""
+    collections in forked workers do not touch, and copy, the pages they inherited, and its
+    own BLAS runs one thread (idle BLAS threads spin, taking the workers' cores)."""
     import gc
     from concurrent.futures import ProcessPoolExecutor
+
+    from threadpoolctl import threadpool_limits
 
     ctx = _pool_context()
     frozen = ctx.get_start_method() == "fork"
     if frozen:
         gc.freeze()
     try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_start,
-                                 initargs=(os.getpid(),)) as pool:
+        with threadpool_limits(1), ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                                                       initializer=_worker_start, initargs=(os.getpid(),)) as pool:
             yield pool
     finally:
         if frozen:
