@@ -20,7 +20,8 @@ def _best_of(fn, repeat: int) -> float:
 
 
 def bubble_point_us_per_stage(n_stages: int = 16, calls: int = 20000) -> float:
-    """Compiled bubble point [us per stage], over a spread of compositions (after warm-up)."""
+    """Compiled bubble point [us per stage] by Newton (the packed mixture has no table), over a
+    spread of compositions (after warm-up)."""
     from .thermo.kernels import bubble_points
 
     p = Column().mixture.packed()
