@@ -559,8 +559,8 @@ def _run_local(workers, sd, bt, plan, todo, save, tick=None):
         pending = set(futures)
         try:
             while pending:  # waits of at most half a second: ``tick`` keeps a progress display alive
-                finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-                for fut in finished:
+                ready, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                for fut in ready:
                     save(futures[fut], fut.result())
                 if tick is not None:
                     tick()

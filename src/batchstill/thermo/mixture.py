@@ -197,10 +197,11 @@ class Mixture:
 
 @functools.lru_cache(maxsize=64)
 def _bubble_table(mixture: Mixture, P: float) -> np.ndarray:
-    """The table block ``[P, T(s_i), dT/ds(s_i), K1(s_i), dK1/ds(s_i)]`` (``x = s^2``,
-    ``s_i = i / (GUESS_N - 1)``) of ``mixture`` at ``P`` [Pa], from the numpy bubble point
-    converged to machine precision with its exact derivatives; all NaN (no table: the kernels
-    iterate from a cold start) if a bubble point cannot be computed there."""
+    """The table block of ``mixture`` at ``P`` [Pa] (see :data:`GUESS_SIZE`; ``x = s^2``,
+    ``s_i = i / (GUESS_N - 1)``): the bubble temperature, K1 and the pure components' vapour
+    enthalpies with their exact slopes in ``s``, from the numpy bubble point converged to
+    machine precision; all NaN (no table: the kernels iterate from a cold start) if a bubble
+    point cannot be computed there."""
     from .vle import bubble_point, heat_of_vaporization, vapor_enthalpy
 
     table = np.full(GUESS_SIZE, np.nan)
