@@ -6,7 +6,7 @@ A sweep file (TOML) names a base scenario, the runs to compare, the parameters t
     controllers = ["gmc_ase", "pi"]     # default: the base scenario's runs
     runs = 200                          # number of runs
     seed = 2026                         # run i draws from numpy's default_rng([seed, i])
-    chunk = 10                          # runs per task (default: about 4 tasks per worker)
+    chunk = 10                          # runs per task (default: about 16 tasks per worker)
 
     [parameters."column.murphree_efficiency"]
     distribution = "uniform"            # uniform: low, high
@@ -413,7 +413,7 @@ def _write_parquet(path: Path, df) -> None:
 
 
 def plan_chunks(sweep: Sweep, workers: int) -> list[list[int]]:
-    size = sweep.chunk or max(1, min(50, math.ceil(sweep.runs / max(1, 4 * workers))))
+    size = sweep.chunk or max(1, min(50, math.ceil(sweep.runs / max(1, 16 * workers))))
     idx = list(range(sweep.runs))
     return [idx[i:i + size] for i in range(0, len(idx), size)]
 
