@@ -34,7 +34,7 @@ from .layout import (I_H, I_H1V, I_H2V, I_HV, I_L, I_T, I_V, I_X, I_Y, I_YSTAR, 
                      S_KB, S_R, U_D, U_D_END, U_EFF, U_MODE, U_P, U_QR, U_R,
                      U_R_END, U_T0, U_T1)
 
-_JIT = dict(cache=True, nogil=True)
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 #: Holdups below this are treated as this when forming x = M/m [mol] (dry-out ends runs earlier).
 M_FLOOR = 1e-9

@@ -16,7 +16,7 @@ import numba as nb
 from ..signals import E_TD, E_TT, E_VALID, E_VY, E_XD, E_XNT, M_D, M_MD, M_R, M_VNT, M_XD
 from ..thermo.kernels import bubble_point_1, composition_from_vapour
 
-_JIT = dict(cache=True, nogil=True)
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
 @nb.njit(**_JIT)

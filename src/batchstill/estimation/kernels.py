@@ -19,7 +19,7 @@ from ..signals import (E_KB, E_T, E_TD, E_TT, E_VALID, E_VY, E_XB, E_XD, E_XNT, 
 from ..thermo.kernels import (bubble_point_1, bubble_T_y, composition_from_temperature_ends,
                               liquid_enthalpy_1, vapor_enthalpy_1)
 
-_JIT = dict(cache=True, nogil=True)
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
 @nb.njit(**_JIT)

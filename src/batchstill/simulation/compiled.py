@@ -36,7 +36,7 @@ F_STUCK, F_MISSING, F_BIAS = 0, 1, 2
 N_SAMPLE_COLS = 17
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _at(times, values, default, t):
     """The value in force at ``t``: the last step at or before ``t + 1e-9``, else ``default``."""
     lo, hi = 0, times.shape[0]
@@ -50,7 +50,7 @@ def _at(times, values, default, t):
     return values[lo - 1] if lo > 0 else default
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _measure(t, y, ns, p_mix, P_true, P_sensor, x_top, T_lo, T_hi, draws, noise_t0, noise_interval, noise_active,
              faults, stuck, R, D, V, Q_told, m):
     """Fill ``m`` with the instruments' reading at ``t`` (as :class:`Sensors.read`)."""
@@ -85,7 +85,7 @@ def _measure(t, y, ns, p_mix, P_true, P_sensor, x_top, T_lo, T_hi, draws, noise_
                                                                   r[7], V)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _flows(t, y, u, p, ns, nt):
     out = np.empty((N_INTERNAL_ROWS, ns))
     scal = np.empty(4)
@@ -93,7 +93,7 @@ def _flows(t, y, u, p, ns, nt):
     return scal[S_R], scal[S_D], out[I_V, nt]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
                     sp_t, sp_v, heat_t, heat_v, heat0, eff_t, eff_v, eff0, pr_t, pr_v, pr0, changes,
                     told, Q_nominal, D_s, P_sensor, p_mix, x_top, T_lo, T_hi,

@@ -80,7 +80,7 @@ class Sensors:
                            float("nan"), float("nan"), Q_R_told, col.pressure, r[3], r[7])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _read(y, ns, P_true, P_sensor, noise, p, x_top, T_lo, T_hi):
     """(T_D, T_B, T_1, T_NT, x_D, x_B, x_1, x_NT): bubble temperatures at the true pressure plus
     noise, and the sensor model's compositions at the assumed pressure."""

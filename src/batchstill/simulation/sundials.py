@@ -115,7 +115,7 @@ NU = N_INPUTS
 UD_U = 2  # offset of the inputs
 
 
-@cfunc(i32(f64, vp, vp, dptr), cache=True)
+@cfunc(i32(f64, vp, vp, dptr), cache=True, error_model="numpy")
 def _rhs(t, y, ydot, ud):
     n = int(ud[0])
     buf = carray(ud, (UD_U + NU + int(ud[1]),))
@@ -129,7 +129,7 @@ def _rhs(t, y, ydot, ud):
     return 0
 
 
-@cfunc(i32(f64, vp, vp, vp, dptr, vp, vp, vp), cache=True)
+@cfunc(i32(f64, vp, vp, vp, dptr, vp, vp, vp), cache=True, error_model="numpy")
 def _jac(t, y, fy, J, ud, tmp1, tmp2, tmp3):
     n = int(ud[0])
     buf = carray(ud, (UD_U + NU + int(ud[1]),))
@@ -139,7 +139,7 @@ def _jac(t, y, fy, J, ud, tmp1, tmp2, tmp3):
     return 0
 
 
-@cfunc(i32(f64, vp, dptr, dptr), cache=True)
+@cfunc(i32(f64, vp, dptr, dptr), cache=True, error_model="numpy")
 def _events(t, y, g, ud):
     n = int(ud[0])
     buf = carray(ud, (UD_U + NU + int(ud[1]),))
@@ -217,7 +217,7 @@ def free(h) -> None:
         h[:] = 0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def segment(h, ud, t0, y0, t_out, reinit, Y, info):
     """Integrate from ``(t0, y0)`` through the output times ``t_out`` with the inputs in
     ``ud`` (re-initialised if ``reinit``, else carrying the solver's history on).

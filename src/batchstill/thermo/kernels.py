@@ -15,7 +15,7 @@ import numpy as np
 from .mixture import (GUESS_N, N_MIX_PARAMS, N_MIX_TABLE, IA1, IA2, IB1, IB2, IC1, IC2, ICP1, ICP2, IH1, IH2, IR12, IR21, ITB1,
                       ITB2, ITC1, ITC2, ITREF, IV1, IV2, IW12, IW21, T0_C)
 
-_JIT = dict(cache=True, fastmath=False, nogil=True)
+_JIT = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
 
 BUBBLE_TOL = 1e-12  # accept T when the Newton step is below this times T (T within ~4e-10 K)
 BUBBLE_MAX_ITER = 30
