@@ -84,6 +84,28 @@ def test_a_local_sweep_writes_one_row_per_run_and_controller(reference, tmp_path
         assert np.array_equal(rows[c].to_numpy(), mine[c].to_numpy()), c
 
 
+def test_spawned_workers_give_the_forked_workers_results(reference, tmp_path):
+    # with another thread running, the local workers are spawned, not forked (and the figures
+    # drawn in this process): the same rows either way
+    import threading
+
+    from batchstill.sweep import _pool_context
+
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait, daemon=True)
+    t.start()
+    try:
+        assert _pool_context().get_start_method() == "spawn"
+        assert main(["sweep", str(spec(tmp_path)), "--out", str(tmp_path / "o"), "--workers", "2"]) == 0
+    finally:
+        stop.set()
+        t.join()
+    if sys.platform.startswith("linux"):
+        assert _pool_context().get_start_method() == "fork"
+    pd.testing.assert_frame_equal(results(tmp_path / "o"), reference)
+    assert (tmp_path / "o" / "distributions.png").stat().st_size > 10_000
+
+
 def test_the_summary_and_the_figures(reference, tmp_path):
     import json
 
