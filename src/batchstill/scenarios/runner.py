@@ -106,17 +106,14 @@ def run_scenario(scenario: Scenario, *, integrator: str = "cvode",
 
 
 def _last_row(plant) -> dict:
-    """``V_NT``, ``Vy`` and ``k_B`` of a plant's last recorded row (the values its time series
-    has: the same kernel call), without building a table."""
-    from ..column import kernel
-    from ..column.layout import I_V, I_Y, N_INTERNAL_ROWS, S_KB
+    """``V_NT``, ``Vy`` and ``k_B`` of a plant's last recorded row (the plant's current time,
+    state and inputs: the values its time series has), without building a table."""
+    from ..column.layout import I_V, I_Y, S_KB
 
     nt = plant.column.n_trays
-    out, scal = np.empty((1, N_INTERNAL_ROWS, nt + 2)), np.empty((1, 4))
-    kernel.internals_rows(plant._t[-1][-1:], plant._y[-1][-1:], np.asarray(plant._u[-1][-1:], dtype=float),
-                          plant._params, out, scal)
-    V_NT, y_NT = float(out[0, I_V, nt]), float(out[0, I_Y, nt])
-    return {"V_NT": V_NT, "Vy": V_NT * y_NT, "k_B": float(scal[0, S_KB])}
+    out, scal = plant.internals_now()
+    V_NT, y_NT = float(out[I_V, nt]), float(out[I_Y, nt])
+    return {"V_NT": V_NT, "Vy": V_NT * y_NT, "k_B": float(scal[S_KB])}
 
 
 def _title(scn: Scenario) -> str:

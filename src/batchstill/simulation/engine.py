@@ -118,15 +118,23 @@ class Plant:
         """Reflux, distillate and condensate flows [mol/min] at the current time: R and D as
         delivered (after the drum limit; R = V_NT and D = 0 at total reflux), what the flow
         meters read, and the condensate V_NT = R + D + dm_D/dt (the drum balance)."""
-        from ..column import kernel
-        from ..column.layout import I_V, N_INTERNAL_ROWS, S_D, S_R
+        from ..column.layout import I_V, S_D, S_R
 
         if not self._u:
             raise RuntimeError("no segment has run yet")
+        out, scal = self.internals_now()
+        return float(scal[S_R]), float(scal[S_D]), float(out[I_V, self.column.n_trays])
+
+    def internals_now(self, u: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(out, scal)`` of :func:`batchstill.column.kernel.internals` at the current time and
+        state, with the inputs in force (the last segment's; ``u`` if given)."""
+        from ..column import kernel
+        from ..column.layout import N_INTERNAL_ROWS
+
         out = np.empty((N_INTERNAL_ROWS, self.column.n_stages))
         scal = np.empty(4)
-        kernel.internals(self.t, self.y, self._u[-1][-1], self._params, out, scal)
-        return float(scal[S_R]), float(scal[S_D]), float(out[I_V, self.column.n_trays])
+        kernel.internals(self.t, self.y, self._u[-1][-1] if u is None else u, self._params, out, scal)
+        return out, scal
 
     def conservation(self) -> dict:
         """Relative drift of total and ethanol moles over everything recorded (no table built)."""

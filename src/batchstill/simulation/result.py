@@ -22,14 +22,13 @@ def algebraic_table(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray,
     ``receiver_mol``, ``receiver_x``.  ``internals``: ``(out, scal)`` of
     :func:`batchstill.column.kernel.internals_rows` for these rows if already computed.
     """
-    p = pack_parameters(column)
     ns, nt = column.n_stages, column.n_trays
     n = len(t)
     u = np.asarray(u, dtype=float)
     if internals is None:
         out, scal = np.empty((n, N_INTERNAL_ROWS, ns)), np.empty((n, 4))
         kernel.internals_rows(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(y, dtype=float),
-                              np.ascontiguousarray(u, dtype=float), p, out, scal)
+                              np.ascontiguousarray(u, dtype=float), pack_parameters(column), out, scal)
     else:  # kernel.internals of every row, already made (by the compiled loop)
         out, scal = internals
     # one float block (faster to build and to read than a column-by-column frame)

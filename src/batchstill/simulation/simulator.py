@@ -31,8 +31,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pandas as pd
 
-from ..column.kernel import internals
-from ..column.layout import I_V, I_X, N_INTERNAL_ROWS, S_D, S_DRUM_LIMIT, S_KB, S_R, make_inputs
+from ..column.layout import I_V, I_X, I_Y, S_D, S_DRUM_LIMIT, S_KB, S_R, make_inputs
 from ..signals import Estimate, Measurement
 from .engine import BatchStopped, Plant, startup_inputs
 from .integrators import IntegrationError, Tolerances
@@ -377,17 +376,14 @@ class Simulator:
         plant = self.plant
         col = self.column
         ns = col.n_stages
-        u = plant._u[-1][-1] if plant._u else startup_inputs(col, self.operation)
-        out = np.empty((N_INTERNAL_ROWS, ns))
-        scal = np.empty(4)
-        internals(plant.t, plant.y, u, plant._params, out, scal)
+        out, scal = plant.internals_now(None if plant._u else startup_inputs(col, self.operation))
         y = plant.y
         rec = y[2 * ns]
         return {"t": plant.t, "holdups": y[:ns].copy(), "compositions": out[I_X].copy(),
                 "x_D": float(out[I_X, col.drum]), "x_B": float(out[I_X, 0]), "m_D": float(y[col.drum]),
                 "m_B": float(y[0]), "R": float(scal[S_R]), "D": float(scal[S_D]),
                 "V_NT": float(out[I_V, col.n_trays]),
-                "Vy": float(out[I_V, col.n_trays] * out[3, col.n_trays]), "k_B": float(scal[S_KB]),
+                "Vy": float(out[I_V, col.n_trays] * out[I_Y, col.n_trays]), "k_B": float(scal[S_KB]),
                 "receiver_mol": float(rec), "receiver_x": float(y[2 * ns + 1] / rec) if rec > 0 else 0.0,
                 "drum_limit": float(scal[S_DRUM_LIMIT]), "state": y.copy()}
 
