@@ -115,7 +115,6 @@ NU = N_INPUTS
 UD_U = 2  # offset of the inputs
 
 
-@cfunc(i32(f64, vp, vp, dptr), cache=True, error_model="numpy")
 def _rhs(t, y, ydot, ud):
     n = int(ud[0])
     buf = carray(ud, (UD_U + NU + int(ud[1]),))
@@ -129,7 +128,6 @@ def _rhs(t, y, ydot, ud):
     return 0
 
 
-@cfunc(i32(f64, vp, vp, vp, dptr, vp, vp, vp), cache=True, error_model="numpy")
 def _jac(t, y, fy, J, ud, tmp1, tmp2, tmp3):
     n = int(ud[0])
     buf = carray(ud, (UD_U + NU + int(ud[1]),))
@@ -139,7 +137,6 @@ def _jac(t, y, fy, J, ud, tmp1, tmp2, tmp3):
     return 0
 
 
-@cfunc(i32(f64, vp, dptr, dptr), cache=True, error_model="numpy")
 def _events(t, y, g, ud):
     n = int(ud[0])
     buf = carray(ud, (UD_U + NU + int(ud[1]),))
@@ -147,7 +144,75 @@ def _events(t, y, g, ud):
     return 0
 
 
-RHS_ADDR, JAC_ADDR, EVENTS_ADDR = _rhs.address, _jac.address, _events.address
+_CALLBACK_SIGNATURES = {"rhs": (_rhs, i32(f64, vp, vp, dptr)),
+                        "jacobian": (_jac, i32(f64, vp, vp, vp, dptr, vp, vp, vp)),
+                        "events": (_events, i32(f64, vp, dptr, dptr))}
+_CALLBACKS: dict = {}  # name -> numba CFunc (kept: it owns the compiled code)
+
+
+def _callback(name: str):
+    """The C callback ``name`` (``rhs``, ``jacobian``, ``events``) with numba's caching on,
+    not necessarily compiled yet (``.compile()`` compiles it or loads it from the cache)."""
+    if name not in _CALLBACKS:
+        from numba.core.ccallback import CFunc  # what @cfunc(cache=True) makes, before it compiles
+        from numba.core.sigutils import normalize_signature
+
+        py, sig = _CALLBACK_SIGNATURES[name]
+        f = CFunc(py, normalize_signature(sig), locals={}, options={"error_model": "numpy"})
+        f.enable_caching()
+        _CALLBACKS[name] = f
+    return _CALLBACKS[name]
+
+
+def _callback_address(name: str) -> int:
+    f = _callback(name)
+    if f.address is None:
+        f.compile()
+    return f.address
+
+
+def callback_addresses() -> tuple[int, int, int]:
+    """The addresses of the right-hand side, Jacobian and stop-event callbacks.  The first
+    call in a process compiles them (or loads them from numba's cache); the first one after an
+    install shares the work with a helper process (:mod:`batchstill.simulation.coldstart`)."""
+    if any(f.address is None for f in map(_callback, _CALLBACK_SIGNATURES)):
+        from . import coldstart
+
+        coldstart.share("startup", compile_plan())
+    return _callback_address("rhs"), _callback_address("jacobian"), _callback_address("events")
+
+
+def compile_plan() -> list:
+    """What a first startup compiles, in call order, split between this process and the
+    compile helper (:func:`batchstill.simulation.coldstart.share`).  The comments give each
+    item's compile time on the 2-core CI machine (a function's includes re-optimising what it
+    calls, which numba links into it).  The signatures are the ones the solver calls with
+    (``tests/test_coldstart.py`` checks it: a mismatch would compile twice)."""
+    from .coldstart import MAIN, HELPER, Item, dispatcher_item as d, in_cache
+
+    v, m, b = types.float64[::1], types.float64[:, ::1], types.boolean
+    K = kernel
+
+    def cb(name, calls):
+        f = _callback(name)
+        return Item(f"{name} callback", MAIN, lambda: _callback_address(name), lambda: in_cache(f), calls)
+
+    return [
+        d("flows", MAIN, K.flows, (f64, v, v, v, m, v)),  # 0.8-1.2 s (with demanded_flows)
+        d("rhs_from_internals", MAIN, K.rhs_from_internals, (v, v, m, v, v)),  # 0.2 s
+        d("stage_properties", HELPER, K.stage_properties, (v, v, v, m, v, i64)),  # 1.45 s (with the thermodynamics)
+        d("internals", HELPER, K.internals, (f64, v, v, v, m, v), ("stage_properties", "flows")),  # 0.2 s
+        d("stop_events", MAIN, K.stop_events, (v, v, v)),  # 0.1 s
+        d("segment", MAIN, segment, (types.int64[::1], v, f64, v, v, b, m, v)),  # 0.25 s
+        d("jacobian", HELPER, K.jacobian, (f64, v, v, v, v, types.float64[::1, :]),
+          ("stage_properties", "internals", "flows", "rhs_from_internals")),  # 0.7 s
+        d("internals_rows", MAIN, K.internals_rows, (v, m, m, v, types.float64[:, :, ::1], m),
+          ("internals",)),  # 0.2 s
+        cb("rhs", ("internals", "rhs_from_internals")),  # 0.45 s
+        cb("events", ("stop_events",)),  # 0.1 s
+        cb("jacobian", ("jacobian",)),  # 0.5 s
+    ]
+
 
 # handle vector layout (int64): context, cvode memory, state vector, matrix, linear solver, and
 # two scratch words: the stop events' directions and root flags (two int32 each), the time reached.
@@ -273,7 +338,7 @@ class Solver:
         self.ud[UD_U + NU:] = params
         self.h = np.zeros(N_HANDLES, dtype=np.int64)
         flag = create(self.h, self.n, self.ud, float(rtol), float(atol), float(max_step), int(max_num_steps),
-                      RHS_ADDR, JAC_ADDR, EVENTS_ADDR)
+                      *callback_addresses())
         if flag != 0:
             free(self.h)
             raise RuntimeError(f"CVODE could not be set up (flag {flag})")
