@@ -11,26 +11,34 @@ import time
 
 import pytest
 
-from batchstill.simulation import coldstart, sundials
+from batchstill.simulation import coldstart, compiled, sundials
 from batchstill.simulation.engine import simulate_startup
 
 TWO_CORES = len(os.sched_getaffinity(0)) >= 2 if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1) >= 2
 
-# A first startup in a new process with an empty kernel cache: the final state's bytes (hex) and,
-# for every dispatcher of the plan, how often this process loaded it from the cache and compiled
-# it, and whether its specialisations are the plan's one (another would be compiled twice).
+# In a new process with an empty kernel cache, a startup, then fig8 with the three built-in
+# controllers: the final states' bytes (hex) and, for every dispatcher of the two plans, how
+# often this process loaded it from the cache and compiled it, and whether its specialisations
+# are the plan's one (another would be compiled twice).
 FIRST_RUN = """
-import json, sys
+import json
+from dataclasses import replace
+from batchstill.scenarios import get_scenario
+from batchstill.scenarios.runner import run_scenario
+from batchstill.simulation import compiled, sundials
 from batchstill.simulation.engine import simulate_startup
-from batchstill.simulation.sundials import compile_plan
 r = simulate_startup()
+res = run_scenario(replace(get_scenario("fig8"), controllers=("gmc_ase", "pi", "cgmc_ase")), figures=False)
+finals = [r.states[-1].tobytes().hex()] + [
+    df.select_dtypes("number").to_numpy()[-1].tobytes().hex() for _, df in sorted(res.timeseries.items())]
 stats = {}
-for it in compile_plan():
-    if it.dispatcher is not None:
-        st = it.dispatcher.stats
-        stats[it.name] = [sum(st.cache_hits.values()), sum(st.cache_misses.values()),
-                          it.dispatcher.signatures in ([], [it.signature])]
-print(json.dumps({"y": r.states[-1].tobytes().hex(), "stats": stats}))
+for plan in (sundials.compile_plan, compiled.compile_plan):
+    for it in plan():
+        if it.dispatcher is not None:
+            st = it.dispatcher.stats
+            stats[it.name] = [sum(st.cache_hits.values()), sum(st.cache_misses.values()),
+                              it.dispatcher.signatures in ([], [it.signature])]
+print(json.dumps({"finals": finals, "stats": stats}))
 """
 
 
@@ -44,28 +52,31 @@ def _first_run(tmp_path, name: str, **env) -> dict:
 
 
 def test_the_plan_is_in_call_order_and_split_between_the_two_processes():
-    items = sundials.compile_plan()
-    seen = set()
-    for it in items:
-        assert set(it.calls) <= seen, f"{it.name} is listed before what it calls"
-        seen.add(it.name)
-    assert len(seen) == len(items)
-    assert {it.owner for it in items} == {coldstart.MAIN, coldstart.HELPER}
+    for plan in (sundials.compile_plan, compiled.compile_plan):
+        items = plan()
+        seen = set()
+        for it in items:
+            assert set(it.calls) <= seen, f"{it.name} is listed before what it calls"
+            seen.add(it.name)
+        assert len(seen) == len(items)
+        assert {it.owner for it in items} == {coldstart.MAIN, coldstart.HELPER}
 
 
 @pytest.mark.skipif(not TWO_CORES, reason="the helper starts only with a second core")
 def test_a_cold_first_run_shares_its_compilation_and_gives_the_same_bits_as_one_process(tmp_path):
     shared = _first_run(tmp_path, "shared")
     alone = _first_run(tmp_path, "alone", BATCHSTILL_COMPILE_HELPER="0")
-    assert shared["y"] == alone["y"]
-    helper_items = {it.name for it in sundials.compile_plan() if it.owner == coldstart.HELPER}
+    assert shared["finals"] == alone["finals"]
+    helper_items = {it.name for plan in (sundials.compile_plan, compiled.compile_plan)
+                    for it in plan() if it.owner == coldstart.HELPER}
     for name, (hits, misses, plans_signature) in shared["stats"].items():
         assert plans_signature, name
         if name in helper_items:  # the helper compiled it: this process loaded it if it called it
             assert misses == 0 and hits <= 1, name
         else:
             assert (hits, misses) == (0, 1), name
-    assert shared["stats"]["jacobian"][:2] == [1, 0] and shared["stats"]["internals"][:2] == [1, 0]
+    for name in ("jacobian", "internals", "ase_update", "gmc_update", "cascade_obs_start"):
+        assert shared["stats"][name][:2] == [1, 0], name
     # alone, everything is compiled here, once, for the plan's signature
     assert all(st == [0, 1, True] for st in alone["stats"].values()), alone["stats"]
 

@@ -12,9 +12,16 @@ neither can wait for the other in a circle.
 
 Nothing depends on the helper: this process stops waiting once the helper has exited (or after
 :data:`PATIENCE` seconds) and compiles what is missing itself, as it would alone, and numba's
-cache writes are atomic (a temporary file, then a rename).  The helper dies with this process
-(``PR_SET_PDEATHSIG`` on Linux), writes nothing but numba's cache, and prints nothing.  Set
+cache writes are atomic (a temporary file, then a rename).  The helper may finish its last
+items after :func:`share` returns (ones this process calls later); it dies with this process
+(``PR_SET_PDEATHSIG`` on Linux) and at once if this process is interrupted during
+:func:`share`, writes nothing but numba's cache, and prints nothing.  Set
 ``BATCHSTILL_COMPILE_HELPER=0`` to compile in one process.
+
+Two plans: ``startup`` (the column's kernels and the solver's callbacks, when the first solver
+is made: :func:`batchstill.simulation.sundials.compile_plan`) and ``closed_loop`` (the sensors,
+estimators and controllers of the compiled loop, when the first sensors are made:
+:func:`batchstill.simulation.compiled.compile_plan`).
 """
 
 from __future__ import annotations
@@ -66,34 +73,37 @@ def in_cache(compiled) -> bool:
 
 
 def _plans() -> dict[str, Callable[[], list[Item]]]:
-    from . import sundials
+    from . import compiled, sundials
 
-    return {"startup": sundials.compile_plan}
+    return {"startup": sundials.compile_plan, "closed_loop": compiled.compile_plan}
 
 
 _DONE: set[str] = set()
+_HELPERS: list = []  # helpers that may still be finishing their share (reaped at the next share)
 
 
-def share(plan_name: str, items: list[Item]) -> None:
-    """Compile ``items`` (the plan ``plan_name``), with a helper process when that helps: the
-    cache lacks one of the helper's items, another core is free, numba compiles at all and
-    ``BATCHSTILL_COMPILE_HELPER`` is not ``0``.  Once per plan and process."""
+def share(plan_name: str, plan: Callable[[], list[Item]]) -> None:
+    """Compile the items ``plan()`` of the plan ``plan_name`` with a helper process when that
+    helps: the cache lacks one of the helper's items, another core is free, numba compiles at
+    all and ``BATCHSTILL_COMPILE_HELPER`` is not ``0``.  Once per plan and process (later calls
+    return at once); without a helper the items compile when first called, as usual."""
     if plan_name in _DONE:
         return
     _DONE.add(plan_name)
+    items = plan()
     helper = None
     if _worth_a_helper(items):
         helper = _start_helper(plan_name)
     if helper is None:
-        return  # the items compile (or load) when first called, as usual
+        return
     try:
         _walk(items, MAIN, other_alive=lambda: helper.poll() is None)
-    finally:
-        if helper.poll() is None:
-            # its remaining items are this process's to compile now (or already loaded);
-            # it would only duplicate work
-            helper.kill()
+    except BaseException:  # an interrupt, or a compilation error: the helper's work is moot
+        helper.kill()
         helper.wait()
+        raise
+    # it may still be compiling its last items (ones this process calls later): let it finish
+    _HELPERS[:] = [h for h in _HELPERS if h.poll() is None] + [helper]
 
 
 def _worth_a_helper(items: list[Item]) -> bool:

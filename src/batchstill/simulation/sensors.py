@@ -21,6 +21,9 @@ class Sensors:
     """
 
     def __init__(self, column: Column, noise: Noise = Noise(), faults: tuple[SensorFault, ...] = ()):
+        from . import coldstart, compiled
+
+        coldstart.share("closed_loop", compiled.compile_plan)  # the first loop's kernels (once)
         self.column = column
         self.noise = noise
         self.faults = tuple(faults)

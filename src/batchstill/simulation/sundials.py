@@ -178,7 +178,7 @@ def callback_addresses() -> tuple[int, int, int]:
     if any(f.address is None for f in map(_callback, _CALLBACK_SIGNATURES)):
         from . import coldstart
 
-        coldstart.share("startup", compile_plan())
+        coldstart.share("startup", compile_plan)
     return _callback_address("rhs"), _callback_address("jacobian"), _callback_address("events")
 
 
