@@ -147,3 +147,33 @@ def test_the_helper_dies_with_a_killed_first_run(tmp_path):
         if main.poll() is None:
             main.kill()
             main.wait()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux") or not TWO_CORES, reason="Linux, two cores")
+def test_an_interrupt_while_compiling_stops_the_helper_and_exits_130(tmp_path):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    out = tmp_path / "out"
+    main = subprocess.Popen([sys.executable, "-m", "batchstill", "run", "fig2", "--out", str(out)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        helper = None
+        deadline = time.monotonic() + 60
+        while helper is None and time.monotonic() < deadline and main.poll() is None:
+            kids = _children(main.pid)
+            helper = kids[0] if kids else None
+            time.sleep(0.01)
+        assert helper is not None, "no helper was started"
+        time.sleep(0.3)  # inside the compilation
+        main.send_signal(signal.SIGINT)
+        _, err = main.communicate(timeout=60)
+        assert main.returncode == 130, err
+        assert "error: interrupted" in err
+        deadline = time.monotonic() + 10
+        while _alive(helper) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert not _alive(helper)
+        assert not out.exists()  # nothing half-written
+    finally:
+        if main.poll() is None:
+            main.kill()
+            main.wait()

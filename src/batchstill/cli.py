@@ -67,7 +67,7 @@ def _root(ctx: typer.Context,
     sub = ctx.invoked_subcommand
     if not quiet and sub in ("run", "reproduce", "bench", "tune", "tune-pi", "sweep") and not _kernels_cached():
         typer.echo("note: compiling the numerical kernels for their first use (once per install; "
-                   "10-30 s, then cached)", err=True)
+                   "5-30 s, then cached)", err=True)
 
 
 def _kernels_cached() -> bool:

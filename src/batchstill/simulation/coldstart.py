@@ -72,10 +72,17 @@ def in_cache(compiled) -> bool:
         return False
 
 
-def _plans() -> dict[str, Callable[[], list[Item]]]:
-    from . import compiled, sundials
+#: plan name -> (module, function) giving its items (imported in the helper only as needed: the
+#: startup's helper does not import the closed loop's modules, ~0.25 s)
+PLANS = {"startup": ("batchstill.simulation.sundials", "compile_plan"),
+         "closed_loop": ("batchstill.simulation.compiled", "compile_plan")}
 
-    return {"startup": sundials.compile_plan, "closed_loop": compiled.compile_plan}
+
+def _plan_items(plan_name: str) -> list[Item]:
+    import importlib
+
+    module, function = PLANS[plan_name]
+    return getattr(importlib.import_module(module), function)()
 
 
 _DONE: set[str] = set()
@@ -142,7 +149,7 @@ def helper_main(plan_name: str, parent: int) -> int:
         ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG: die with the parent
     if os.getppid() != parent:
         return 1
-    items = _plans()[plan_name]()
+    items = _plan_items(plan_name)
     last = max((i for i, it in enumerate(items) if it.owner == HELPER), default=-1)
     _walk(items[:last + 1], HELPER, other_alive=lambda: os.getppid() == parent)
     return 0

@@ -509,13 +509,13 @@ def compile_plan() -> list:
         d("ase_update", HELPER, EK.ase_update, (v, v, v, v)),  # 1.0 s
         d("cascade_obs_update", HELPER, EK.cascade_obs_update, (v, v, v, v)),  # 1.6 s
         d("gmc_update", HELPER, CK.gmc_update, (v, v, v, v, f, f)),  # 0.55 s
-        d("pi_update", HELPER, CK.pi_update, (v, v, f, f, f, f)),  # 0.25 s
     ]
     return [
         d("bubble_point_1", MAIN, TK.bubble_point_1, (f, f, v)),  # 0.6 s
         d("sensor reading", MAIN, _read, (v, i, f, f, v, v, f, f, f)),  # 1.3 s
         *helper,
         d("pi_start", MAIN, CK.pi_start, (v, v, f, f, f)),  # 0.1 s
+        d("pi_update", MAIN, CK.pi_update, (v, v, f, f, f, f)),  # 0.25 s
         d("ase_start", MAIN, EK.ase_start, (v, v, v, f, f, v)),  # 0.25 s
         d("gmc_start", MAIN, CK.gmc_start, (v, v, v, f, f)),  # 0.1 s
         d("cascade_update", MAIN, CK.cascade_update, (v, v, v, v, f, f)),  # 0.6 s
