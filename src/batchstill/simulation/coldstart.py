@@ -130,7 +130,12 @@ def _worth_a_helper(items: list[Item]) -> bool:
 
 
 def _start_helper(plan_name: str):
-    env = dict(os.environ, **{ENV: "helper"})
+    import batchstill
+
+    # the helper imports this very batchstill (not another one on its path) to fill the same cache
+    root = os.path.dirname(os.path.dirname(os.path.abspath(batchstill.__file__)))
+    path = os.environ.get("PYTHONPATH")
+    env = dict(os.environ, **{ENV: "helper", "PYTHONPATH": root + (os.pathsep + path if path else "")})
     code = ("import sys; from batchstill.simulation.coldstart import helper_main; "
             f"sys.exit(helper_main({plan_name!r}, {os.getpid()}))")
     try:
