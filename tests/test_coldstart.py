@@ -38,7 +38,8 @@ for plan in (sundials.compile_plan, compiled.compile_plan):
             st = it.dispatcher.stats
             stats[it.name] = [sum(st.cache_hits.values()), sum(st.cache_misses.values()),
                               it.dispatcher.signatures in ([], [it.signature])]
-print(json.dumps({"finals": finals, "stats": stats}))
+callbacks = {name: f._cache_hits for name, f in sundials._CALLBACKS.items()}
+print(json.dumps({"finals": finals, "stats": stats, "callbacks": callbacks}))
 """
 
 
@@ -75,8 +76,11 @@ def test_a_cold_first_run_shares_its_compilation_and_gives_the_same_bits_as_one_
             assert misses == 0 and hits <= 1, name
         else:
             assert (hits, misses) == (0, 1), name
-    for name in ("jacobian", "internals", "ase_update", "gmc_update", "cascade_obs_start"):
+    for name in ("internals", "ase_update", "gmc_update", "cascade_obs_start"):
         assert shared["stats"][name][:2] == [1, 0], name
+    # the Jacobian's callback (kernel.jacobian inlined) is the helper's; the others this process's
+    assert shared["callbacks"] == {"rhs": 0, "events": 0, "jacobian": 1}
+    assert alone["callbacks"] == {"rhs": 0, "events": 0, "jacobian": 0}
     # alone, everything is compiled here, once, for the plan's signature
     assert all(st == [0, 1, True] for st in alone["stats"].values()), alone["stats"]
 

@@ -206,7 +206,7 @@ def rhs(t, y, u, p, dydt):
     rhs_from_internals(y, p, out, scal, dydt)
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline="always", **_JIT)  # compiled once, inside the solver's C callback
 def jacobian(t, y, u, p, f0, J):
     """Forward-difference Jacobian ``J[i, j] = d f_i / d y_j`` around ``y`` (``f0 = f(y)``).
 

@@ -185,17 +185,18 @@ def callback_addresses() -> tuple[int, int, int]:
 def compile_plan() -> list:
     """What a first startup compiles, in call order, split between this process and the
     compile helper (:func:`batchstill.simulation.coldstart.share`).  The comments give each
-    item's compile time on the 2-core CI machine (a function's includes re-optimising what it
-    calls, which numba links into it).  The signatures are the ones the solver calls with
+    item's compile time on the 2-core CI machine on a quiet hour, alone (a function's includes
+    re-optimising what it calls, which numba links into it; side by side both processes are
+    ~1.3x slower).  The signatures are the ones the solver calls with
     (``tests/test_coldstart.py`` checks it: a mismatch would compile twice)."""
     from .coldstart import MAIN, HELPER, Item, dispatcher_item as d, in_cache
 
     v, m, b = types.float64[::1], types.float64[:, ::1], types.boolean
     K = kernel
 
-    def cb(name, calls):
+    def cb(name, calls, owner=MAIN):
         f = _callback(name)
-        return Item(f"{name} callback", MAIN, lambda: _callback_address(name), lambda: in_cache(f), calls)
+        return Item(f"{name} callback", owner, lambda: _callback_address(name), lambda: in_cache(f), calls)
 
     return [
         d("flows", MAIN, K.flows, (f64, v, v, v, m, v)),  # 0.8-1.2 s (with demanded_flows)
@@ -204,13 +205,13 @@ def compile_plan() -> list:
         d("internals", HELPER, K.internals, (f64, v, v, v, m, v), ("stage_properties", "flows")),  # 0.2 s
         d("stop_events", MAIN, K.stop_events, (v, v, v)),  # 0.1 s
         d("segment", MAIN, segment, (types.int64[::1], v, f64, v, v, b, m, v)),  # 0.25 s
-        d("jacobian", HELPER, K.jacobian, (f64, v, v, v, v, types.float64[::1, :]),
-          ("stage_properties", "internals", "flows", "rhs_from_internals")),  # 0.7 s
         d("internals_rows", MAIN, K.internals_rows, (v, m, m, v, types.float64[:, :, ::1], m),
           ("internals",)),  # 0.2 s
         cb("rhs", ("internals", "rhs_from_internals")),  # 0.45 s
         cb("events", ("stop_events",)),  # 0.1 s
-        cb("jacobian", ("jacobian",)),  # 0.5 s
+        # kernel.jacobian is inlined into it (compiled once, not once alone and again linked in)
+        cb("jacobian", ("stage_properties", "internals", "flows", "rhs_from_internals"), HELPER),  # 0.8 s
+        Item("solver's callbacks", MAIN, lambda: None, lambda: False, ("jacobian callback",)),  # then loaded
     ]
 
 
