@@ -128,25 +128,34 @@ def _alive(pid: int) -> bool:
         return False
 
 
+def _helper_of(main: subprocess.Popen) -> int:
+    """The pid of the compile helper ``main`` starts (within a minute)."""
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and main.poll() is None:
+        kids = _children(main.pid)
+        if kids:
+            return kids[0]
+        time.sleep(0.01)
+    raise AssertionError("no helper was started")
+
+
+def _gone(pid: int, seconds: float = 10.0) -> bool:
+    deadline = time.monotonic() + seconds
+    while _alive(pid) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return not _alive(pid)
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux") or not TWO_CORES, reason="Linux, two cores")
 def test_the_helper_dies_with_a_killed_first_run(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
     main = subprocess.Popen([sys.executable, "-c", "from batchstill.simulation.engine import simulate_startup; "
                              "simulate_startup()"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        helper = None
-        deadline = time.monotonic() + 60
-        while helper is None and time.monotonic() < deadline and main.poll() is None:
-            kids = _children(main.pid)
-            helper = kids[0] if kids else None
-            time.sleep(0.01)
-        assert helper is not None, "no helper was started"
+        helper = _helper_of(main)
         main.send_signal(signal.SIGKILL)
         main.wait()
-        deadline = time.monotonic() + 10
-        while _alive(helper) and time.monotonic() < deadline:
-            time.sleep(0.02)
-        assert not _alive(helper)
+        assert _gone(helper)
     finally:
         if main.poll() is None:
             main.kill()
@@ -160,22 +169,13 @@ def test_an_interrupt_while_compiling_stops_the_helper_and_exits_130(tmp_path):
     main = subprocess.Popen([sys.executable, "-m", "batchstill", "run", "fig2", "--out", str(out)], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
-        helper = None
-        deadline = time.monotonic() + 60
-        while helper is None and time.monotonic() < deadline and main.poll() is None:
-            kids = _children(main.pid)
-            helper = kids[0] if kids else None
-            time.sleep(0.01)
-        assert helper is not None, "no helper was started"
+        helper = _helper_of(main)
         time.sleep(0.3)  # inside the compilation
         main.send_signal(signal.SIGINT)
         _, err = main.communicate(timeout=60)
         assert main.returncode == 130, err
         assert "error: interrupted" in err
-        deadline = time.monotonic() + 10
-        while _alive(helper) and time.monotonic() < deadline:
-            time.sleep(0.02)
-        assert not _alive(helper)
+        assert _gone(helper)
         assert not out.exists()  # nothing half-written
     finally:
         if main.poll() is None:
