@@ -149,8 +149,8 @@ def _gone(pid: int, seconds: float = 10.0) -> bool:
 @pytest.mark.skipif(not sys.platform.startswith("linux") or not TWO_CORES, reason="Linux, two cores")
 def test_the_helper_dies_with_a_killed_first_run(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
-    main = subprocess.Popen([sys.executable, "-c", "from batchstill.simulation.engine import simulate_startup; "
-                             "simulate_startup()"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    code = "from batchstill.simulation.engine import simulate_startup; simulate_startup()"
+    main = subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         helper = _helper_of(main)
         main.send_signal(signal.SIGKILL)

@@ -122,6 +122,40 @@ def test_jacobian_matches_central_differences(column, rng):
     assert np.max(np.abs(J - Jc)) < 1e-5 * scale
 
 
+def test_in_solver_order_the_newton_matrix_factorises_without_fill_in(column, rng):
+    """CVODE integrates each stage's holdup and ethanol side by side (sundials.to_solver): the
+    Jacobian is then block lower Hessenberg (nothing right of the next stage's pair, though
+    dense below: the vapour flows depend on every stage beneath), so an LU factorisation
+    without row exchanges keeps U inside that profile -- what makes SUNDIALS' dense LU cost
+    O(n^2) instead of O(n^3) here."""
+    from batchstill.simulation.sundials import from_solver, to_solver
+
+    p = pack_parameters(column)
+    y = _random_state(column, rng)
+    u = _inputs(True, rng)
+    n = y.size
+    z, back = np.empty(n), np.empty(n)
+    to_solver(y, z)
+    from_solver(z, back)
+    assert np.array_equal(back, y) and not np.array_equal(z, y)
+    order = np.empty(n)
+    to_solver(np.arange(n, dtype=float), order)  # z[i] = y[order[i]]
+    order = order.astype(int)
+    f0 = np.empty(n)
+    kernel.rhs(0.0, y, u, p, f0)
+    J = np.empty((n, n))
+    kernel.jacobian(0.0, y, u, p, f0, J)
+    Jz = J[np.ix_(order, order)]
+    outside = np.triu_indices(n, 4)
+    assert np.all(Jz[outside] == 0.0)
+    assert np.count_nonzero(np.tril(Jz, -4)) > n  # and dense below: not a banded matrix
+    M = np.eye(n) - 0.05 * Jz
+    for k in range(n - 1):  # Doolittle without row exchanges (the diagonal dominates)
+        M[k + 1:, k] /= M[k, k]
+        M[k + 1:, k + 1:] -= np.outer(M[k + 1:, k], M[k, k + 1:])
+    assert np.all(M[outside] == 0.0)
+
+
 def test_total_reflux_keeps_drum_holdup_and_returns_all_condensate(column, rng):
     p = pack_parameters(column)
     y = _random_state(column, rng)

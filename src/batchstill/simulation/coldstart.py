@@ -30,8 +30,8 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 #: The environment variable that turns the helper off (``0``); the helper sees ``helper``.
 ENV = "BATCHSTILL_COMPILE_HELPER"
@@ -68,7 +68,7 @@ def in_cache(compiled) -> bool:
     C callback with caching on): its index exists, matches the source and lists an overload."""
     try:
         return bool(compiled._cache._cache_file._load_index())
-    except Exception:  # no cache, or another numba's internals: say no
+    except Exception:  # noqa: BLE001 - no cache, or another numba's internals: say no
         return False
 
 

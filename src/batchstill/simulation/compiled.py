@@ -14,8 +14,8 @@ from __future__ import annotations
 import math
 
 import numba as nb
-from numba import types
 import numpy as np
+from numba import types
 
 from ..column import kernel
 from ..column.layout import (I_V, N_INTERNAL_ROWS, N_INPUTS, S_D, S_R, U_D, U_D_END, U_EFF, U_MODE, U_P, U_QR,
@@ -502,7 +502,8 @@ def compile_plan() -> list:
     item (``loop's callees``) has waited for the helper's share; the signatures are the ones the
     runs call with (``tests/test_coldstart.py`` checks it)."""
     from ..thermo import kernels as TK
-    from .coldstart import HELPER, MAIN, Item, dispatcher_item as d
+    from .coldstart import HELPER, MAIN, Item
+    from .coldstart import dispatcher_item as d
 
     v, m, f, i, b = types.float64[::1], types.float64[:, ::1], types.float64, types.int64, types.boolean
     helper = [

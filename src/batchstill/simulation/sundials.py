@@ -22,7 +22,7 @@ import llvmlite.binding as llvm
 import llvmlite.ir as ir
 import numba as nb
 import numpy as np
-from numba import carray, cfunc, types
+from numba import carray, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
@@ -115,32 +115,83 @@ NU = N_INPUTS
 UD_U = 2  # offset of the inputs
 
 
+# CVODE integrates the states in *solver order*: each stage's holdup and ethanol side by side,
+# (m_0, M_0, m_1, M_1, ..., m_D, M_D, receiver), not in the layout's order (all holdups, then all
+# ethanol).  The column's Jacobian is lower Hessenberg in each block (the vapour flows depend on
+# every stage below); interleaved it is one block-Hessenberg matrix, whose LU factorisation
+# without row exchanges has no fill-in and, with SUNDIALS' skipping of zero multipliers, costs
+# O(n^2) instead of O(n^3) (112 trays: 24 times fewer operations).  The callbacks and
+# :func:`segment` translate; nothing outside this module sees the solver order.
+
+@nb.njit(cache=True, error_model="numpy")
+def to_solver(y, z):
+    """``z``: the layout-ordered states ``y`` in solver order."""
+    ns = (y.shape[0] - 2) // 2
+    for k in range(ns):
+        z[2 * k] = y[k]
+        z[2 * k + 1] = y[ns + k]
+    for r in range(2 * ns, y.shape[0]):
+        z[r] = y[r]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def from_solver(z, y):
+    """``y``: the solver-ordered states ``z`` in the layout's order."""
+    ns = (z.shape[0] - 2) // 2
+    for k in range(ns):
+        y[k] = z[2 * k]
+        y[ns + k] = z[2 * k + 1]
+    for r in range(2 * ns, z.shape[0]):
+        y[r] = z[r]
+
+
 def _rhs(t, y, ydot, ud):
     n = int(ud[0])
     buf = carray(ud, (UD_U + NU + int(ud[1]),))
+    yv = np.empty(n)
+    from_solver(carray(N_VGetArrayPointer(y), (n,)), yv)
     # kernel.rhs's two steps (calling them, not kernel.rhs, compiles one function less on a first run)
-    yv = carray(N_VGetArrayPointer(y), (n,))
     p = buf[UD_U + NU:]
     out = np.empty((N_INTERNAL_ROWS, int(p[P_NT]) + 2))
     scal = np.empty(4)
+    f = np.empty(n)
     kernel.internals(t, yv, buf[UD_U:UD_U + NU], p, out, scal)
-    kernel.rhs_from_internals(yv, p, out, scal, carray(N_VGetArrayPointer(ydot), (n,)))
+    kernel.rhs_from_internals(yv, p, out, scal, f)
+    to_solver(f, carray(N_VGetArrayPointer(ydot), (n,)))
     return 0
 
 
 def _jac(t, y, fy, J, ud, tmp1, tmp2, tmp3):
     n = int(ud[0])
+    ns = (n - 2) // 2
     buf = carray(ud, (UD_U + NU + int(ud[1]),))
-    # SUNDIALS' dense matrices are column-major: data[j, i] is J[i, j]
-    kernel.jacobian(t, carray(N_VGetArrayPointer(y), (n,)), buf[UD_U:UD_U + NU], buf[UD_U + NU:],
-                    carray(N_VGetArrayPointer(fy), (n,)), carray(SUNDenseMatrix_Data(J), (n, n)).T)
+    yv = np.empty(n)
+    from_solver(carray(N_VGetArrayPointer(y), (n,)), yv)
+    f0 = np.empty(n)
+    from_solver(carray(N_VGetArrayPointer(fy), (n,)), f0)
+    Jy = np.empty((n, n)).T  # column-major, like SUNDIALS' matrices
+    kernel.jacobian(t, yv, buf[UD_U:UD_U + NU], buf[UD_U + NU:], f0, Jy)
+    # SUNDIALS' dense matrices are column-major: data[j, i] is J[i, j] (here in solver order)
+    data = carray(SUNDenseMatrix_Data(J), (n, n))
+    order = np.empty(n, dtype=np.int64)  # order[solver index] = layout index
+    for k in range(ns):
+        order[2 * k] = k
+        order[2 * k + 1] = ns + k
+    for r in range(2 * ns, n):
+        order[r] = r
+    for j in range(n):
+        col = order[j]
+        for i in range(n):
+            data[j, i] = Jy[order[i], col]
     return 0
 
 
 def _events(t, y, g, ud):
     n = int(ud[0])
     buf = carray(ud, (UD_U + NU + int(ud[1]),))
-    kernel.stop_events(carray(N_VGetArrayPointer(y), (n,)), buf[UD_U + NU:], carray(g, (2,)))
+    yv = np.empty(n)
+    from_solver(carray(N_VGetArrayPointer(y), (n,)), yv)
+    kernel.stop_events(yv, buf[UD_U + NU:], carray(g, (2,)))
     return 0
 
 
@@ -189,7 +240,8 @@ def compile_plan() -> list:
     re-optimising what it calls, which numba links into it; side by side both processes are
     ~1.3x slower).  The signatures are the ones the solver calls with
     (``tests/test_coldstart.py`` checks it: a mismatch would compile twice)."""
-    from .coldstart import MAIN, HELPER, Item, dispatcher_item as d, in_cache
+    from .coldstart import HELPER, MAIN, Item, in_cache
+    from .coldstart import dispatcher_item as d
 
     v, m, b = types.float64[::1], types.float64[:, ::1], types.boolean
     K = kernel
@@ -199,18 +251,20 @@ def compile_plan() -> list:
         return Item(f"{name} callback", owner, lambda: _callback_address(name), lambda: in_cache(f), calls)
 
     return [
+        d("to_solver", MAIN, to_solver, (v, v)),
+        d("from_solver", MAIN, from_solver, (v, v)),
         d("flows", MAIN, K.flows, (f64, v, v, v, m, v)),  # 0.8-1.2 s (with demanded_flows)
         d("rhs_from_internals", MAIN, K.rhs_from_internals, (v, v, m, v, v)),  # 0.2 s
         d("stage_properties", HELPER, K.stage_properties, (v, v, v, m, v, i64)),  # 1.45 s (with the thermodynamics)
         d("internals", HELPER, K.internals, (f64, v, v, v, m, v), ("stage_properties", "flows")),  # 0.2 s
         d("stop_events", MAIN, K.stop_events, (v, v, v)),  # 0.1 s
-        d("segment", MAIN, segment, (types.int64[::1], v, f64, v, v, b, m, v)),  # 0.25 s
+        d("segment", MAIN, segment, (types.int64[::1], v, f64, v, v, b, m, v), ("to_solver", "from_solver")),  # 0.25 s
         d("internals_rows", MAIN, K.internals_rows, (v, m, m, v, types.float64[:, :, ::1], m),
           ("internals",)),  # 0.2 s
-        cb("rhs", ("internals", "rhs_from_internals")),  # 0.45 s
-        cb("events", ("stop_events",)),  # 0.1 s
+        cb("rhs", ("to_solver", "from_solver", "internals", "rhs_from_internals")),  # 0.45 s
+        cb("events", ("from_solver", "stop_events")),  # 0.1 s
         # kernel.jacobian is inlined into it (compiled once, not once alone and again linked in)
-        cb("jacobian", ("stage_properties", "internals", "flows", "rhs_from_internals"), HELPER),  # 0.8 s
+        cb("jacobian", ("from_solver", "stage_properties", "internals", "flows", "rhs_from_internals"), HELPER),  # 0.8 s
         Item("solver's callbacks", MAIN, lambda: None, lambda: False, ("jacobian callback",)),  # then loaded
     ]
 
@@ -297,8 +351,7 @@ def segment(h, ud, t0, y0, t_out, reinit, Y, info):
     n = y0.shape[0]
     y = carray(N_VGetArrayPointer(yv), (n,))
     if reinit:
-        for i in range(n):  # loops, not slice assignments: these compile much faster
-            y[i] = y0[i]
+        to_solver(y0, y)
         flag = CVodeReInit(mem, t0, yv)
         if flag < 0:
             info[0], info[1], info[2] = flag, -1, t0
@@ -312,8 +365,7 @@ def segment(h, ud, t0, y0, t_out, reinit, Y, info):
             info[0], info[1], info[2] = flag, -1, t_last
             return k
         t_last = carray(_as_double_ptr(tret), (1,))[0]
-        for i in range(n):
-            Y[k, i] = y[i]
+        from_solver(y, Y[k])
         if flag == CV_ROOT_RETURN:
             h[H_ROOTS] = 0
             CVodeGetRootInfo(mem, as_voidptr(h.ctypes.data + 8 * H_ROOTS))
