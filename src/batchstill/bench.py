@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -87,11 +88,13 @@ def per_sample_us(repeat: int = 3) -> float:
     return _best_of(once, repeat) / sim.n_samples * 1e6
 
 
-def sweep_figures(runs: int = 200, workers: int | None = None) -> dict:
+def sweep_figures(runs: int = 200, workers: int | None = None, repeat: int = 2) -> dict:
     """A ``runs``-run sweep of fig8 (GMC-ASE and PI; efficiency and heat input varied) on
     local processes, end to end (workers' start, runs, tables, summary, figures): runs per second
     in parallel (a run is one startup and one production batch per controller), production
-    batches per second (rows of ``runs.parquet``), and the serial time over the parallel one."""
+    batches per second (rows of ``runs.parquet``), and the serial time over the parallel one;
+    each time the best of ``repeat`` sweeps, parallel and serial alternating (as the other
+    figures are best-of: on a shared machine one sweep can meet a busy neighbour)."""
     import os
     import tempfile
     from pathlib import Path
@@ -107,10 +110,11 @@ def sweep_figures(runs: int = 200, workers: int | None = None) -> dict:
         f = Path(d) / "s.toml"
         f.write_text(text)
         sw = load_sweep(f)
-        for label, w in (("parallel", workers), ("serial", 1)):
-            t0 = time.perf_counter()
-            run_sweep(sw, Path(d) / label, workers=w)
-            times[label] = time.perf_counter() - t0
+        for i in range(max(1, repeat)):
+            for label, w in (("parallel", workers), ("serial", 1)):
+                t0 = time.perf_counter()
+                run_sweep(sw, Path(d) / f"{label}{i}", workers=w)
+                times[label] = min(times.get(label, math.inf), time.perf_counter() - t0)
     return {"sweep_runs_per_s": round(runs / times["parallel"], 2),
             "sweep_batches_per_s": round(runs * len(sw.controllers) / times["parallel"], 2),
             "sweep_parallel_speedup": round(times["serial"] / times["parallel"], 3),
