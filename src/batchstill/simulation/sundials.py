@@ -110,9 +110,17 @@ def _as_double_ptr(typingctx, ptr):
     return sig, codegen
 
 
-# The user data is one float vector: [n, n_params, u (N_INPUTS), p (n_params)].
+# The user data is one float vector: [n, n_params, u (N_INPUTS), p (n_params), scratch], the
+# scratch (ud_scratch) holding the callbacks' working arrays, so that they allocate nothing:
+# two state vectors in the layout's order, then the internals (N_INTERNAL_ROWS x stages, 4).
 NU = N_INPUTS
 UD_U = 2  # offset of the inputs
+
+
+def ud_size(n_states: int, n_params: int) -> int:
+    """The length of a solver's user-data vector."""
+    ns = (n_states - 2) // 2
+    return UD_U + NU + n_params + 2 * n_states + N_INTERNAL_ROWS * ns + 4
 
 
 # CVODE integrates the states in *solver order*: each stage's holdup and ethanol side by side,
@@ -147,14 +155,15 @@ def from_solver(z, y):
 
 def _rhs(t, y, ydot, ud):
     n = int(ud[0])
-    buf = carray(ud, (UD_U + NU + int(ud[1]),))
-    yv = np.empty(n)
+    ns = (n - 2) // 2
+    q = UD_U + NU + int(ud[1])  # the scratch's offset
+    buf = carray(ud, (q + 2 * n + N_INTERNAL_ROWS * ns + 4,))
+    yv, f = buf[q:q + n], buf[q + n:q + 2 * n]
+    out = buf[q + 2 * n:q + 2 * n + N_INTERNAL_ROWS * ns].reshape((N_INTERNAL_ROWS, ns))
+    scal = buf[q + 2 * n + N_INTERNAL_ROWS * ns:]
     from_solver(carray(N_VGetArrayPointer(y), (n,)), yv)
     # kernel.rhs's two steps (calling them, not kernel.rhs, compiles one function less on a first run)
-    p = buf[UD_U + NU:]
-    out = np.empty((N_INTERNAL_ROWS, int(p[P_NT]) + 2))
-    scal = np.empty(4)
-    f = np.empty(n)
+    p = buf[UD_U + NU:q]
     kernel.internals(t, yv, buf[UD_U:UD_U + NU], p, out, scal)
     kernel.rhs_from_internals(yv, p, out, scal, f)
     to_solver(f, carray(N_VGetArrayPointer(ydot), (n,)))
@@ -164,13 +173,13 @@ def _rhs(t, y, ydot, ud):
 def _jac(t, y, fy, J, ud, tmp1, tmp2, tmp3):
     n = int(ud[0])
     ns = (n - 2) // 2
-    buf = carray(ud, (UD_U + NU + int(ud[1]),))
-    yv = np.empty(n)
+    q = UD_U + NU + int(ud[1])
+    buf = carray(ud, (q + 2 * n,))
+    yv, f0 = buf[q:q + n], buf[q + n:q + 2 * n]
     from_solver(carray(N_VGetArrayPointer(y), (n,)), yv)
-    f0 = np.empty(n)
     from_solver(carray(N_VGetArrayPointer(fy), (n,)), f0)
     Jy = np.empty((n, n)).T  # column-major, like SUNDIALS' matrices
-    kernel.jacobian(t, yv, buf[UD_U:UD_U + NU], buf[UD_U + NU:], f0, Jy)
+    kernel.jacobian(t, yv, buf[UD_U:UD_U + NU], buf[UD_U + NU:q], f0, Jy)
     # SUNDIALS' dense matrices are column-major: data[j, i] is J[i, j] (here in solver order)
     data = carray(SUNDenseMatrix_Data(J), (n, n))
     order = np.empty(n, dtype=np.int64)  # order[solver index] = layout index
@@ -188,10 +197,11 @@ def _jac(t, y, fy, J, ud, tmp1, tmp2, tmp3):
 
 def _events(t, y, g, ud):
     n = int(ud[0])
-    buf = carray(ud, (UD_U + NU + int(ud[1]),))
-    yv = np.empty(n)
+    q = UD_U + NU + int(ud[1])
+    buf = carray(ud, (q + n,))
+    yv = buf[q:q + n]
     from_solver(carray(N_VGetArrayPointer(y), (n,)), yv)
-    kernel.stop_events(yv, buf[UD_U + NU:], carray(g, (2,)))
+    kernel.stop_events(yv, buf[UD_U + NU:q], carray(g, (2,)))
     return 0
 
 
@@ -386,9 +396,9 @@ class Solver:
     def __init__(self, params: np.ndarray, n_states: int, *, rtol: float, atol: float, max_step: float = 0.0,
                  max_num_steps: int = 50_000):
         self.n = int(n_states)
-        self.ud = np.zeros(UD_U + NU + len(params))
+        self.ud = np.zeros(ud_size(self.n, len(params)))
         self.ud[0], self.ud[1] = n_states, len(params)
-        self.ud[UD_U + NU:] = params
+        self.ud[UD_U + NU:UD_U + NU + len(params)] = params
         self.h = np.zeros(N_HANDLES, dtype=np.int64)
         flag = create(self.h, self.n, self.ud, float(rtol), float(atol), float(max_step), int(max_num_steps),
                       *callback_addresses())
