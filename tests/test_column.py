@@ -84,7 +84,7 @@ def test_paper_eq19_drum_is_eq_19_and_does_not_conserve_ethanol(rng):
     kernel.rhs(0.0, y, u, p, f)
     out, scal = np.empty((N_INTERNAL_ROWS, ns)), np.empty(4)
     kernel.internals(0.0, y, u, p, out, scal)
-    x_D, m_D = y[ns + d] / y[d], y[d]
+    x_D = y[ns + d] / y[d]
     V, yv, R, D = out[I_V, d - 1], out[3, d - 1], scal[0], scal[1]
     # m_D x_D' = d(m_D x_D)/dt - x_D dm_D/dt = V y_NT - (R + D) x_D  (paper eq. 19)
     assert f[ns + d] - x_D * f[d] == pytest.approx(V * yv - (R + D) * x_D, rel=1e-12)

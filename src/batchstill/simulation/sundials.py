@@ -27,7 +27,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from ..column import kernel
-from ..column.layout import N_INPUTS, N_INTERNAL_ROWS, P_NT
+from ..column.layout import N_INPUTS, N_INTERNAL_ROWS
 
 _LIBS = ("sundials_core", "sundials_nvecserial", "sundials_sunmatrixdense", "sundials_sunlinsoldense",
          "sundials_cvode")
@@ -111,7 +111,7 @@ def _as_double_ptr(typingctx, ptr):
 
 
 # The user data is one float vector: [n, n_params, u (N_INPUTS), p (n_params), scratch], the
-# scratch (ud_scratch) holding the callbacks' working arrays, so that they allocate nothing:
+# scratch holding the callbacks' working arrays, so that they allocate nothing (ud_size):
 # two state vectors in the layout's order, then the internals (N_INTERNAL_ROWS x stages, 4).
 NU = N_INPUTS
 UD_U = 2  # offset of the inputs
