@@ -506,13 +506,11 @@ def _worker_start(parent: int) -> None:
     import signal
     import sys
 
-    if sys.platform.startswith("linux"):
-        # a forked worker holds both ends of the pipes it reads: without this, the workers of a
-        # command killed with SIGKILL would wait for work forever
-        import ctypes
+    from ._interrupts import die_with_parent
 
-        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    if os.getppid() != parent:  # the command died before the line above
+    # a forked worker holds both ends of the pipes it reads: without this, the workers of a
+    # command killed with SIGKILL would wait for work forever
+    if not die_with_parent(parent):
         os._exit(1)
     _limit_threads()
     signal.signal(signal.SIGINT, signal.default_int_handler)

@@ -89,15 +89,15 @@ _DONE: set[str] = set()
 _HELPERS: list = []  # helpers that may still be finishing their share (reaped at the next share)
 
 
-def share(plan_name: str, plan: Callable[[], list[Item]]) -> None:
-    """Compile the items ``plan()`` of the plan ``plan_name`` with a helper process when that
+def share(plan_name: str) -> None:
+    """Compile the items of the plan ``plan_name`` (:data:`PLANS`) with a helper process when that
     helps: the cache lacks one of the helper's items, another core is free, numba compiles at
     all and ``BATCHSTILL_COMPILE_HELPER`` is not ``0``.  Once per plan and process (later calls
     return at once); without a helper the items compile when first called, as usual."""
     if plan_name in _DONE:
         return
     _DONE.add(plan_name)
-    items = plan()
+    items = _plan_items(plan_name)
     helper = None
     if _worth_a_helper(items):
         helper = _start_helper(plan_name)
@@ -147,12 +147,9 @@ def _start_helper(plan_name: str):
 
 def helper_main(plan_name: str, parent: int) -> int:
     """The helper process: compile the helper's items of ``plan_name``, then exit."""
-    if sys.platform.startswith("linux"):
-        import ctypes
-        import signal
+    from .._interrupts import die_with_parent
 
-        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG: die with the parent
-    if os.getppid() != parent:
+    if not die_with_parent(parent):
         return 1
     items = _plan_items(plan_name)
     last = max((i for i, it in enumerate(items) if it.owner == HELPER), default=-1)

@@ -21,9 +21,9 @@ class Sensors:
     """
 
     def __init__(self, column: Column, noise: Noise = Noise(), faults: tuple[SensorFault, ...] = ()):
-        from . import coldstart, compiled
+        from . import coldstart
 
-        coldstart.share("closed_loop", compiled.compile_plan)  # the first loop's kernels (once)
+        coldstart.share("closed_loop")  # the first loop's kernels (once per process)
         self.column = column
         self.noise = noise
         self.faults = tuple(faults)

@@ -178,20 +178,16 @@ def _jac(t, y, fy, J, ud, tmp1, tmp2, tmp3):
     yv, f0 = buf[q:q + n], buf[q + n:q + 2 * n]
     from_solver(carray(N_VGetArrayPointer(y), (n,)), yv)
     from_solver(carray(N_VGetArrayPointer(fy), (n,)), f0)
-    Jy = np.empty((n, n)).T  # column-major, like SUNDIALS' matrices
-    kernel.jacobian(t, yv, buf[UD_U:UD_U + NU], buf[UD_U + NU:q], f0, Jy)
-    # SUNDIALS' dense matrices are column-major: data[j, i] is J[i, j] (here in solver order)
+    cols = np.empty((n, n))  # cols[j] is the layout's column j of the Jacobian
+    kernel.jacobian(t, yv, buf[UD_U:UD_U + NU], buf[UD_U + NU:q], f0, cols.T)
+    # SUNDIALS' dense matrices are column-major, data[j] is column j: each column and its
+    # entries in solver order
     data = carray(SUNDenseMatrix_Data(J), (n, n))
-    order = np.empty(n, dtype=np.int64)  # order[solver index] = layout index
     for k in range(ns):
-        order[2 * k] = k
-        order[2 * k + 1] = ns + k
+        to_solver(cols[k], data[2 * k])
+        to_solver(cols[ns + k], data[2 * k + 1])
     for r in range(2 * ns, n):
-        order[r] = r
-    for j in range(n):
-        col = order[j]
-        for i in range(n):
-            data[j, i] = Jy[order[i], col]
+        to_solver(cols[r], data[r])
     return 0
 
 
@@ -239,7 +235,7 @@ def callback_addresses() -> tuple[int, int, int]:
     if any(f.address is None for f in map(_callback, _CALLBACK_SIGNATURES)):
         from . import coldstart
 
-        coldstart.share("startup", compile_plan)
+        coldstart.share("startup")
     return _callback_address("rhs"), _callback_address("jacobian"), _callback_address("events")
 
 
