@@ -148,6 +148,36 @@ def test_killed_half_way_the_same_command_finishes_with_the_same_results(referen
     pd.testing.assert_frame_equal(results(d), reference)
 
 
+def test_a_chunk_file_cut_short_by_a_kill_is_removed_and_recomputed(reference, tmp_path):
+    # the local workers write their own chunk files (atomically: a temporary file, then a
+    # rename); a process killed between the two leaves the temporary file, which the next run
+    # removes, and a chunk file that is not parquet is recomputed
+    f = spec(tmp_path)
+    d = tmp_path / "o"
+    assert main(["sweep", str(f), "--out", str(d), "--workers", "2"]) == 0
+    chunks = sorted((d / "chunks").glob("chunk-*.parquet"))
+    stray = d / "chunks" / f".{chunks[0].name}.x1y2.tmp"
+    stray.write_bytes(chunks[0].read_bytes()[:100])
+    chunks[1].write_bytes(b"PAR1 not really")
+    (d / "runs.parquet").unlink()
+    assert main(["sweep", str(f), "--out", str(d), "--workers", "2"]) == 0
+    assert not stray.exists() and not list((d / "chunks").glob(".*"))
+    pd.testing.assert_frame_equal(results(d), reference)
+
+
+def test_the_bench_sweep_figures_and_their_ceiling():
+    # the speed-up cannot exceed the ceiling (the serial time over the parallel sweep's CPU
+    # time per core) when every core has a worker, and the ceiling counts the workers' CPU
+    # time: without it, it would be many times the number of workers
+    from batchstill.bench import sweep_figures
+
+    workers = os.cpu_count() or 1
+    r = sweep_figures(runs=4, workers=workers, repeat=1)
+    assert r["sweep_workers"] == workers and r["sweep_runs_per_s"] > 0
+    assert 0 < r["sweep_parallel_speedup"] <= 1.05 * r["sweep_parallel_ceiling"]
+    assert r["sweep_parallel_ceiling"] < 1.5 * workers
+
+
 def _alive(pid: int) -> bool:
     try:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"

@@ -94,7 +94,14 @@ def sweep_figures(runs: int = 200, workers: int | None = None, repeat: int = 2) 
     in parallel (a run is one startup and one production batch per controller), production
     batches per second (rows of ``runs.parquet``), and the serial time over the parallel one;
     each time the best of ``repeat`` sweeps, parallel and serial alternating (as the other
-    figures are best-of: on a shared machine one sweep can meet a busy neighbour)."""
+    figures are best-of: on a shared machine one sweep can meet a busy neighbour).
+
+    ``sweep_parallel_ceiling``: the serial time over the CPU time per core of that parallel
+    sweep (the command's process and its workers): the speed-up the sweep would reach were
+    every core busy all the time.  The speed-up is the ceiling times the cores' use; a ceiling
+    below ``workers`` means that the parallel sweep needed more CPU time than the serial one —
+    the processes slowed each other down (shared caches and memory bandwidth, or a virtual
+    machine's cores shared with its neighbours) or did extra work."""
     import os
     import tempfile
     from pathlib import Path
@@ -112,13 +119,26 @@ def sweep_figures(runs: int = 200, workers: int | None = None, repeat: int = 2) 
         sw = load_sweep(f)
         for i in range(max(1, repeat)):
             for label, w in (("parallel", workers), ("serial", 1)):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), _cpu_s()
                 run_sweep(sw, Path(d) / f"{label}{i}", workers=w)
-                times[label] = min(times.get(label, math.inf), time.perf_counter() - t0)
+                wall = time.perf_counter() - t0
+                if label == "parallel" and wall < times.get(label, math.inf):
+                    cpu = _cpu_s() - c0
+                times[label] = min(times.get(label, math.inf), wall)
     return {"sweep_runs_per_s": round(runs / times["parallel"], 2),
             "sweep_batches_per_s": round(runs * len(sw.controllers) / times["parallel"], 2),
             "sweep_parallel_speedup": round(times["serial"] / times["parallel"], 3),
+            "sweep_parallel_ceiling": round(times["serial"] / (cpu / workers), 3),
             "sweep_workers": workers}
+
+
+def _cpu_s() -> float:
+    """CPU time [s] of this process and of its finished children (a pool's workers are
+    collected when the pool closes)."""
+    import resource
+
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def first_run_s() -> float:
@@ -159,7 +179,8 @@ def run_benchmarks(repeat: int = 5, *, full: bool = True) -> dict:
     and its ratio to ``startup_ms``; with ``full`` ``closed_loop_ms`` (fig8, GMC-ASE),
     ``closed_loop_pi_ms``, ``per_sample_us`` (production per control sample, PI),
     ``closed_loop_cgmc_ms`` (fig8, cgmc_ase) and its ratio to GMC-ASE, ``reproduce_s``,
-    ``sweep_runs_per_s`` and ``sweep_parallel_speedup`` (a 200-batch fig8 sweep, local) and
+    ``sweep_runs_per_s`` and ``sweep_parallel_speedup`` (a 200-batch fig8 sweep, local),
+    ``sweep_parallel_ceiling`` (the serial time over the parallel sweep's CPU time per core) and
     ``first_run_s`` (a new process with an empty kernel cache to the first fig2 result)."""
     col, ch, op = Column(), Charge(), Operation()
 

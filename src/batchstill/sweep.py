@@ -450,8 +450,13 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
         done_rows: dict[int, list] = {}
         import pandas as pd
 
-        for i, runs in enumerate(plan):
-            f = chunks_dir / f"chunk-{i:05d}-{runs[0]}-{runs[-1]}.parquet"
+        def chunk_file(i):
+            return chunks_dir / f"chunk-{i:05d}-{plan[i][0]}-{plan[i][-1]}.parquet"
+
+        for stray in chunks_dir.glob(".chunk-*.tmp"):  # a chunk file being written when a process died
+            stray.unlink(missing_ok=True)
+        for i in range(len(plan)):
+            f = chunk_file(i)
             if f.exists():
                 try:
                     done_rows[i] = pd.read_parquet(f).to_dict("records")
@@ -463,9 +468,10 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
             progress(finished, sweep.runs)
         sd, bt = sweep.as_dict(), sweep.base_toml
 
-        def save(i, rows):  # a finished chunk: kept on disk at once, and counted
+        def save(i, rows, kept=False):  # a finished chunk: kept on disk at once, and counted
             nonlocal finished
-            _write_parquet(chunks_dir / f"chunk-{i:05d}-{plan[i][0]}-{plan[i][-1]}.parquet", _frame(rows, sweep))
+            if not kept:
+                _write_parquet(chunk_file(i), _frame(rows, sweep))
             done_rows[i] = rows
             finished += len(plan[i])
             if progress:
@@ -475,7 +481,7 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
             if scheduler:
                 _run_dask(scheduler, sd, bt, plan, todo, save, sweep.fingerprint())
             else:
-                _run_local(workers, sd, bt, plan, todo, save,
+                _run_local(workers, sd, bt, plan, todo, chunk_file, save,
                            tick=None if progress is None else (lambda: progress(finished, sweep.runs)))
         df = _frame([r for i in range(len(plan)) for r in done_rows[i]], sweep)
         _write_parquet(out / "runs.parquet", df)
@@ -545,21 +551,30 @@ def _local_pool(workers: int):
             gc.unfreeze()
 
 
-def _run_local(workers, sd, bt, plan, todo, save, tick=None):
+def run_and_keep(sweep_dict: dict, base_toml: dict, runs: list[int], path: str) -> list[dict]:
+    """:func:`run_chunk`, its rows also written (atomically) to the chunk file ``path``: a local
+    worker keeps its own results, so that the command's process, which shares the cores with
+    the workers, only collects them."""
+    rows = run_chunk(sweep_dict, base_toml, runs)
+    _write_parquet(Path(path), _frame(rows, _sweep_from_dict(sweep_dict, base_toml)))
+    return rows
+
+
+def _run_local(workers, sd, bt, plan, todo, chunk_file, save, tick=None):
     from concurrent.futures import FIRST_COMPLETED, wait
 
     if workers == 1:
         for i in todo:
-            save(i, run_chunk(sd, bt, plan[i]))
+            save(i, run_and_keep(sd, bt, plan[i], str(chunk_file(i))), kept=True)
         return
     with _local_pool(workers) as pool:
-        futures = {pool.submit(run_chunk, sd, bt, plan[i]): i for i in todo}
+        futures = {pool.submit(run_and_keep, sd, bt, plan[i], str(chunk_file(i))): i for i in todo}
         pending = set(futures)
         try:
             while pending:  # waits of at most half a second: ``tick`` keeps a progress display alive
                 ready, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
                 for fut in ready:
-                    save(futures[fut], fut.result())
+                    save(futures[fut], fut.result(), kept=True)
                 if tick is not None:
                     tick()
         except BaseException:
