@@ -178,6 +178,47 @@ def test_the_bench_sweep_figures_and_their_ceiling():
     assert r["sweep_parallel_ceiling"] < 1.5 * workers
 
 
+_DYING = """
+import os, signal, sys
+from pathlib import Path
+import batchstill.sweep as S
+from batchstill.cli import main
+marker, always = Path(sys.argv[1]), sys.argv[2] == "always"
+run_one = S.run_one
+def dying(sd, bt, run):  # run 5 kills its worker: once, or every time
+    if run == 5 and (always or not marker.exists()):
+        marker.touch()
+        os.kill(os.getpid(), signal.SIGKILL)
+    return run_one(sd, bt, run)
+S.run_one = dying
+sys.exit(main(sys.argv[3:]))
+"""
+
+
+def test_a_local_worker_that_dies_loses_only_its_chunks(reference, tmp_path):
+    # the pool breaks with its worker: the unfinished chunks go to a new pool, with a warning
+    d = tmp_path / "o"
+    p = subprocess.run([PY, "-c", _DYING, str(tmp_path / "died"), "once", "sweep", str(spec(tmp_path)),
+                        "--out", str(d), "--workers", "2"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "died").exists()
+    assert "warning: a local worker died (killed by SIGKILL); its unfinished chunks are run again (1 of 3" in p.stderr
+    assert not list((d / "chunks").glob(".*"))
+    pd.testing.assert_frame_equal(results(d), reference)
+
+
+def test_a_chunk_that_always_kills_its_worker_stops_the_sweep_with_the_rest_kept(tmp_path):
+    d = tmp_path / "o"
+    p = subprocess.run([PY, "-c", _DYING, str(tmp_path / "died"), "always", "sweep", str(spec(tmp_path)),
+                        "--out", str(d), "--workers", "2"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 1, p.stderr
+    assert "error: a local worker died 4 times (killed by SIGKILL); the sweep stops" in p.stderr
+    assert p.stderr.count("warning: a local worker died") == 3
+    assert not (d / "runs.parquet").exists() and not list((d / "chunks").glob(".*"))
+    kept = sorted(f.name for f in (d / "chunks").glob("*.parquet"))
+    assert "chunk-00002-4-5.parquet" not in kept and len(kept) >= 1
+
+
 def _alive(pid: int) -> bool:
     try:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"

@@ -44,6 +44,8 @@ other in ISE and in product on specification), ``sweep.json`` (the sweep as read
 (``distributions.png``; ``vs_<parameter>.png``) and ``manifest.json``.  Finished chunks are
 kept in ``chunks/``: the same command after an interruption computes only the missing runs,
 and the final ``runs.parquet`` equals an uninterrupted sweep's (all columns but ``wall_s``).
+A worker that dies loses only the chunks it had not finished: Dask retries them (three times
+at most), the local pool is replaced and they are run again (:data:`LOCAL_RESTARTS`).
 """
 
 from __future__ import annotations
@@ -453,8 +455,7 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
         def chunk_file(i):
             return chunks_dir / f"chunk-{i:05d}-{plan[i][0]}-{plan[i][-1]}.parquet"
 
-        for stray in chunks_dir.glob(".chunk-*.tmp"):  # a chunk file being written when a process died
-            stray.unlink(missing_ok=True)
+        _remove_strays(chunks_dir)
         for i in range(len(plan)):
             f = chunk_file(i)
             if f.exists():
@@ -483,6 +484,7 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
             else:
                 _run_local(workers, sd, bt, plan, todo, chunk_file, save,
                            tick=None if progress is None else (lambda: progress(finished, sweep.runs)))
+            _remove_strays(chunks_dir)  # of workers that died while the sweep went on
         df = _frame([r for i in range(len(plan)) for r in done_rows[i]], sweep)
         _write_parquet(out / "runs.parquet", df)
         summary = summarize(df, sweep)
@@ -490,6 +492,13 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
         _figures(df, sweep, out, workers)
         write_manifest(out, {"sweep": sweep.base})
     return summary
+
+
+def _remove_strays(chunks_dir: Path) -> None:
+    """Remove the temporary files of chunk files that a process was writing when it died (the
+    folder's lock is held, and no worker of this command is running)."""
+    for stray in chunks_dir.glob(".chunk-*.tmp"):
+        stray.unlink(missing_ok=True)
 
 
 def _pool_context():
@@ -560,27 +569,84 @@ def run_and_keep(sweep_dict: dict, base_toml: dict, runs: list[int], path: str) 
     return rows
 
 
+#: How many times the local pool may lose a worker before the sweep gives up (Dask's chunks
+#: have the same number of retries).
+LOCAL_RESTARTS = 3
+
+
+class WorkerLost(UserWarning):
+    """A local worker died (a signal, the kernel's out-of-memory killer): its chunks are rerun."""
+
+
 def _run_local(workers, sd, bt, plan, todo, chunk_file, save, tick=None):
+    """Run the chunks ``todo`` on ``workers`` local processes (in this process for one).  A
+    worker that dies breaks the pool (``concurrent.futures`` cannot tell which chunk it held):
+    the chunks not yet finished go to a new pool, at most :data:`LOCAL_RESTARTS` times."""
+    import warnings
     from concurrent.futures import FIRST_COMPLETED, wait
+    from concurrent.futures.process import BrokenProcessPool
 
     if workers == 1:
         for i in todo:
             save(i, run_and_keep(sd, bt, plan[i], str(chunk_file(i))), kept=True)
         return
-    with _local_pool(workers) as pool:
-        futures = {pool.submit(run_and_keep, sd, bt, plan[i], str(chunk_file(i))): i for i in todo}
-        pending = set(futures)
-        try:
-            while pending:  # waits of at most half a second: ``tick`` keeps a progress display alive
-                ready, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-                for fut in ready:
-                    save(futures[fut], fut.result(), kept=True)
-                if tick is not None:
-                    tick()
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
+    left, losses = list(todo), 0
+    while True:
+        with _local_pool(workers) as pool:
+            futures = {pool.submit(run_and_keep, sd, bt, plan[i], str(chunk_file(i))): i for i in left}
+            pending, broken = set(futures), False
+            try:
+                while pending:  # waits of at most half a second: ``tick`` keeps a progress display alive
+                    ready, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                    for fut in ready:
+                        try:
+                            rows = fut.result()
+                        except BrokenProcessPool:
+                            broken = True
+                            continue
+                        save(futures[fut], rows, kept=True)
+                        left.remove(futures[fut])
+                    if tick is not None:
+                        tick()
+                # the pool's processes, read after it has closed (a worker whose end the pool has
+                # seen may not have been collected yet)
+                procs = list((getattr(pool, "_processes", None) or {}).values()) if broken else []
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
+        if not left:
+            return
+        how = _how_workers_ended(procs)
+        losses += 1
+        if losses > LOCAL_RESTARTS:
+            raise RuntimeError(f"a local worker died {losses} times ({how}); the sweep stops. The finished "
+                               "chunks are kept: the same command resumes")
+        warnings.warn(f"a local worker died ({how}); its unfinished chunks are run again "
+                      f"({losses} of {LOCAL_RESTARTS} restarts)", WorkerLost, stacklevel=2)
+
+
+def _how_workers_ended(procs) -> str:
+    """How the workers of a broken (and closed) pool ended: "killed by SIGKILL", "exit status 1"."""
+    import signal
+
+    ends = []
+    for proc in procs:
+        proc.join(timeout=5)
+        code = getattr(proc, "exitcode", None)
+        if code is None:
+            continue
+        if code < 0:
+            try:
+                ends.append(f"killed by {signal.Signals(-code).name}")
+            except ValueError:
+                ends.append(f"killed by signal {-code}")
+        elif code:
+            ends.append(f"exit status {code}")
+    ends = set(ends)
+    if len(ends) > 1:  # the pool ends the other workers with SIGTERM when one has died
+        ends.discard("killed by SIGTERM")
+    return ", ".join(sorted(ends)) or "its process ended"
 
 
 def _run_dask(address, sd, bt, plan, todo, save, fingerprint):
