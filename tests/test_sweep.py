@@ -199,7 +199,8 @@ def test_a_local_worker_that_dies_loses_only_its_chunks(reference, tmp_path):
     # the pool breaks with its worker: the unfinished chunks go to a new pool, with a warning
     d = tmp_path / "o"
     p = subprocess.run([PY, "-c", _DYING, str(tmp_path / "died"), "once", "sweep", str(spec(tmp_path)),
-                        "--out", str(d), "--workers", "2"], capture_output=True, text=True, timeout=300)
+                        "--out", str(d), "--workers", "2"], capture_output=True, text=True, timeout=300,
+                       check=False)
     assert p.returncode == 0, p.stderr
     assert (tmp_path / "died").exists()
     assert "warning: a local worker died (killed by SIGKILL); its unfinished chunks are run again (1 of 3" in p.stderr
@@ -210,7 +211,8 @@ def test_a_local_worker_that_dies_loses_only_its_chunks(reference, tmp_path):
 def test_a_chunk_that_always_kills_its_worker_stops_the_sweep_with_the_rest_kept(tmp_path):
     d = tmp_path / "o"
     p = subprocess.run([PY, "-c", _DYING, str(tmp_path / "died"), "always", "sweep", str(spec(tmp_path)),
-                        "--out", str(d), "--workers", "2"], capture_output=True, text=True, timeout=300)
+                        "--out", str(d), "--workers", "2"], capture_output=True, text=True, timeout=300,
+                       check=False)
     assert p.returncode == 1, p.stderr
     assert "error: a local worker died 4 times (killed by SIGKILL); the sweep stops" in p.stderr
     assert p.stderr.count("warning: a local worker died") == 3
