@@ -17,7 +17,7 @@ import pytest
 
 from batchstill.cli import main
 from batchstill.io import verify_folder
-from batchstill.sweep import SweepError, load_sweep
+from batchstill.sweep import SweepError, load_sweep, run_sweep
 
 PY = sys.executable
 BIN = Path(sys.executable).parent
@@ -369,6 +369,40 @@ def test_an_unreachable_scheduler_is_refused_before_any_run(tmp_path, capsys):
     assert main(["sweep", str(spec(tmp_path)), "--out", str(tmp_path / "o"), "--scheduler",
                  f"tcp://127.0.0.1:{port}"]) == 2
     assert "cannot reach the Dask scheduler" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("address, needle", [
+    ("", "--scheduler is empty"),
+    ("bogus", "--scheduler bogus: not a Dask scheduler's address"),
+    ("tcp://", "not a Dask scheduler's address"),
+    ("inproc://x", "an in-process address"),
+    ("http://example.com:80", "unknown address scheme 'http'"),
+    ("tcp://h:abc", "not a Dask scheduler's address"),
+    ("tcp://:8786", "names no host"),
+    ("tcp://[::1]:99999", "port 99999 must be in [1, 65535]"),
+])
+def test_a_malformed_scheduler_address_is_refused_at_once(tmp_path, capsys, monkeypatch, address, needle):
+    # refused from its form, before any connection is tried (an empty one used to run locally)
+    import distributed
+
+    def no_client(*a, **k):
+        raise AssertionError("a connection was tried")
+
+    monkeypatch.setattr(distributed, "Client", no_client)
+    assert main(["sweep", str(spec(tmp_path)), "--out", str(tmp_path / "o"), "--scheduler", address]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err and err.startswith("error: --scheduler")
+    assert not (tmp_path / "o").exists()
+    with pytest.raises(ValueError, match="--scheduler"):
+        run_sweep(load_sweep(spec(tmp_path)), tmp_path / "api", scheduler=address)
+    assert not (tmp_path / "api").exists()
+
+
+def test_workers_and_a_scheduler_together_are_refused(tmp_path, capsys):
+    assert main(["sweep", str(spec(tmp_path)), "--out", str(tmp_path / "o"), "--scheduler",
+                 "tcp://127.0.0.1:8786", "--workers", "2"]) == 2
+    assert "give one of the two" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
 
 

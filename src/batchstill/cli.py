@@ -450,7 +450,10 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
             same = False
         if not same:
             raise UserError(f"--out {o}: the folder holds the results of another sweep; choose another folder")
-    if scheduler:
+    if scheduler is not None and workers is not None:
+        raise UserError("--workers sets the number of local processes; with --scheduler the cluster's "
+                        "workers run the sweep: give one of the two")
+    if scheduler is not None:
         try:
             check_scheduler(scheduler)
         except ValueError as err:

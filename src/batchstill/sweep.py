@@ -431,6 +431,8 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
     """
     from .io import folder_lock, write_json, write_manifest
 
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     chunks_dir = out / "chunks"
@@ -665,10 +667,38 @@ def _run_dask(address, sd, bt, plan, todo, save, fingerprint):
         client.close()
 
 
+#: What ``--scheduler`` takes.
+SCHEDULER_HINT = "a Dask scheduler's address, such as tcp://127.0.0.1:8786"
+
+
+def check_scheduler_address(address: str) -> None:
+    """Raise ``ValueError`` (naming ``--scheduler``) unless ``address`` has the form of a Dask
+    scheduler's address that another process can reach: ``[scheme://]host:port``, the scheme
+    one of Dask's network ones (``tcp`` when omitted), the port in [1, 65535]."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.comm.registry import get_backend
+
+    if not address.strip():
+        raise ValueError(f"--scheduler is empty: give {SCHEDULER_HINT}")
+    try:
+        scheme, loc = parse_address(address)
+        if scheme == "inproc":
+            raise ValueError("an in-process address cannot be reached from this command")
+        get_backend(scheme)  # a scheme Dask knows
+        host, port = parse_host_port(loc)
+    except (ValueError, TypeError) as err:
+        raise ValueError(f"--scheduler {address}: not {SCHEDULER_HINT} ({err})") from None
+    if not host:
+        raise ValueError(f"--scheduler {address}: names no host; give {SCHEDULER_HINT}")
+    if not 1 <= port <= 65535:
+        raise ValueError(f"--scheduler {address}: port {port} must be in [1, 65535]")
+
+
 def check_scheduler(address: str) -> None:
     """Raise ``ValueError`` unless a Dask scheduler answers at ``address`` (before any run)."""
     from distributed import Client
 
+    check_scheduler_address(address)
     try:
         with Client(address, timeout="5s") as c:
             c.scheduler_info()
