@@ -426,7 +426,7 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
           scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS",
                                                   help="a Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: local processes)"),
           workers: Optional[int] = typer.Option(None, "--workers", metavar="N", min=1, max=1024,
-                                                help="local processes (default: every core)")):
+                                                help="local processes (default: every core; not with --scheduler)")):
     """Run many batches of a scenario with varied parameters (Monte Carlo or grids) and write
     DIR/runs.parquet, DIR/summary.json and figures; the same command resumes an interrupted sweep."""
     from rich.console import Console
