@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -112,7 +111,7 @@ def sweep_figures(runs: int = 200, workers: int | None = None, repeat: int = 2) 
     text = (f'base = "fig8"\nruns = {runs}\nseed = 1\n'
             '[parameters."column.murphree_efficiency"]\ndistribution = "uniform"\nlow = 0.6\nhigh = 0.9\n'
             '[parameters."operation.heat_input"]\ndistribution = "normal"\nmean = 5000.0\nstd = 200.0\n')
-    times = {}
+    sweeps = {"parallel": [], "serial": []}  # (wall, CPU) [s] of each sweep
     with tempfile.TemporaryDirectory() as d:
         f = Path(d) / "s.toml"
         f.write_text(text)
@@ -121,14 +120,12 @@ def sweep_figures(runs: int = 200, workers: int | None = None, repeat: int = 2) 
             for label, w in (("parallel", workers), ("serial", 1)):
                 t0, c0 = time.perf_counter(), _cpu_s()
                 run_sweep(sw, Path(d) / f"{label}{i}", workers=w)
-                wall = time.perf_counter() - t0
-                if label == "parallel" and wall < times.get(label, math.inf):
-                    cpu = _cpu_s() - c0
-                times[label] = min(times.get(label, math.inf), wall)
-    return {"sweep_runs_per_s": round(runs / times["parallel"], 2),
-            "sweep_batches_per_s": round(runs * len(sw.controllers) / times["parallel"], 2),
-            "sweep_parallel_speedup": round(times["serial"] / times["parallel"], 3),
-            "sweep_parallel_ceiling": round(times["serial"] / (cpu / workers), 3),
+                sweeps[label].append((time.perf_counter() - t0, _cpu_s() - c0))
+    (parallel, cpu), (serial, _) = min(sweeps["parallel"]), min(sweeps["serial"])
+    return {"sweep_runs_per_s": round(runs / parallel, 2),
+            "sweep_batches_per_s": round(runs * len(sw.controllers) / parallel, 2),
+            "sweep_parallel_speedup": round(serial / parallel, 3),
+            "sweep_parallel_ceiling": round(serial / (cpu / workers), 3),
             "sweep_workers": workers}
 
 

@@ -111,7 +111,8 @@ def _as_double_ptr(typingctx, ptr):
 
 
 # The user data is one float vector: [n, n_params, u (N_INPUTS), p (n_params), scratch], the
-# scratch holding the callbacks' working arrays, so that they allocate nothing (ud_size):
+# scratch holding the callbacks' working arrays, so that the right-hand side and the events,
+# called every step, allocate nothing (the Jacobian, called ~100 times a run, does) (ud_size):
 # two state vectors in the layout's order, then the internals (N_INTERNAL_ROWS x stages, 4).
 NU = N_INPUTS
 UD_U = 2  # offset of the inputs
