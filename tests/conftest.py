@@ -26,3 +26,38 @@ def startup_fast():
 @pytest.fixture
 def rng():
     return np.random.default_rng(20070101)
+
+
+def _random_state(column, rng):
+    """A random state of ``column`` within the physical ranges (still, trays, drum, receiver)."""
+    ns = column.n_stages
+    y = np.zeros(2 * ns + 2)
+    y[0] = rng.uniform(3000, 9000)
+    y[1:ns - 1] = rng.uniform(20, 45, ns - 2)
+    y[ns - 1] = rng.uniform(100, 1000)
+    x = np.sort(rng.uniform(0.05, 0.89, ns))
+    y[ns:2 * ns] = y[:ns] * x
+    y[2 * ns] = rng.uniform(0, 500)
+    y[2 * ns + 1] = y[2 * ns] * 0.8
+    return y
+
+
+def _random_inputs(production, rng):
+    """Random inputs: heat, pressure, efficiency, reflux and distillate over their ranges."""
+    from batchstill.column.layout import make_inputs
+
+    return make_inputs(heat_input=rng.uniform(3000, 6000), pressure=rng.uniform(90e3, 110e3),
+                       efficiency=rng.uniform(0.3, 1.0), reflux=rng.uniform(0, 225),
+                       distillate=rng.uniform(0, 80), production=production)
+
+
+@pytest.fixture(scope="session")
+def random_state():
+    """``random_state(column, rng)``: a random state of the column in its physical ranges."""
+    return _random_state
+
+
+@pytest.fixture(scope="session")
+def random_inputs():
+    """``random_inputs(production, rng)``: random inputs over their ranges."""
+    return _random_inputs

@@ -78,9 +78,13 @@ def test_a_cold_first_run_shares_its_compilation_and_gives_the_same_bits_as_one_
             assert (hits, misses) == (0, 1), name
     for name in ("internals", "ase_update", "gmc_update", "cascade_obs_start"):
         assert shared["stats"][name][:2] == [1, 0], name
-    # the Jacobian's callback (kernel.jacobian inlined) is the helper's; the others this process's
-    assert shared["callbacks"] == {"rhs": 0, "events": 0, "jacobian": 1}
-    assert alone["callbacks"] == {"rhs": 0, "events": 0, "jacobian": 0}
+    # the callbacks the plan gives the helper (the Jacobian's) were loaded from its cache, the
+    # others compiled here
+    owners = {it.name.removesuffix(" callback"): it.owner for it in sundials.compile_plan()
+              if it.name.endswith(" callback")}
+    assert owners["jacobian"] == coldstart.HELPER and owners["rhs"] == coldstart.MAIN
+    assert shared["callbacks"] == {name: int(owner == coldstart.HELPER) for name, owner in owners.items()}
+    assert alone["callbacks"] == dict.fromkeys(owners, 0)
     # alone, everything is compiled here, once, for the plan's signature
     assert all(st == [0, 1, True] for st in alone["stats"].values()), alone["stats"]
 

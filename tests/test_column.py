@@ -12,41 +12,22 @@ from batchstill.column.model import ReferenceModel
 from batchstill.simulation.engine import BatchStopped, Plant, simulate_startup
 
 
-def _random_state(column, rng):
-    ns = column.n_stages
-    y = np.zeros(2 * ns + 2)
-    y[0] = rng.uniform(3000, 9000)
-    y[1:ns - 1] = rng.uniform(20, 45, ns - 2)
-    y[ns - 1] = rng.uniform(100, 1000)
-    x = np.sort(rng.uniform(0.05, 0.89, ns))
-    y[ns:2 * ns] = y[:ns] * x
-    y[2 * ns] = rng.uniform(0, 500)
-    y[2 * ns + 1] = y[2 * ns] * 0.8
-    return y
-
-
-def _inputs(production, rng):
-    return make_inputs(heat_input=rng.uniform(3000, 6000), pressure=rng.uniform(90e3, 110e3),
-                       efficiency=rng.uniform(0.3, 1.0), reflux=rng.uniform(0, 225),
-                       distillate=rng.uniform(0, 80), production=production)
-
-
 @pytest.mark.parametrize("drum_model", ["physical", "paper_eq19"])
 @pytest.mark.parametrize("production", [False, True])
-def test_kernel_matches_numpy_reference(rng, production, drum_model):
+def test_kernel_matches_numpy_reference(rng, production, drum_model, random_state, random_inputs):
     column = Column(drum_model=drum_model)
     ref = ReferenceModel(column)
     p = pack_parameters(column)
     for _ in range(20):
-        y = _random_state(column, rng)
-        u = _inputs(production, rng)
+        y = random_state(column, rng)
+        u = random_inputs(production, rng)
         f = np.empty_like(y)
         kernel.rhs(0.0, y, u, p, f)
         assert np.allclose(f, ref(0.0, y, u), rtol=1e-9, atol=1e-9)
 
 
 @pytest.mark.parametrize("drum_model", ["physical", "paper_eq19"])
-def test_kernel_matches_reference_on_the_drum_limit_and_on_ramps(rng, drum_model):
+def test_kernel_matches_reference_on_the_drum_limit_and_on_ramps(rng, drum_model, random_state):
     # the branches the random states above rarely reach: a drum inside its minimum-holdup band
     # (the limiter scales R and D) and flows ramping between two demands within a sample
     column = Column(drum_model=drum_model)
@@ -54,7 +35,7 @@ def test_kernel_matches_reference_on_the_drum_limit_and_on_ramps(rng, drum_model
     p = pack_parameters(column)
     limited = 0
     for _ in range(40):
-        y = _random_state(column, rng)
+        y = random_state(column, rng)
         m = rng.uniform(column.drum_min_holdup - 2, column.drum_min_holdup + column.drum_limit_band + 2)
         y[column.drum + column.n_stages] *= m / y[column.drum]
         y[column.drum] = m
@@ -73,11 +54,11 @@ def test_kernel_matches_reference_on_the_drum_limit_and_on_ramps(rng, drum_model
     assert limited >= 5  # the limiter branch was exercised
 
 
-def test_paper_eq19_drum_is_eq_19_and_does_not_conserve_ethanol(rng):
+def test_paper_eq19_drum_is_eq_19_and_does_not_conserve_ethanol(rng, random_state):
     column = Column(drum_model="paper_eq19")
     p = pack_parameters(column)
     ns, d = column.n_stages, column.drum
-    y = _random_state(column, rng)
+    y = random_state(column, rng)
     u = make_inputs(heat_input=5000.0, pressure=101325.0, efficiency=0.8, reflux=60.0, distillate=40.0,
                     production=True)
     f = np.empty_like(y)
@@ -92,21 +73,21 @@ def test_paper_eq19_drum_is_eq_19_and_does_not_conserve_ethanol(rng):
     assert abs(f[ns:2 * ns].sum() + f[2 * ns + 1] - x_D * f[d]) < 1e-10  # ethanol made: x_D dm_D/dt
 
 
-def test_balances_telescope_to_zero(column, rng):
+def test_balances_telescope_to_zero(column, rng, random_state, random_inputs):
     p = pack_parameters(column)
     ns = column.n_stages
     for production in (False, True):
-        y = _random_state(column, rng)
+        y = random_state(column, rng)
         f = np.empty_like(y)
-        kernel.rhs(0.0, y, _inputs(production, rng), p, f)
+        kernel.rhs(0.0, y, random_inputs(production, rng), p, f)
         assert abs(f[:ns].sum() + f[2 * ns]) < 1e-10
         assert abs(f[ns:2 * ns].sum() + f[2 * ns + 1]) < 1e-10
 
 
-def test_jacobian_matches_central_differences(column, rng):
+def test_jacobian_matches_central_differences(column, rng, random_state, random_inputs):
     p = pack_parameters(column)
-    y = _random_state(column, rng)
-    u = _inputs(True, rng)
+    y = random_state(column, rng)
+    u = random_inputs(True, rng)
     f0 = np.empty_like(y)
     kernel.rhs(0.0, y, u, p, f0)
     J = np.empty((y.size, y.size))
@@ -122,44 +103,10 @@ def test_jacobian_matches_central_differences(column, rng):
     assert np.max(np.abs(J - Jc)) < 1e-5 * scale
 
 
-def test_in_solver_order_the_newton_matrix_factorises_without_fill_in(column, rng):
-    """CVODE integrates each stage's holdup and ethanol side by side (sundials.to_solver): the
-    Jacobian is then block lower Hessenberg (nothing right of the next stage's pair, though
-    dense below: the vapour flows depend on every stage beneath), so an LU factorisation
-    without row exchanges keeps U inside that profile -- what makes SUNDIALS' dense LU cost
-    O(n^2) instead of O(n^3) here."""
-    from batchstill.simulation.sundials import from_solver, to_solver
-
+def test_total_reflux_keeps_drum_holdup_and_returns_all_condensate(column, rng, random_state, random_inputs):
     p = pack_parameters(column)
-    y = _random_state(column, rng)
-    u = _inputs(True, rng)
-    n = y.size
-    z, back = np.empty(n), np.empty(n)
-    to_solver(y, z)
-    from_solver(z, back)
-    assert np.array_equal(back, y) and not np.array_equal(z, y)
-    order = np.empty(n)
-    to_solver(np.arange(n, dtype=float), order)  # z[i] = y[order[i]]
-    order = order.astype(int)
-    f0 = np.empty(n)
-    kernel.rhs(0.0, y, u, p, f0)
-    J = np.empty((n, n))
-    kernel.jacobian(0.0, y, u, p, f0, J)
-    Jz = J[np.ix_(order, order)]
-    outside = np.triu_indices(n, 4)
-    assert np.all(Jz[outside] == 0.0)
-    assert np.count_nonzero(np.tril(Jz, -4)) > n  # and dense below: not a banded matrix
-    M = np.eye(n) - 0.05 * Jz
-    for k in range(n - 1):  # Doolittle without row exchanges (the diagonal dominates)
-        M[k + 1:, k] /= M[k, k]
-        M[k + 1:, k + 1:] -= np.outer(M[k + 1:, k], M[k, k + 1:])
-    assert np.all(M[outside] == 0.0)
-
-
-def test_total_reflux_keeps_drum_holdup_and_returns_all_condensate(column, rng):
-    p = pack_parameters(column)
-    y = _random_state(column, rng)
-    u = _inputs(False, rng)
+    y = random_state(column, rng)
+    u = random_inputs(False, rng)
     out = np.empty((N_INTERNAL_ROWS, column.n_stages))
     scal = np.empty(4)
     kernel.internals(0.0, y, u, p, out, scal)

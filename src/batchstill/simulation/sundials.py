@@ -6,9 +6,15 @@ and stop events as C callbacks and can be stepped from compiled loops as well as
 (no Python call per right-hand side).  Compiled functions that use these declarations are
 cached like every other kernel: the symbols are resolved by name when the library is loaded.
 
-The solver is the one scikit-sundae's ``CVODE`` class drives (BDF, dense direct linear
-solver, the user's Jacobian, root finding for the stop events), with the same defaults, so
-that the results are identical.
+The solver is the one scikit-sundae's ``CVODE`` class drives (BDF, modified Newton with a
+direct linear solver and the user's Jacobian, root finding for the stop events), with the
+same defaults, except the linear algebra: instead of SUNDIALS' dense matrix and LU, the
+Jacobian is kept in the structured form of :mod:`batchstill.column.structured` and a linear
+solver of this module (:func:`_lsetup`, :func:`_lsolve`) factorises the banded augmented
+Newton matrix, so that a step costs O(n) instead of O(n^2) (112 trays: the dense copies,
+factorisations and solves were 63 % of a startup).  CVODE still decides when to re-evaluate
+the Jacobian and when to factorise (it hands the linear solver gamma through a 2 x 1 dense
+matrix, below).
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ from numba import carray, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from ..column import kernel
+from ..column import kernel, structured
 from ..column.layout import N_INPUTS, N_INTERNAL_ROWS
 
 _LIBS = ("sundials_core", "sundials_nvecserial", "sundials_sunmatrixdense", "sundials_sunlinsoldense",
@@ -100,6 +106,17 @@ def as_voidptr(typingctx, addr):
 
 
 @intrinsic
+def _as_int64_ptr(typingctx, ptr):
+    """A ``void*`` as an ``int64*``."""
+    sig = types.CPointer(types.int64)(ptr)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.PointerType(ir.IntType(64)))
+
+    return sig, codegen
+
+
+@intrinsic
 def _as_double_ptr(typingctx, ptr):
     """A ``void*`` as a ``double*``."""
     sig = dptr(ptr)
@@ -111,26 +128,72 @@ def _as_double_ptr(typingctx, ptr):
 
 
 # The user data is one float vector: [n, n_params, u (N_INPUTS), p (n_params), scratch], the
-# scratch holding the callbacks' working arrays, so that the right-hand side and the events,
-# called every step, allocate nothing (the Jacobian, called ~100 times a run, does) (ud_size):
-# two state vectors in the layout's order, then the internals (N_INTERNAL_ROWS x stages, 4).
+# scratch holding the callbacks' working arrays, so that the right-hand side, the events and
+# the linear solver's callbacks allocate nothing (the Jacobian's, ~100 calls a run, allocates
+# one state vector) (ud_size):
+# * the right-hand side's and the events': two state vectors in the layout's order, then the
+#   internals (N_INTERNAL_ROWS x stages, 4);
+# * the structured Jacobian's (_JAC): its band B of [f_s f_c; g_s g_c] and the factorised
+#   Newton matrix A (both n_aug x structured.WIDTH), the augmented right-hand side (n_aug),
+#   then structured.augmented_jacobian's working arrays (dprop, base, tmp, scal).
+# The callbacks take views of it from the pointer (no reshaping: the solve, called every
+# Newton iteration, stays cheap).
 NU = N_INPUTS
 UD_U = 2  # offset of the inputs
 
 
-def ud_size(n_states: int, n_params: int) -> int:
-    """The length of a solver's user-data vector."""
+@nb.njit(inline="always", cache=True)
+def _jac_offset(n_states, n_params):
+    """Where the structured Jacobian's scratch starts in the user data."""
     ns = (n_states - 2) // 2
     return UD_U + NU + n_params + 2 * n_states + N_INTERNAL_ROWS * ns + 4
 
 
+@nb.njit(inline="always", cache=True)
+def _jac_size(n_states):
+    ns = (n_states - 2) // 2
+    na = 2 * n_states - 3  # structured.n_augmented
+    return 2 * na * structured.WIDTH + na + 12 * ns + 2 * N_INTERNAL_ROWS * ns + 4
+
+
+def ud_size(n_states: int, n_params: int) -> int:
+    """The length of a solver's user-data vector."""
+    return _jac_offset.py_func(n_states, n_params) + _jac_size.py_func(n_states)
+
+
+@intrinsic
+def _offset(typingctx, ptr, k):
+    """``ptr + k`` for a ``double*``."""
+    sig = ptr(ptr, k)
+
+    def codegen(context, builder, signature, args):
+        return builder.gep(args[0], [args[1]])
+
+    return sig, codegen
+
+
+@nb.njit(inline="always", cache=True)
+def _band(ud, which):
+    """B (``which`` 0) or A (1) in the user data ``ud`` (a pointer)."""
+    head = carray(ud, (2,))
+    n = int(head[0])
+    na = 2 * n - 3
+    return carray(_offset(ud, _jac_offset(n, int(head[1])) + which * na * structured.WIDTH), (na, structured.WIDTH))
+
+
+@nb.njit(inline="always", cache=True)
+def _augmented_rhs(ud):
+    head = carray(ud, (2,))
+    n = int(head[0])
+    na = 2 * n - 3
+    return carray(_offset(ud, _jac_offset(n, int(head[1])) + 2 * na * structured.WIDTH), (na,))
+
+
 # CVODE integrates the states in *solver order*: each stage's holdup and ethanol side by side,
 # (m_0, M_0, m_1, M_1, ..., m_D, M_D, receiver), not in the layout's order (all holdups, then all
-# ethanol).  The column's Jacobian is lower Hessenberg in each block (the vapour flows depend on
-# every stage below); interleaved it is one block-Hessenberg matrix, whose LU factorisation
-# without row exchanges has no fill-in and, with SUNDIALS' skipping of zero multipliers, costs
-# O(n^2) instead of O(n^3) (112 trays: 24 times fewer operations).  The callbacks and
-# :func:`segment` translate; nothing outside this module sees the solver order.
+# ethanol), the order in which the augmented system of :mod:`batchstill.column.structured`
+# takes them (:func:`structured.augmented_positions`).  The callbacks and :func:`segment`
+# translate; nothing outside this module sees the solver order.
 
 @nb.njit(cache=True, error_model="numpy")
 def to_solver(y, z):
@@ -172,23 +235,39 @@ def _rhs(t, y, ydot, ud):
 
 
 def _jac(t, y, fy, J, ud, tmp1, tmp2, tmp3):
+    # The structured Jacobian into the user data.  CVODE's matrix J only carries gamma: its
+    # entry (1, 0) is 1 here, and CVODE copies J and scales it by -gamma (SUNMatScaleAddI)
+    # before each set-up, so that _lsetup reads -gamma there.
     n = int(ud[0])
     ns = (n - 2) // 2
     q = UD_U + NU + int(ud[1])
-    buf = carray(ud, (q + 2 * n,))
-    yv, f0 = buf[q:q + n], buf[q + n:q + 2 * n]
+    size = _jac_offset(n, int(ud[1])) + _jac_size(n)
+    buf = carray(ud, (size,))
+    yv = buf[q:q + n]
     from_solver(carray(N_VGetArrayPointer(y), (n,)), yv)
-    from_solver(carray(N_VGetArrayPointer(fy), (n,)), f0)
-    cols = np.empty((n, n))  # cols[j] is the layout's column j of the Jacobian
-    kernel.jacobian(t, yv, buf[UD_U:UD_U + NU], buf[UD_U + NU:q], f0, cols.T)
-    # SUNDIALS' dense matrices are column-major, data[j] is column j: each column and its
-    # entries in solver order
-    data = carray(SUNDenseMatrix_Data(J), (n, n))
-    for k in range(ns):
-        to_solver(cols[k], data[2 * k])
-        to_solver(cols[ns + k], data[2 * k + 1])
-    for r in range(2 * ns, n):
-        to_solver(cols[r], data[r])
+    w = size - (12 * ns + 2 * N_INTERNAL_ROWS * ns + 4)  # the working arrays
+    dprop = carray(_offset(ud, w), (ns, 6, 2))
+    base = carray(_offset(ud, w + 12 * ns), (N_INTERNAL_ROWS, ns))
+    tmp = carray(_offset(ud, w + 12 * ns + N_INTERNAL_ROWS * ns), (N_INTERNAL_ROWS, ns))
+    structured.augmented_jacobian(t, yv, buf[UD_U:UD_U + NU], buf[UD_U + NU:q], _band(ud, 0), dprop, base,
+                                  buf[size - 4:], tmp)
+    carray(SUNDenseMatrix_Data(J), (2,))[1] = 1.0
+    return 0
+
+
+def _lsetup(S, J):
+    # the linear solver's content is the user data
+    ud = _as_double_ptr(as_voidptr(carray(_as_int64_ptr(S), (1,))[0]))
+    # > 0: a zero pivot, which CVODE recovers from
+    return structured.factorise(_band(ud, 0), -carray(SUNDenseMatrix_Data(J), (2,))[1], _band(ud, 1),
+                                _augmented_rhs(ud))
+
+
+def _lsolve(S, J, x, b, tol):
+    ud = _as_double_ptr(as_voidptr(carray(_as_int64_ptr(S), (1,))[0]))
+    n = int(carray(ud, (1,))[0])
+    structured.solve(_band(ud, 1), carray(N_VGetArrayPointer(b), (n,)), _augmented_rhs(ud),
+                     carray(N_VGetArrayPointer(x), (n,)))
     return 0
 
 
@@ -204,7 +283,9 @@ def _events(t, y, g, ud):
 
 _CALLBACK_SIGNATURES = {"rhs": (_rhs, i32(f64, vp, vp, dptr)),
                         "jacobian": (_jac, i32(f64, vp, vp, vp, dptr, vp, vp, vp)),
-                        "events": (_events, i32(f64, vp, dptr, dptr))}
+                        "events": (_events, i32(f64, vp, dptr, dptr)),
+                        "lsetup": (_lsetup, i32(vp, vp)),
+                        "lsolve": (_lsolve, i32(vp, vp, vp, vp, f64))}
 _CALLBACKS: dict = {}  # name -> numba CFunc (kept: it owns the compiled code)
 
 
@@ -229,15 +310,16 @@ def _callback_address(name: str) -> int:
     return f.address
 
 
-def callback_addresses() -> tuple[int, int, int]:
-    """The addresses of the right-hand side, Jacobian and stop-event callbacks.  The first
+def callback_addresses() -> tuple[int, int, int, int, int]:
+    """The addresses of the right-hand side, Jacobian, stop-event and linear-solver callbacks
+    (set-up, solve).  The first
     call in a process compiles them (or loads them from numba's cache); the first one after an
     install shares the work with a helper process (:mod:`batchstill.simulation.coldstart`)."""
     if any(f.address is None for f in map(_callback, _CALLBACK_SIGNATURES)):
         from . import coldstart
 
         coldstart.share("startup")
-    return _callback_address("rhs"), _callback_address("jacobian"), _callback_address("events")
+    return tuple(_callback_address(name) for name in ("rhs", "jacobian", "events", "lsetup", "lsolve"))
 
 
 def compile_plan() -> list:
@@ -251,7 +333,7 @@ def compile_plan() -> list:
     from .coldstart import dispatcher_item as d
 
     v, m, b = types.float64[::1], types.float64[:, ::1], types.boolean
-    K = kernel
+    K, St = kernel, structured
 
     def cb(name, calls, owner=MAIN):
         f = _callback(name)
@@ -270,9 +352,15 @@ def compile_plan() -> list:
           ("internals",)),  # 0.2 s
         cb("rhs", ("to_solver", "from_solver", "internals", "rhs_from_internals")),  # 0.45 s
         cb("events", ("from_solver", "stop_events")),  # 0.1 s
-        # kernel.jacobian is inlined into it (compiled once, not once alone and again linked in)
-        cb("jacobian", ("from_solver", "stage_properties", "internals", "flows", "rhs_from_internals"), HELPER),  # 0.8 s
-        Item("solver's callbacks", MAIN, lambda: None, lambda: False, ("jacobian callback",)),  # then loaded
+        d("augmented_jacobian", HELPER, St.augmented_jacobian, (f64, v, v, v, m, types.float64[:, :, ::1], m, v, m),
+          ("stage_properties", "internals")),  # 1.45 s
+        cb("jacobian", ("from_solver", "augmented_jacobian"), HELPER),  # 0.55 s
+        d("factorise", MAIN, St.factorise, (m, f64, m, v)),  # 0.45 s
+        d("solve", HELPER, St.solve, (m, v, v, v)),  # 0.5 s
+        cb("lsetup", ("factorise",)),  # 0.25 s
+        cb("lsolve", ("solve",)),  # 0.3 s
+        Item("solver's callbacks", MAIN, lambda: None, lambda: False,
+             ("jacobian callback", "lsetup callback", "lsolve callback")),  # then loaded
     ]
 
 
@@ -301,11 +389,66 @@ _C_SIGNATURES = {
     "CVodeSetJacFn": (_int, _vp, _vp), "CVodeSetUserData": (_int, _vp, _vp), "CVodeSetMaxNumSteps": (_int, _vp, _long),
     "CVodeSetMaxStep": (_int, _vp, _dbl), "CVodeRootInit": (_int, _vp, _int, _vp),
     "CVodeSetRootDirection": (_int, _vp, _vp), "CVodeFree": (None, _vp),
+    "SUNLinSolNewEmpty": (_vp, _vp), "SUNLinSolFreeEmpty": (None, _vp),
 }
 _C = {name: _c_function(name, sig[0], *sig[1:]) for name, sig in _C_SIGNATURES.items()}
 
 
-def create(h, n, ud, rtol, atol, max_step, max_num_steps, rhs_addr, jac_addr, events_addr) -> int:
+_LS_LAYOUT: dict = {}
+
+
+def _linear_solver_layout() -> dict:
+    """Where a ``SUNLinearSolver`` keeps its operations, found on a dense solver made for the
+    purpose (the structure's fields have moved between SUNDIALS versions; the operations'
+    order is found by their addresses, not assumed): the pointer's word in the structure, and
+    the slots of ``gettype``, ``setup``, ``solve`` in the table."""
+    if not _LS_LAYOUT:
+        lib = _CLIB
+        f = {name: ctypes.cast(getattr(lib, f"SUNLinSol{name}_Dense"), _vp).value
+             for name in ("GetType", "Setup", "Solve", "Free")}
+        ctx = _vp()
+        _C["SUNContext_Create"](0, ctypes.addressof(ctx))
+        y = _C["N_VNew_Serial"](2, ctx)
+        A = _C["SUNDenseMatrix"](2, 2, ctx)
+        LS = _C["SUNLinSol_Dense"](y, A, ctx)
+        try:
+            words = (ctypes.c_uint64 * 4).from_address(LS)
+            for w in range(1, 4):
+                if words[w] == 0:
+                    continue
+                table = list((ctypes.c_uint64 * 32).from_address(words[w]))
+                if all(addr in table for addr in f.values()):
+                    _LS_LAYOUT.update(ops_word=w, **{name: table.index(addr) for name, addr in f.items()})
+                    break
+            else:
+                raise RuntimeError("this SUNDIALS's linear-solver structure is not the one batchstill knows "
+                                   "(its operations were not found)")
+        finally:
+            _C["SUNLinSolFree"](LS)
+            _C["SUNMatDestroy"](A)
+            _C["N_VDestroy"](y)
+            _C["SUNContext_Free"](ctypes.addressof(ctx))
+    return _LS_LAYOUT
+
+
+def _structured_linear_solver(ctx, ud_address: int, setup_addr: int, solve_addr: int) -> int:
+    """A direct ``SUNLinearSolver`` whose set-up and solve are :func:`_lsetup` and
+    :func:`_lsolve`, with the user data as its content (released by :func:`free`)."""
+    lay = _linear_solver_layout()
+    LS = _C["SUNLinSolNewEmpty"](ctx)
+    if not LS:
+        return 0
+    words = (ctypes.c_uint64 * 4).from_address(LS)
+    words[0] = ud_address  # the content
+    ops = (ctypes.c_uint64 * 32).from_address(words[lay["ops_word"]])
+    ops[lay["GetType"]] = ctypes.cast(_CLIB.SUNLinSolGetType_Dense, _vp).value  # SUNLINEARSOLVER_DIRECT
+    ops[lay["Setup"]] = setup_addr
+    ops[lay["Solve"]] = solve_addr
+    return LS
+
+
+def create(h, n, ud, rtol, atol, max_step, max_num_steps, rhs_addr, jac_addr, events_addr, lsetup_addr,
+           lsolve_addr) -> int:
     """A CVODE solver for ``n`` states with user data ``ud`` into the handles ``h`` (int64,
     ``N_HANDLES`` long, zero); returns the OR of the set-up flags (0: all went well)."""
     base = h.ctypes.data
@@ -316,8 +459,8 @@ def create(h, n, ud, rtol, atol, max_step, max_num_steps, rhs_addr, jac_addr, ev
     y = _C["N_VNew_Serial"](n, ctx)
     flag |= _C["CVodeInit"](mem, rhs_addr, 0.0, y)
     flag |= _C["CVodeSStolerances"](mem, rtol, atol)
-    A = _C["SUNDenseMatrix"](n, n, ctx)
-    LS = _C["SUNLinSol_Dense"](y, A, ctx)
+    A = _C["SUNDenseMatrix"](2, 1, ctx)  # gamma's carrier (see _jac)
+    LS = _structured_linear_solver(ctx, ud.ctypes.data, lsetup_addr, lsolve_addr)
     flag |= _C["CVodeSetLinearSolver"](mem, LS, A)
     flag |= _C["CVodeSetJacFn"](mem, jac_addr)
     flag |= _C["CVodeSetUserData"](mem, ud.ctypes.data)
@@ -337,7 +480,7 @@ def free(h) -> None:
     """Release everything :func:`create` made."""
     if h[H_MEM] != 0:
         _C["CVodeFree"](h.ctypes.data + 8 * H_MEM)
-        _C["SUNLinSolFree"](int(h[H_LS]))
+        _C["SUNLinSolFreeEmpty"](int(h[H_LS]))  # not SUNLinSolFree: its content is the user data
         _C["SUNMatDestroy"](int(h[H_A]))
         _C["N_VDestroy"](int(h[H_Y]))
         _C["SUNContext_Free"](h.ctypes.data + 8 * H_CTX)
