@@ -206,9 +206,11 @@ def rhs(t, y, u, p, dydt):
     rhs_from_internals(y, p, out, scal, dydt)
 
 
-@nb.njit(inline="always", **_JIT)  # compiled once, inside the solver's C callback
+@nb.njit(**_JIT)
 def jacobian(t, y, u, p, f0, J):
-    """Forward-difference Jacobian ``J[i, j] = d f_i / d y_j`` around ``y`` (``f0 = f(y)``).
+    """Forward-difference Jacobian ``J[i, j] = d f_i / d y_j`` around ``y`` (``f0 = f(y)``),
+    dense.  CVODE uses the structured form instead (:mod:`batchstill.column.structured`); this
+    one is its check and is there for users who want J itself.
 
     Perturbing stage k's holdups changes only stage k's properties (bubble point, enthalpies,
     weir flow), so these are computed once and only that stage's are recomputed per column; the
