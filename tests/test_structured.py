@@ -171,3 +171,39 @@ def test_a_zero_pivot_is_reported_not_divided_by():
     B = np.zeros((S.n_augmented(2 * column.n_stages + 2), S.WIDTH))
     # all-zero Jacobian: the state rows are the identity, the first cascade row is zero
     assert S.factorise(B, 0.1, np.empty_like(B), np.empty(2 * S.UPPER)) == 1
+
+
+@pytest.mark.parametrize("n_trays", [1, 2])
+def test_the_smallest_columns_integrate_like_the_reference(n_trays):
+    """With one or two trays the augmented system (13 or 17 unknowns) is no wider than its
+    band: CVODE with the structured solve still agrees with the scipy reference path."""
+    column = _column(n_trays)
+    charge = dataclasses.replace(Charge(), total=Charge().total + (n_trays - 14) * Charge().tray_holdup)
+    fast = simulate_startup(column, charge, Operation(), t_end=60.0)
+    ref = simulate_startup(column, charge, Operation(), t_end=60.0, integrator="scipy")
+    assert fast.completed and ref.completed
+    rel = np.abs(fast.states - ref.states) / np.maximum(np.abs(ref.states), 1.0)
+    assert rel.max() < 2e-5
+
+
+def test_cvode_solves_with_the_structured_linear_solver():
+    """The solver's SUNDIALS linear solver carries batchstill's set-up and solve (its layout
+    found by address on a dense solver), and CVODE calls them: a startup factorises."""
+    import ctypes
+
+    from batchstill.simulation import sundials
+    from batchstill.simulation.engine import Plant
+
+    lay = sundials._linear_solver_layout()
+    assert len({lay["GetType"], lay["Setup"], lay["Solve"], lay["Free"]}) == 4
+    plant = Plant(Column(), Charge())
+    h = plant.integrator.solver.h
+    words = (ctypes.c_uint64 * 4).from_address(int(h[sundials.H_LS]))
+    assert words[0] == plant.integrator.solver.ud.ctypes.data  # its content: the user data
+    ops = (ctypes.c_uint64 * (lay["Free"] + 1)).from_address(words[lay["ops_word"]])
+    assert ops[lay["Setup"]] == sundials._callback_address("lsetup")
+    assert ops[lay["Solve"]] == sundials._callback_address("lsolve")
+    plant.advance(30.0, startup_inputs(Column(), Operation()), 1.0)
+    setups = ctypes.c_long()
+    ctypes.CDLL(None).CVodeGetNumLinSolvSetups(ctypes.c_void_p(int(h[sundials.H_MEM])), ctypes.byref(setups))
+    assert setups.value > 10

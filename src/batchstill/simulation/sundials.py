@@ -413,16 +413,23 @@ def _linear_solver_layout() -> dict:
         LS = _C["SUNLinSol_Dense"](y, A, ctx)
         try:
             words = (ctypes.c_uint64 * 4).from_address(LS)
-            for w in range(1, 4):
-                if words[w] == 0:
-                    continue
-                table = list((ctypes.c_uint64 * 32).from_address(words[w]))
-                if all(addr in table for addr in f.values()):
-                    _LS_LAYOUT.update(ops_word=w, **{name: table.index(addr) for name, addr in f.items()})
+            # the content comes first (the dense solver's begins with its size, 2)
+            found = words[0] != 0 and ctypes.c_int32.from_address(words[0]).value == 2
+            for w in range(1, 4) if found else ():
+                slots: dict = {}
+                for k in range(24):  # word by word, stopping at the last operation sought
+                    if words[w] == 0:
+                        break
+                    addr = ctypes.c_uint64.from_address(words[w] + 8 * k).value
+                    slots.update({name: k for name, a in f.items() if a == addr})
+                    if len(slots) == len(f):
+                        _LS_LAYOUT.update(ops_word=w, **slots)
+                        break
+                if _LS_LAYOUT:
                     break
-            else:
+            if not _LS_LAYOUT:
                 raise RuntimeError("this SUNDIALS's linear-solver structure is not the one batchstill knows "
-                                   "(its operations were not found)")
+                                   "(its content or operations were not found)")
         finally:
             _C["SUNLinSolFree"](LS)
             _C["SUNMatDestroy"](A)
@@ -440,7 +447,8 @@ def _structured_linear_solver(ctx, ud_address: int, setup_addr: int, solve_addr:
         return 0
     words = (ctypes.c_uint64 * 4).from_address(LS)
     words[0] = ud_address  # the content
-    ops = (ctypes.c_uint64 * 32).from_address(words[lay["ops_word"]])
+    last = max(lay["GetType"], lay["Setup"], lay["Solve"])
+    ops = (ctypes.c_uint64 * (last + 1)).from_address(words[lay["ops_word"]])
     ops[lay["GetType"]] = ctypes.cast(_CLIB.SUNLinSolGetType_Dense, _vp).value  # SUNLINEARSOLVER_DIRECT
     ops[lay["Setup"]] = setup_addr
     ops[lay["Solve"]] = solve_addr
