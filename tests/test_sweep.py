@@ -352,6 +352,12 @@ def test_a_dask_worker_that_dies_loses_only_its_chunk(reference, cluster, tmp_pa
     (lambda t: t.replace('distribution = "uniform"', 'distribution = "beta"'), "is not one of"),
     (lambda t: t.replace("high = 0.9", "high = 1.5"), "murphree_efficiency"),
     (lambda t: t.replace('"operation.heat_input"', '"scenario.title"'), "not a number"),
+    # a truncated normal whose bounds lie in its far tail: refused at once (it used to create the
+    # output folder, then stop at the first run's draw)
+    (lambda t: t.replace("low = 4500.0\nhigh = 5500.0", "low = 6000.0\nhigh = 7000.0"),
+     'bad.toml: parameters."operation.heat_input": the bounds [6000.0, 7000.0] hold 2.9e-07 of the normal'),
+    (lambda t: t.replace("std = 200.0\nlow = 4500.0\nhigh = 5500.0", "std = 0.0\nlow = 5100.0"),
+     "the bounds [5100.0, inf] hold 0 of the normal distribution"),
 ])
 def test_bad_sweep_files_are_refused_before_any_run(tmp_path, edit, needle, capsys):
     f = tmp_path / "bad.toml"
@@ -412,3 +418,19 @@ def test_a_folder_of_another_sweep_is_refused(reference, tmp_path, capsys):
     other = spec(tmp_path, runs=3)
     assert main(["sweep", str(other), "--out", str(d), "--workers", "1"]) == 2
     assert "another sweep" in capsys.readouterr().err
+
+
+def test_the_share_inside_the_bounds_is_the_distributions():
+    """load_sweep's check of truncated distributions (MIN_MASS) against scipy.stats."""
+    from scipy import stats
+
+    from batchstill.sweep import _mass_within
+
+    cases = [("normal", dict(mean=5000.0, std=200.0, low=4500.0, high=5500.0), stats.norm(5000.0, 200.0)),
+             ("normal", dict(mean=0.8, std=0.1, high=0.75), stats.norm(0.8, 0.1)),
+             ("lognormal", dict(median=2.0, sigma=0.5, low=1.0, high=3.0), stats.lognorm(0.5, scale=2.0)),
+             ("lognormal", dict(median=2.0, sigma=0.5, low=-1.0, high=1.5), stats.lognorm(0.5, scale=2.0))]
+    for dist, args, ref in cases:
+        want = ref.cdf(args.get("high", np.inf)) - ref.cdf(args.get("low", -np.inf))
+        assert _mass_within(dist, args) == pytest.approx(want, rel=1e-12, abs=1e-15)
+    assert _mass_within("normal", dict(mean=1.0, std=0.0, low=0.0, high=2.0)) == 1.0

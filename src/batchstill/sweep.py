@@ -95,7 +95,10 @@ class Parameter:
         if self.distribution == "grid":
             return float(a["values"][run % len(a["values"])])
         low, high = a.get("low", -math.inf), a.get("high", math.inf)
-        for _ in range(10_000):  # bounds truncate: redraw (reproducible: the stream is the run's)
+        # bounds truncate: redraw (reproducible: the stream is the run's).  load_sweep refuses
+        # bounds holding less than MIN_MASS of the distribution, so that 100 000 tries fail
+        # with a probability below e^-100.
+        for _ in range(100_000):
             if self.distribution == "uniform":
                 v = rng.uniform(a["low"], a["high"])
             elif self.distribution == "normal":
@@ -104,7 +107,29 @@ class Parameter:
                 v = float(np.exp(rng.normal(math.log(a["median"]), a["sigma"])))
             if low <= v <= high:
                 return float(v)
-        raise ValueError(f"parameters.{self.path}: no draw within [{low}, {high}] in 10 000 tries")
+        raise ValueError(f"parameters.{self.path}: no draw within [{low}, {high}] in 100 000 tries")
+
+
+#: The least share of a normal or lognormal distribution that its bounds may hold.
+MIN_MASS = 1e-3
+
+
+def _mass_within(distribution: str, args: dict) -> float:
+    """The share of a normal or lognormal distribution inside its bounds ``low``, ``high``."""
+    low, high = args.get("low", -math.inf), args.get("high", math.inf)
+    if distribution == "lognormal":
+        mu, sd = math.log(args["median"]), args["sigma"]
+        low = math.log(low) if low > 0 else -math.inf
+        high = math.log(high) if high > 0 else -math.inf
+    else:
+        mu, sd = args["mean"], args["std"]
+    if sd == 0.0:
+        return 1.0 if low <= mu <= high else 0.0
+
+    def cdf(v: float) -> float:
+        return 0.5 * math.erfc(-(v - mu) / (sd * math.sqrt(2.0)))
+
+    return cdf(high) - cdf(low)
 
 
 @dataclass(frozen=True)
@@ -274,6 +299,16 @@ def load_sweep(path) -> Sweep:
             problems.append(f"{where}: lognormal needs median > 0 and sigma >= 0 (got {args['median']}, {args['sigma']})")
         if "low" in args and "high" in args and not args["low"] <= args["high"]:
             problems.append(f"{where}: the bounds are reversed: low = {args['low']} > high = {args['high']}")
+        elif (dist in ("normal", "lognormal") and ("low" in args or "high" in args)
+              and not (dist == "lognormal" and (args["sigma"] < 0 or args["median"] <= 0))
+              and not (dist == "normal" and args["std"] < 0)):
+            mass = _mass_within(dist, args)
+            if not mass >= MIN_MASS:
+                bounds = f"[{args.get('low', -math.inf)}, {args.get('high', math.inf)}]"
+                centre = "mean" if dist == "normal" else "median"
+                problems.append(f"{where}: the bounds {bounds} hold {mass:.2g} of the {dist} distribution (draws "
+                                f"outside are redrawn; at least {MIN_MASS:g} is needed): widen them or move the "
+                                f"{centre}")
         params.append(Parameter(path_, dist, args))
     # every parameter's extreme values must give a valid scenario (checked on the base)
     if scn is not None and not problems:
