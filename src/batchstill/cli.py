@@ -471,7 +471,9 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
     except FolderBusy as err:
         raise UserError(str(err)) from None
     failed = {c: v.get("failed", 0) for c, v in summary["status"].items()}
-    typer.echo(f"wrote {o / 'runs.parquet'} ({sw.runs} runs x {len(sw.controllers)} controllers) and {o / 'summary.json'}")
+    n_runs, n_c = sw.runs, len(sw.controllers)
+    typer.echo(f"wrote {o / 'runs.parquet'} ({n_runs} run{'s' * (n_runs != 1)} x {n_c} controller{'s' * (n_c != 1)}) "
+               f"and {o / 'summary.json'}")
     for c in sw.controllers:
         st = summary["metrics"]["ise"].get(c, {})
         if st.get("n"):
