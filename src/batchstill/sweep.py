@@ -295,13 +295,13 @@ def load_sweep(path) -> Sweep:
             continue
         if dist == "normal" and args["std"] < 0:
             problems.append(f"{where}: std = {args['std']} must not be negative")
+            ok = False
         if dist == "lognormal" and (args["sigma"] < 0 or args["median"] <= 0):
             problems.append(f"{where}: lognormal needs median > 0 and sigma >= 0 (got {args['median']}, {args['sigma']})")
+            ok = False
         if "low" in args and "high" in args and not args["low"] <= args["high"]:
             problems.append(f"{where}: the bounds are reversed: low = {args['low']} > high = {args['high']}")
-        elif (dist in ("normal", "lognormal") and ("low" in args or "high" in args)
-              and not (dist == "lognormal" and (args["sigma"] < 0 or args["median"] <= 0))
-              and not (dist == "normal" and args["std"] < 0)):
+        elif ok and dist in ("normal", "lognormal") and ("low" in args or "high" in args):
             mass = _mass_within(dist, args)
             if not mass >= MIN_MASS:
                 bounds = f"[{args.get('low', -math.inf)}, {args.get('high', math.inf)}]"

@@ -30,8 +30,9 @@ equation couples neighbouring stages only: lower bandwidth :data:`LOWER` = 7, up
 * :func:`factorise` forms the Newton matrix for a gamma and factorises it (LU without row
   exchanges, skipping zeros); :func:`solve` solves with it, from and to CVODE's solver order.
 
-Per unknown, a factorisation costs ~25 multiply-adds and a solve 13; at 112 trays that is
-~12 us and ~6 us, against SUNDIALS' dense ~80 us (copy, scaling, LU) and ~12 us.
+Per unknown, a factorisation costs at most LOWER (UPPER + 1) multiply-adds and a solve at
+most LOWER + UPPER; measured at 112 trays, ~12 us and ~6 us, against SUNDIALS' dense ~80 us
+(copy, scaling, LU, from a profile) and ~12 us.
 :func:`kernel.jacobian`, the dense forward-difference Jacobian, is the check
 (``tests/test_structured.py``).
 """
@@ -102,12 +103,7 @@ def augmented_jacobian(t, y, u, p, B, dprop, base, scal, tmp):
             hj = 1.49e-8 * max(abs(yj), 1.0)
             yp[j] = yj + hj
             hj = yp[j] - yj
-            s0 = scal[0]
-            s1 = scal[1]
-            s2 = scal[2]
-            s3 = scal[3]
-            kernel.stage_properties(yp, u, p, tmp, scal, k)
-            scal[0], scal[1], scal[2], scal[3] = s0, s1, s2, s3
+            kernel.stage_properties(yp, u, p, tmp, scal, k)  # (it writes scal's k_B only, unused here)
             for q in range(6):
                 r = _PROP_ROWS[q]
                 dprop[k, q, side] = (tmp[r, k] - base[r, k]) / hj

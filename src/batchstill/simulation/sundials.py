@@ -245,7 +245,8 @@ def _jac(t, y, fy, J, ud, tmp1, tmp2, tmp3):
     buf = carray(ud, (size,))
     yv = buf[q:q + n]
     from_solver(carray(N_VGetArrayPointer(y), (n,)), yv)
-    w = size - (12 * ns + 2 * N_INTERNAL_ROWS * ns + 4)  # the working arrays
+    na = 2 * n - 3
+    w = _jac_offset(n, int(ud[1])) + 2 * na * structured.WIDTH + na  # the working arrays, after B, A, rhs
     dprop = carray(_offset(ud, w), (ns, 6, 2))
     base = carray(_offset(ud, w + 12 * ns), (N_INTERNAL_ROWS, ns))
     tmp = carray(_offset(ud, w + 12 * ns + N_INTERNAL_ROWS * ns), (N_INTERNAL_ROWS, ns))
@@ -255,16 +256,21 @@ def _jac(t, y, fy, J, ud, tmp1, tmp2, tmp3):
     return 0
 
 
+@nb.njit(inline="always", cache=True)
+def _content(S):
+    """The user data: a linear solver's content (its structure's first word)."""
+    return _as_double_ptr(as_voidptr(carray(_as_int64_ptr(S), (1,))[0]))
+
+
 def _lsetup(S, J):
-    # the linear solver's content is the user data
-    ud = _as_double_ptr(as_voidptr(carray(_as_int64_ptr(S), (1,))[0]))
+    ud = _content(S)
     # > 0: a zero pivot, which CVODE recovers from
     return structured.factorise(_band(ud, 0), -carray(SUNDenseMatrix_Data(J), (2,))[1], _band(ud, 1),
                                 _augmented_rhs(ud))
 
 
 def _lsolve(S, J, x, b, tol):
-    ud = _as_double_ptr(as_voidptr(carray(_as_int64_ptr(S), (1,))[0]))
+    ud = _content(S)
     n = int(carray(ud, (1,))[0])
     structured.solve(_band(ud, 1), carray(N_VGetArrayPointer(b), (n,)), _augmented_rhs(ud),
                      carray(N_VGetArrayPointer(x), (n,)))
