@@ -114,8 +114,12 @@ def test_run_fig2_writes_the_documented_schema(tmp_path):
 def test_bench_json_keys(capsys):
     assert main(["bench", "--json", "--repeat", "1", "--quick"]) == 0
     res = json.loads(capsys.readouterr().out)
-    for k in ("startup_ms", "startup_reference_ms", "bubble_point_us_per_stage", "startup_ms_112_trays"):
+    for k in ("startup_ms", "startup_reference_ms", "bubble_point_us_per_stage", "startup_ms_112_trays",
+              "startup_steps", "startup_steps_112_trays", "us_per_step", "us_per_step_112_trays"):
         assert res[k] > 0
+    # the 112-tray ratio is the steps' ratio times the ratio of a step's cost
+    per_step = res["us_per_step_112_trays"] / res["us_per_step"]
+    assert res["trays_112_over_14"] == pytest.approx(res["steps_112_over_14"] * per_step, rel=0.02)
 
 
 def test_run_fig8_writes_one_timeseries_per_controller(tmp_path):

@@ -207,3 +207,24 @@ def test_cvode_solves_with_the_structured_linear_solver():
     setups = ctypes.c_long()
     ctypes.CDLL(None).CVodeGetNumLinSolvSetups(ctypes.c_void_p(int(h[sundials.H_MEM])), ctypes.byref(setups))
     assert setups.value > 10
+    assert plant.integrator.solver.stats()["lin_setups"] == setups.value
+
+
+def test_solver_stats_count_since_the_last_reinitialisation():
+    """``Solver.stats``: CVODE's counters, consistent with each other (every step takes at least
+    one Newton iteration, each a right-hand side; a factorisation at most every step), and
+    reset by the next segment's re-initialisation."""
+    from batchstill.simulation.engine import Plant
+
+    plant = Plant(Column(), Charge())
+    u = startup_inputs(Column(), Operation())
+    plant.advance(30.0, u, 1.0)
+    s = plant.integrator.solver.stats()
+    assert set(s) == {"steps", "rhs_evals", "jac_evals", "lin_setups", "newton_iters", "err_test_fails",
+                      "newton_conv_fails"}
+    assert s["rhs_evals"] > s["newton_iters"] >= s["steps"] > 100
+    assert s["steps"] >= s["lin_setups"] >= s["jac_evals"] >= 1
+    assert s["err_test_fails"] + s["newton_conv_fails"] < s["steps"]
+    plant.advance(30.5, u, 0.5)  # a new segment: re-initialised
+    s2 = plant.integrator.solver.stats()
+    assert 0 < s2["steps"] < s["steps"] / 10

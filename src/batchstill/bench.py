@@ -64,6 +64,22 @@ def startup_ms_trays(n_trays: int, repeat: int = 3) -> float:
     return _best_of(once, repeat) * 1e3
 
 
+def startup_stats(n_trays: int = Column().n_trays) -> dict[str, int]:
+    """CVODE's counters (:meth:`batchstill.simulation.sundials.Solver.stats`) over the startup
+    that :func:`startup_ms_trays` times: steps, right-hand sides, Jacobians, factorisations,
+    Newton iterations and failures."""
+    from dataclasses import replace
+
+    from .simulation.engine import Plant, startup_inputs
+
+    col = replace(Column(), n_trays=n_trays)
+    ch = replace(Charge(), total=Charge().total + (n_trays - Column().n_trays) * Charge().tray_holdup)
+    op = Operation()
+    plant = Plant(col, ch)
+    plant.advance(op.production_start, startup_inputs(col, op), 1.0)
+    return plant.integrator.solver.stats()
+
+
 def per_sample_us(repeat: int = 3) -> float:
     """Production only (900 samples of fig8, PI) per sample [us]: the closed loop's cost per
     control sample, the startup left out."""
@@ -173,7 +189,10 @@ def run_benchmarks(repeat: int = 5, *, full: bool = True) -> dict:
     """``startup_ms`` (fast path, 0 -> t_p, best of ``repeat`` after warm-up),
     ``startup_reference_ms`` (numpy + solve_ivp, same run), their ratio,
     ``bubble_point_us_per_stage``, ``startup_ms_112_trays`` (the same startup with 112 trays)
-    and its ratio to ``startup_ms``; with ``full`` ``closed_loop_ms`` (fig8, GMC-ASE),
+    and its ratio to ``startup_ms``, both startups' CVODE steps and right-hand sides
+    (``startup_steps``, ``startup_rhs_evals``, with ``_112_trays``), their cost per step
+    (``us_per_step``, ``us_per_step_112_trays``) and the ratio of their steps
+    (``steps_112_over_14``); with ``full`` ``closed_loop_ms`` (fig8, GMC-ASE),
     ``closed_loop_pi_ms``, ``per_sample_us`` (production per control sample, PI),
     ``closed_loop_cgmc_ms`` (fig8, cgmc_ase) and its ratio to GMC-ASE, ``reproduce_s``,
     ``sweep_runs_per_s`` and ``sweep_parallel_speedup`` (a 200-batch fig8 sweep, local),
@@ -199,6 +218,13 @@ def run_benchmarks(repeat: int = 5, *, full: bool = True) -> dict:
     }
     out["startup_ms_112_trays"] = round(startup_ms_trays(112, max(1, repeat // 2)), 3)
     out["trays_112_over_14"] = round(out["startup_ms_112_trays"] / startup, 2)
+    # the ratio is (steps 112 / steps 14) x (cost of a step 112 / 14)
+    for key, n in (("", Column().n_trays), ("_112_trays", 112)):
+        stats = startup_stats(n)
+        out[f"startup_steps{key}"] = stats["steps"]
+        out[f"startup_rhs_evals{key}"] = stats["rhs_evals"]
+        out[f"us_per_step{key}"] = round(out[f"startup_ms{key}"] * 1e3 / stats["steps"], 2)
+    out["steps_112_over_14"] = round(out["startup_steps_112_trays"] / out["startup_steps"], 2)
     if full:
         out["closed_loop_ms"] = round(closed_loop_ms(repeat), 3)
         out["closed_loop_pi_ms"] = round(closed_loop_ms(repeat, "pi"), 3)

@@ -72,8 +72,9 @@ class Integrator(Protocol):
 
 
 class CvodeIntegrator:
-    """SUNDIALS CVODE (BDF, dense direct solver) with the compiled right-hand side, Jacobian
-    and stop events as C callbacks (:mod:`batchstill.simulation.sundials`).
+    """SUNDIALS CVODE (BDF, Newton iteration) with the compiled right-hand side, stop events,
+    structured Jacobian and banded linear solver as C callbacks
+    (:mod:`batchstill.simulation.sundials`, :mod:`batchstill.column.structured`).
 
     Re-initialised at every segment unless the segment is ``continuous``.
     """

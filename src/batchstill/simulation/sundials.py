@@ -333,7 +333,9 @@ def compile_plan() -> list:
     compile helper (:func:`batchstill.simulation.coldstart.share`).  The comments give each
     item's compile time on the 2-core CI machine on a quiet hour, alone (a function's includes
     re-optimising what it calls, which numba links into it; side by side both processes are
-    ~1.3x slower).  The signatures are the ones the solver calls with
+    ~1.3x slower).  The split balances the two: each finishes its share ~4.4-4.8 s after the
+    start on a quiet hour (when the helper also compiled ``solve``, this process waited ~1 s for
+    it at the end).  The signatures are the ones the solver calls with
     (``tests/test_coldstart.py`` checks it: a mismatch would compile twice)."""
     from .coldstart import HELPER, MAIN, Item, in_cache
     from .coldstart import dispatcher_item as d
@@ -362,7 +364,7 @@ def compile_plan() -> list:
           ("stage_properties", "internals")),  # 1.45 s
         cb("jacobian", ("from_solver", "augmented_jacobian"), HELPER),  # 0.55 s
         d("factorise", MAIN, St.factorise, (m, f64, m, v)),  # 0.45 s
-        d("solve", HELPER, St.solve, (m, v, v, v)),  # 0.5 s
+        d("solve", MAIN, St.solve, (m, v, v, v)),  # 0.4-0.5 s
         cb("lsetup", ("factorise",)),  # 0.25 s
         cb("lsolve", ("solve",)),  # 0.3 s
         Item("solver's callbacks", MAIN, lambda: None, lambda: False,
@@ -397,6 +399,11 @@ _C_SIGNATURES = {
     "CVodeSetRootDirection": (_int, _vp, _vp), "CVodeFree": (None, _vp),
     "SUNLinSolNewEmpty": (_vp, _vp), "SUNLinSolFreeEmpty": (None, _vp),
 }
+#: CVODE's counters (since the last re-initialisation) that :meth:`Solver.stats` reports
+STATS = {"steps": "CVodeGetNumSteps", "rhs_evals": "CVodeGetNumRhsEvals", "jac_evals": "CVodeGetNumJacEvals",
+         "lin_setups": "CVodeGetNumLinSolvSetups", "newton_iters": "CVodeGetNumNonlinSolvIters",
+         "err_test_fails": "CVodeGetNumErrTestFails", "newton_conv_fails": "CVodeGetNumNonlinSolvConvFails"}
+_C_SIGNATURES.update({f: (_int, _vp, _vp) for f in STATS.values()})
 _C = {name: _c_function(name, sig[0], *sig[1:]) for name, sig in _C_SIGNATURES.items()}
 
 
@@ -575,6 +582,17 @@ class Solver:
         if stop >= 0:
             times[k - 1] = self.info[2]
         return times, Y[:k], stop, int(self.info[0])
+
+    def stats(self) -> dict[str, int]:
+        """CVODE's counters since the solver was last re-initialised (:data:`STATS`: steps,
+        right-hand sides, Jacobians, factorisations, Newton iterations, error-test and Newton
+        failures)."""
+        out = {}
+        v = ctypes.c_long()
+        for key, fn in STATS.items():
+            _C[fn](int(self.h[H_MEM]), ctypes.addressof(v))
+            out[key] = int(v.value)
+        return out
 
     @property
     def t_last(self) -> float:
