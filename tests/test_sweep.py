@@ -358,6 +358,12 @@ def test_a_dask_worker_that_dies_loses_only_its_chunk(reference, cluster, tmp_pa
      'bad.toml: parameters."operation.heat_input": the bounds [6000.0, 7000.0] hold 2.9e-07 of the normal'),
     (lambda t: t.replace("std = 200.0\nlow = 4500.0\nhigh = 5500.0", "std = 0.0\nlow = 5100.0"),
      "the bounds [5100.0, inf] hold 0 of the normal distribution"),
+    # an integer parameter varies by a grid of integers only
+    (lambda t: t.replace('"column.murphree_efficiency"', '"column.n_trays"').replace("low = 0.6\nhigh = 0.9",
+                                                                                    "low = 10\nhigh = 20"),
+     'column.n_trays is an integer (the base has 14); vary it with distribution = "grid"'),
+    (lambda t: t.replace('"measurement.noise.T_D"', '"measurement.noise.seed"'),
+     "values = [0.0, 0.02] must be integers: measurement.noise.seed is an integer"),
 ])
 def test_bad_sweep_files_are_refused_before_any_run(tmp_path, edit, needle, capsys):
     f = tmp_path / "bad.toml"
@@ -368,6 +374,34 @@ def test_bad_sweep_files_are_refused_before_any_run(tmp_path, edit, needle, caps
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_startup_base_is_refused_in_one_line(tmp_path, capsys):
+    """A startup scenario as the base: one error, not a second one about the controllers it
+    has none of."""
+    f = tmp_path / "bad.toml"
+    f.write_text('base = "fig2"\nruns = 2\n')
+    assert main(["sweep", str(f), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == [f"error: {f}: base = 'fig2' is a startup scenario; a sweep compares "
+                                        "production runs"]
+
+
+def test_an_integer_parameter_varies_by_a_grid_of_integers(tmp_path):
+    """``measurement.noise.seed`` and ``column.n_trays`` are integers: a grid of integers gives
+    each run its own (an integer column in runs.parquet), and different noise seeds give
+    different noise."""
+    f = tmp_path / "s.toml"
+    f.write_text('base = "fig11"\nruns = 3\nseed = 1\ncontrollers = ["pi"]\n'
+                 '[parameters."measurement.noise.seed"]\ndistribution = "grid"\nvalues = [5, 6, 5]\n')
+    sw = load_sweep(f)
+    assert [sw.draw(i)["measurement.noise.seed"] for i in range(3)] == [5, 6, 5]
+    assert type(sw.draw(0)["measurement.noise.seed"]) is int
+    assert main(["--quiet", "sweep", str(f), "--out", str(tmp_path / "o")]) == 0
+    df = results(tmp_path / "o")
+    assert df["measurement.noise.seed"].dtype == np.int64 and list(df["measurement.noise.seed"]) == [5, 6, 5]
+    assert (df.status == "ok").all()
+    assert df.ise[0] == df.ise[2] != df.ise[1]
 
 
 def test_an_unreachable_scheduler_is_refused_before_any_run(tmp_path, capsys):

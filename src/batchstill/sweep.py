@@ -90,10 +90,15 @@ class Parameter:
     distribution: str
     args: dict = field(default_factory=dict, compare=False, hash=False)
 
-    def draw(self, rng: np.random.Generator, run: int) -> float:
+    @property
+    def integer(self) -> bool:
+        """An integer parameter (a grid of integers, the only way load_sweep lets one vary)."""
+        return self.distribution == "grid" and all(isinstance(v, int) for v in self.args["values"])
+
+    def draw(self, rng: np.random.Generator, run: int) -> float | int:
         a = self.args
-        if self.distribution == "grid":
-            return float(a["values"][run % len(a["values"])])
+        if self.distribution == "grid":  # as read: integers for an integer parameter, else floats
+            return a["values"][run % len(a["values"])]
         low, high = a.get("low", -math.inf), a.get("high", math.inf)
         # bounds truncate: redraw (reproducible: the stream is the run's).  load_sweep refuses
         # bounds holding less than MIN_MASS of the distribution, so that 100 000 tries fail
@@ -145,7 +150,7 @@ class Sweep:
     chunk: int | None = None
     source: str = ""
 
-    def draw(self, run: int) -> dict[str, float]:
+    def draw(self, run: int) -> dict[str, float | int]:
         """The parameters of run ``run`` (from ``(seed, run)`` alone)."""
         rng = np.random.default_rng([self.seed, run])
         return {p.path: p.draw(rng, run) for p in self.parameters}
@@ -224,7 +229,8 @@ def load_sweep(path) -> Sweep:
                 scn = load_scenario(f)
             except ConfigError as err:
                 problems += [f"{p}: base: {line}" for line in str(err).splitlines()]
-    if scn is not None and scn.kind == "startup":
+    startup_base = scn is not None and scn.kind == "startup"
+    if startup_base:
         problems.append(f"{p}: base = {base!r} is a startup scenario; a sweep compares production runs")
         scn = None
     runs = data.get("runs", 100)
@@ -238,7 +244,9 @@ def load_sweep(path) -> Sweep:
         problems.append(f"{p}: chunk = {chunk!r} must be an integer in [1, 10000]")
     controllers = data.get("controllers", list(scn.controllers) if scn is not None else [])
     allowed_runs = CONTROLLERS if scn is None or scn.kind == "control" else ("open_loop",)
-    if not isinstance(controllers, list) or not controllers or not all(isinstance(c, str) for c in controllers):
+    if startup_base and "controllers" not in data:
+        controllers = []  # nothing to say: the base's problem is said
+    elif not isinstance(controllers, list) or not controllers or not all(isinstance(c, str) for c in controllers):
         problems.append(f"{p}: controllers = {controllers!r} must be a non-empty array of names")
         controllers = []
     for c in controllers:
@@ -266,11 +274,17 @@ def load_sweep(path) -> Sweep:
             if not _number(current):
                 problems.append(f"{where}: the base value {current!r} is not a number; only numbers can vary")
                 continue
+        # an integer parameter (column.n_trays, measurement.noise.seed) takes a grid of integers
+        integer = scn is not None and isinstance(current, int)
         dist = spec.get("distribution")
         need = {"uniform": ("low", "high"), "normal": ("mean", "std"), "lognormal": ("median", "sigma"),
                 "grid": ("values",)}.get(dist)
         if need is None:
             problems.append(f"{where}: distribution = {dist!r} is not one of {DISTRIBUTIONS}")
+            continue
+        if integer and dist != "grid":
+            problems.append(f"{where}: {path_} is an integer (the base has {current}); vary it with "
+                            f"distribution = \"grid\" and integer values")
             continue
         extra = set(spec) - set(need) - {"distribution", "low", "high"}
         if extra:
@@ -283,8 +297,11 @@ def load_sweep(path) -> Sweep:
                 if not (isinstance(v, list) and v and all(_number(x) for x in v)):
                     problems.append(f"{where}: values = {v!r} must be a non-empty array of numbers")
                     ok = False
+                elif integer and not all(isinstance(x, int) for x in v):
+                    problems.append(f"{where}: values = {v!r} must be integers: {path_} is an integer")
+                    ok = False
                 else:
-                    args[k] = [float(x) for x in v]
+                    args[k] = list(v) if integer else [float(x) for x in v]
                 continue
             if not _number(v):
                 problems.append(f"{where}: {k} = {v!r} must be a finite number")
@@ -429,9 +446,10 @@ def _frame(rows: list[dict], sweep: Sweep):
     cols = _columns(sweep)
     df = pd.DataFrame(rows, columns=cols)
     df["run"] = df["run"].astype("int64")
+    integers = {p.path for p in sweep.parameters if p.integer}
     for c in cols:
         if c not in ("run", "controller", "status", "error"):
-            df[c] = df[c].astype("float64")
+            df[c] = df[c].astype("int64" if c in integers else "float64")
     for c in ("controller", "status", "error"):
         df[c] = df[c].astype(str)
     order = {c: i for i, c in enumerate(sweep.controllers)}
