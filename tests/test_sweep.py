@@ -3,6 +3,7 @@ and on a Dask cluster, resume after a kill, a dead worker, and bad sweep files r
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import socket
@@ -165,6 +166,64 @@ def test_a_chunk_file_cut_short_by_a_kill_is_removed_and_recomputed(reference, t
     pd.testing.assert_frame_equal(results(d), reference)
 
 
+def test_a_resume_keeps_the_finished_runs_whatever_chunks_made_them(reference, tmp_path):
+    """Interrupted with chunks of one run on two local workers, resumed with chunks of three on
+    one (as a cluster's or another machine's chunks differ): only the missing runs are
+    computed, and the results are the reference's.  A file of the older naming (chunk index
+    first) is read too, and a file whose rows are not its runs is recomputed."""
+    import batchstill.sweep as S
+
+    d = tmp_path / "o"
+    assert main(["--quiet", "sweep", str(spec(tmp_path, chunk=1)), "--out", str(d), "--workers", "2"]) == 0
+    chunks = sorted((d / "chunks").glob("chunk-*.parquet"))
+    assert [c.name for c in chunks[:2]] == ["chunk-0000000-0000000.parquet", "chunk-0000001-0000001.parquet"]
+    for c in chunks[5:]:  # runs 5..15 "not finished"
+        c.unlink()
+    chunks[0].rename(d / "chunks" / "chunk-00000-0-0.parquet")  # the older naming
+    chunks[1].rename(d / "chunks" / "chunk-0000001-0000002.parquet")  # claims run 2, holds run 1 only
+    (d / "runs.parquet").unlink()
+    computed = []
+    real = S.run_one
+
+    def counting(sd, bt, run):
+        computed.append(run)
+        return real(sd, bt, run)
+
+    S.run_one = counting
+    try:
+        assert main(["--quiet", "sweep", str(spec(tmp_path, chunk=3)), "--out", str(d), "--workers", "1"]) == 0
+    finally:
+        S.run_one = real
+    assert sorted(computed) == [1, *range(5, 16)]
+    pd.testing.assert_frame_equal(results(d), reference)
+
+
+def test_a_larger_runs_extends_a_finished_sweep_and_a_smaller_keeps_the_first(reference, tmp_path):
+    import batchstill.sweep as S
+
+    d = tmp_path / "o"
+    assert main(["--quiet", "sweep", str(spec(tmp_path, runs=6)), "--out", str(d), "--workers", "1"]) == 0
+    pd.testing.assert_frame_equal(results(d), reference[reference.run < 6].reset_index(drop=True))
+    computed = []
+    real = S.run_one
+
+    def counting(sd, bt, run):
+        computed.append(run)
+        return real(sd, bt, run)
+
+    S.run_one = counting
+    try:
+        assert main(["--quiet", "sweep", str(spec(tmp_path, runs=16)), "--out", str(d), "--workers", "1"]) == 0
+        assert sorted(computed) == list(range(6, 16))
+        pd.testing.assert_frame_equal(results(d), reference)
+        assert main(["--quiet", "sweep", str(spec(tmp_path, runs=3)), "--out", str(d), "--workers", "1"]) == 0
+        assert sorted(computed) == list(range(6, 16))  # nothing more computed
+    finally:
+        S.run_one = real
+    pd.testing.assert_frame_equal(results(d), reference[reference.run < 3].reset_index(drop=True))
+    assert json.loads((d / "sweep.json").read_text())["runs"] == 3
+
+
 def test_the_bench_sweep_figures_and_their_ceiling():
     # the speed-up cannot exceed the ceiling (the serial time over the parallel sweep's CPU
     # time per core) when every core has a worker, and the ceiling counts the workers' CPU
@@ -218,7 +277,7 @@ def test_a_chunk_that_always_kills_its_worker_stops_the_sweep_with_the_rest_kept
     assert p.stderr.count("warning: a local worker died") == 3
     assert not (d / "runs.parquet").exists() and not list((d / "chunks").glob(".*"))
     kept = sorted(f.name for f in (d / "chunks").glob("*.parquet"))
-    assert "chunk-00002-4-5.parquet" not in kept and len(kept) >= 1
+    assert "chunk-0000004-0000005.parquet" not in kept and len(kept) >= 1
 
 
 def _alive(pid: int) -> bool:
@@ -449,9 +508,45 @@ def test_workers_and_a_scheduler_together_are_refused(tmp_path, capsys):
 def test_a_folder_of_another_sweep_is_refused(reference, tmp_path, capsys):
     d = tmp_path / "o"
     assert main(["sweep", str(spec(tmp_path, runs=2)), "--out", str(d), "--workers", "1"]) == 0
-    other = spec(tmp_path, runs=3)
-    assert main(["sweep", str(other), "--out", str(d), "--workers", "1"]) == 2
-    assert "another sweep" in capsys.readouterr().err
+    for edit in (lambda t: t.replace("seed = 11", "seed = 12"), lambda t: t.replace("std = 200.0", "std = 201.0"),
+                 lambda t: t.replace('["cgmc_ase", "pi"]', '["pi"]')):
+        other = tmp_path / "other.toml"
+        other.write_text(edit(SWEEP.format(runs=2, chunk=2)))
+        assert main(["sweep", str(other), "--out", str(d), "--workers", "1"]) == 2
+        assert "another sweep" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("where", ["f", "f/sub", "f/sub/deeper"])
+def test_an_output_folder_at_or_under_a_file_is_refused_naming_the_option(tmp_path, capsys, where):
+    (tmp_path / "f").write_text("a file")
+    assert main(["sweep", str(spec(tmp_path, runs=2)), "--out", str(tmp_path / where)]) == 2
+    err = capsys.readouterr().err
+    assert f"error: --out {tmp_path / where}: {tmp_path / 'f'} exists and is not a directory" in err
+    assert (tmp_path / "f").read_text() == "a file"
+
+
+def test_a_sweep_json_that_is_not_a_sweeps_is_another_sweep(tmp_path, capsys):
+    d = tmp_path / "o"
+    d.mkdir()
+    for text in ("[]", '"x"', "{not json", '{"fingerprint": 3}'):
+        (d / "sweep.json").write_text(text)
+        assert main(["sweep", str(spec(tmp_path, runs=2)), "--out", str(d)]) == 2
+        assert "another sweep" in capsys.readouterr().err
+        assert sorted(p.name for p in d.iterdir()) == ["sweep.json"]
+
+
+def test_a_folder_of_the_previous_version_resumes(reference, tmp_path):
+    """batchstill <= 0.1.x fingerprinted the number of runs too: its folders still resume."""
+    d = tmp_path / "o"
+    f = spec(tmp_path, runs=2)
+    assert main(["--quiet", "sweep", str(f), "--out", str(d), "--workers", "1"]) == 0
+    marker = d / "sweep.json"
+    old = json.loads(marker.read_text())
+    old["fingerprint"] = load_sweep(f).fingerprint(with_runs=True)
+    assert old["fingerprint"] != load_sweep(f).fingerprint()
+    marker.write_text(json.dumps(old))
+    assert main(["--quiet", "sweep", str(f), "--out", str(d), "--workers", "1"]) == 0
+    pd.testing.assert_frame_equal(results(d), reference[reference.run < 2].reset_index(drop=True))
 
 
 def test_the_share_inside_the_bounds_is_the_distributions():

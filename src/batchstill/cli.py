@@ -432,24 +432,21 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
 
-    from .io import FolderBusy
-    from .sweep import check_scheduler, load_sweep, run_sweep
+    from .io import FolderBusy, check_parents
+    from .sweep import check_scheduler, folder_fingerprint, load_sweep, run_sweep
 
     sw = load_sweep(spec)
     if str(out) == "":
         raise UserError("--out is empty: name the output folder")
     o = Path(out)
-    if o.exists() and not o.is_dir():
-        raise UserError(f"--out {o}: exists and is not a directory")
+    try:
+        check_parents(o, "--out", include_self=True)  # a file on the way: nothing could be written
+    except ValueError as err:
+        raise UserError(str(err)) from None
     if o.is_dir() and any(o.iterdir()) and not (o / "sweep.json").exists():
         raise UserError(f"--out {o}: the folder holds files that are not a batchstill sweep's; choose a new or empty folder")
-    if (o / "sweep.json").exists():
-        try:
-            same = json.loads((o / "sweep.json").read_text()).get("fingerprint") == sw.fingerprint()
-        except (OSError, ValueError):
-            same = False
-        if not same:
-            raise UserError(f"--out {o}: the folder holds the results of another sweep; choose another folder")
+    if (o / "sweep.json").exists() and not sw.matches(folder_fingerprint(o)):
+        raise UserError(f"--out {o}: the folder holds the results of another sweep; choose another folder")
     if scheduler is not None and workers is not None:
         raise UserError("--workers sets the number of local processes; with --scheduler the cluster's "
                         "workers run the sweep: give one of the two")

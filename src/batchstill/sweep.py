@@ -42,8 +42,12 @@ columns ``run`` and ``controller``: the parameters, every metric of the run, ``s
 controller: mean, std, quantiles; the fraction of runs in which each controller beats each
 other in ISE and in product on specification), ``sweep.json`` (the sweep as read), figures
 (``distributions.png``; ``vs_<parameter>.png``) and ``manifest.json``.  Finished chunks are
-kept in ``chunks/``: the same command after an interruption computes only the missing runs,
-and the final ``runs.parquet`` equals an uninterrupted sweep's (all columns but ``wall_s``).
+kept in ``chunks/`` (each file named by its first and last run): the same command after an
+interruption computes only the missing runs, with any number of local workers or on a
+cluster, and the final ``runs.parquet`` equals an uninterrupted sweep's (all columns but
+``wall_s``).  The same file with a larger ``runs`` extends a finished sweep (only the new runs
+are computed), with a smaller one keeps the first runs; any other change is another sweep,
+refused in the same folder.
 A worker that dies loses only the chunks it had not finished: Dask retries them (three times
 at most), the local pool is replaced and they are run again (:data:`LOCAL_RESTARTS`).
 """
@@ -159,9 +163,17 @@ class Sweep:
         return {"base": self.base, "controllers": list(self.controllers), "runs": self.runs, "seed": self.seed,
                 "parameters": {p.path: {"distribution": p.distribution, **p.args} for p in self.parameters}}
 
-    def fingerprint(self) -> str:
-        """What a finished chunk must match to be reused on resume."""
+    def matches(self, fingerprint) -> bool:
+        """Whether a folder's ``sweep.json`` fingerprint is this sweep's (its runs reusable)."""
+        return fingerprint in (self.fingerprint(), self.fingerprint(with_runs=True))
+
+    def fingerprint(self, *, with_runs: bool = False) -> str:
+        """What a finished run must match to be reused on resume: everything but the number
+        of runs (run i depends on (seed, i) alone, so a sweep can be extended or cut);
+        ``with_runs``: the fingerprint that also held it (folders of batchstill <= 0.1.x)."""
         doc = {**self.as_dict(), "base_toml": self.base_toml}
+        if not with_runs:
+            doc.pop("runs")
         return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
@@ -467,10 +479,68 @@ def _write_parquet(path: Path, df) -> None:
     write_bytes(path, buf.getvalue())
 
 
-def plan_chunks(sweep: Sweep, workers: int) -> list[list[int]]:
-    size = sweep.chunk or max(1, min(50, math.ceil(sweep.runs / max(1, 16 * workers))))
-    idx = list(range(sweep.runs))
-    return [idx[i:i + size] for i in range(0, len(idx), size)]
+def folder_fingerprint(folder) -> str | None:
+    """The fingerprint in ``folder/sweep.json`` (None if it has none, or it is not a sweep's)."""
+    try:
+        doc = json.loads((Path(folder) / "sweep.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    fp = doc.get("fingerprint") if isinstance(doc, dict) else None
+    return fp if isinstance(fp, str) else None
+
+
+def plan_chunks(sweep: Sweep, workers: int, runs: list[int] | None = None) -> list[list[int]]:
+    """The chunks (lists of consecutive runs) that compute ``runs`` (default: every run) on
+    ``workers`` workers: ``sweep.chunk`` runs each, or about 16 chunks a worker (1 to 50 runs)."""
+    runs = list(range(sweep.runs)) if runs is None else sorted(runs)
+    size = sweep.chunk or max(1, min(50, math.ceil(len(runs) / max(1, 16 * workers))))
+    plan: list[list[int]] = []
+    for r in runs:
+        if plan and len(plan[-1]) < size and plan[-1][-1] == r - 1:
+            plan[-1].append(r)
+        else:
+            plan.append([r])
+    return plan
+
+
+#: A chunk file's name: its first and last run (``chunk-0000004-0000005.parquet``; the files of
+#: batchstill <= 0.1.x also had the chunk's index first: ``chunk-00002-4-5.parquet``).
+_CHUNK = re.compile(r"^chunk-(?:\d+-)?(\d+)-(\d+)\.parquet$")
+
+
+def _chunk_name(runs: list[int]) -> str:
+    return f"chunk-{runs[0]:07d}-{runs[-1]:07d}.parquet"
+
+
+def _finished_runs(chunks_dir: Path, sweep: Sweep) -> dict[int, list[dict]]:
+    """The rows of every run below ``sweep.runs`` that a chunk file holds, whatever chunks
+    made them (another number of workers, a cluster, another ``runs``).  A file that cannot be
+    read, or that does not hold its runs with one row per controller each, is removed (its
+    runs are computed again)."""
+    import pandas as pd
+
+    done: dict[int, list[dict]] = {}
+    for f in sorted(chunks_dir.glob("chunk-*.parquet")):
+        m = _CHUNK.match(f.name)
+        if not m:
+            continue
+        first, last = int(m.group(1)), int(m.group(2))
+        try:
+            rows = pd.read_parquet(f).to_dict("records")
+        except Exception:  # noqa: BLE001 - a damaged chunk is recomputed
+            f.unlink()
+            continue
+        by_run: dict[int, list[dict]] = {}
+        for row in rows:
+            by_run.setdefault(int(row["run"]), []).append(row)
+        if (sorted(by_run) != list(range(first, last + 1))
+                or any(sorted(r["controller"] for r in v) != sorted(sweep.controllers) for v in by_run.values())):
+            f.unlink()
+            continue
+        for run, v in by_run.items():
+            if run < sweep.runs:
+                done.setdefault(run, v)
+    return done
 
 
 def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: int | None = None,
@@ -492,43 +562,31 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
     spec = {"fingerprint": sweep.fingerprint(), **sweep.as_dict()}
     with folder_lock(out):
         marker = out / "sweep.json"
-        if marker.exists():
-            try:
-                old = json.loads(marker.read_text())
-            except ValueError:
-                old = {}
-            if old.get("fingerprint") != spec["fingerprint"]:
-                raise ValueError(f"{out} holds the results of another sweep (its sweep.json differs); "
-                                 "choose another folder or remove it")
+        if marker.exists() and not sweep.matches(folder_fingerprint(out)):
+            raise ValueError(f"{out} holds the results of another sweep (its sweep.json differs); "
+                             "choose another folder or remove it")
         write_json(marker, spec)
         chunks_dir.mkdir(exist_ok=True)
         workers = workers or os.cpu_count() or 1
-        plan = plan_chunks(sweep, 1 if scheduler else workers)
-        done_rows: dict[int, list] = {}
-        import pandas as pd
-
-        def chunk_file(i):
-            return chunks_dir / f"chunk-{i:05d}-{plan[i][0]}-{plan[i][-1]}.parquet"
-
         _remove_strays(chunks_dir)
-        for i in range(len(plan)):
-            f = chunk_file(i)
-            if f.exists():
-                try:
-                    done_rows[i] = pd.read_parquet(f).to_dict("records")
-                except Exception:  # noqa: BLE001 - a damaged chunk is recomputed
-                    f.unlink()
-        todo = [i for i in range(len(plan)) if i not in done_rows]
-        finished = sum(len(plan[i]) for i in done_rows)
+        # the finished runs, whatever chunks made them; the missing ones are planned anew
+        done = _finished_runs(chunks_dir, sweep)
+        plan = plan_chunks(sweep, 1 if scheduler else workers, [r for r in range(sweep.runs) if r not in done])
+        todo = list(range(len(plan)))
+        finished = len(done)
         if progress:
             progress(finished, sweep.runs)
         sd, bt = sweep.as_dict(), sweep.base_toml
+
+        def chunk_file(i):
+            return chunks_dir / _chunk_name(plan[i])
 
         def save(i, rows, kept=False):  # a finished chunk: kept on disk at once, and counted
             nonlocal finished
             if not kept:
                 _write_parquet(chunk_file(i), _frame(rows, sweep))
-            done_rows[i] = rows
+            for row in rows:
+                done.setdefault(int(row["run"]), []).append(row)
             finished += len(plan[i])
             if progress:
                 progress(finished, sweep.runs)
@@ -540,7 +598,7 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
                 _run_local(workers, sd, bt, plan, todo, chunk_file, save,
                            tick=None if progress is None else (lambda: progress(finished, sweep.runs)))
             _remove_strays(chunks_dir)  # of workers that died while the sweep went on
-        df = _frame([r for i in range(len(plan)) for r in done_rows[i]], sweep)
+        df = _frame([row for r in range(sweep.runs) for row in done[r]], sweep)
         _write_parquet(out / "runs.parquet", df)
         summary = summarize(df, sweep)
         write_json(out / "summary.json", summary)
@@ -713,7 +771,7 @@ def _run_dask(address, sd, bt, plan, todo, save, fingerprint):
         raise ValueError(f"--scheduler {address}: cannot reach the Dask scheduler ({err})") from None
     try:
         futures = {client.submit(run_chunk, sd, bt, plan[i], pure=False, retries=3,
-                                 key=f"batchstill-chunk-{i}-{fingerprint}"): i for i in todo}
+                                 key=f"batchstill-chunk-{plan[i][0]}-{plan[i][-1]}-{fingerprint}"): i for i in todo}
         for fut in as_completed(futures):  # a chunk lost with a worker is rerun by the scheduler
             save(futures[fut], fut.result())
     finally:
