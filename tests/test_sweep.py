@@ -411,6 +411,10 @@ def test_a_dask_worker_that_dies_loses_only_its_chunk(reference, cluster, tmp_pa
     (lambda t: t.replace('distribution = "uniform"', 'distribution = "beta"'), "is not one of"),
     (lambda t: t.replace("high = 0.9", "high = 1.5"), "murphree_efficiency"),
     (lambda t: t.replace('"operation.heat_input"', '"scenario.title"'), "not a number"),
+    (lambda t: t.replace('"operation.heat_input"', '"column.trays"'),
+     "column.trays is a table, not a number; name one of its keys (column.trays.diameter,"),
+    (lambda t: t.replace('"operation.heat_input"', '"schedule.setpoint"'),
+     "schedule.setpoint is an array, not a number; name an element (such as schedule.setpoint[0][1])"),
     # a truncated normal whose bounds lie in its far tail: refused at once (it used to create the
     # output folder, then stop at the first run's draw)
     (lambda t: t.replace("low = 4500.0\nhigh = 5500.0", "low = 6000.0\nhigh = 7000.0"),

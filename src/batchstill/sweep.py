@@ -283,6 +283,15 @@ def load_sweep(path) -> Sweep:
             except KeyError as err:
                 problems.append(f"{where}: unknown parameter path: {err.args[0]}")
                 continue
+            if isinstance(current, dict):
+                problems.append(f"{where}: {path_} is a table, not a number; name one of its keys "
+                                f"({', '.join(f'{path_}.{k}' for k in current)})")
+                continue
+            if isinstance(current, list):
+                problems.append(f"{where}: {path_} is an array, not a number; name an element "
+                                f"(such as {path_}[0]{'[1]' if current and isinstance(current[0], list) else ''})"
+                                if current else f"{where}: {path_} is an empty array in the base; nothing to vary")
+                continue
             if not _number(current):
                 problems.append(f"{where}: the base value {current!r} is not a number; only numbers can vary")
                 continue
