@@ -159,6 +159,7 @@ def test_the_factorisation_stays_in_the_band(rng, random_state, random_inputs):
         M[k + 1:, k + 1:] -= np.outer(M[k + 1:, k], M[k, k + 1:])
     A = np.empty_like(B)
     assert S.factorise(B, gamma, A, np.empty(2 * S.UPPER)) == 0
+    A[:, S.LOWER] = 1.0 / A[:, S.LOWER]  # the diagonal holds the pivots' reciprocals
     band = _dense(np.where(np.isnan(A), 0.0, A))
     rows, cols = np.indices(M.shape)
     outside = (cols - rows > S.UPPER) | (rows - cols > S.LOWER)

@@ -42,6 +42,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from .. import _jitcache  # noqa: F401 - numba's cache keyed on every kernel module (see there)
 from . import kernel
 from .layout import (I_H, I_H1V, I_H2V, I_HV, I_L, I_V, I_X, I_Y, I_YSTAR, N_INTERNAL_ROWS, P_DRUM_EQ19,
                      P_MDBAND, P_MDMIN, P_NT, S_D, S_R, U_EFF, U_MODE)
@@ -251,10 +252,12 @@ def augmented_positions(n_states: int) -> np.ndarray:
 
 @nb.njit(**_JIT)
 def factorise(B, gamma, A, work):
-    """The band of the augmented Newton matrix ``[I - gamma f_s, -gamma f_c; g_s, g_c]`` into
+    """The band of the augmented Newton matrix ``[I - gamma f_s, -gamma f_c; g_s g_c]`` into
     ``A`` from ``B`` (:func:`augmented_jacobian`), factorised in place by an LU
-    factorisation without row exchanges (unit lower factor below the diagonal); ``work``:
-    2 UPPER floats of scratch.  Returns 0, or ``k + 1`` if the ``k``-th pivot is zero."""
+    factorisation without row exchanges: the unit lower factor's multipliers below the
+    diagonal, the upper factor above it, and on the diagonal the pivots' *reciprocals* (a solve
+    multiplies instead of dividing); ``work``: 2 UPPER floats of scratch.  Returns 0, or
+    ``k + 1`` if the ``k``-th pivot is zero."""
     n = B.shape[0]
     nt = (n - 9) // 4
     for i in range(n):
@@ -269,6 +272,8 @@ def factorise(B, gamma, A, work):
         piv = A[k, LOWER]
         if piv == 0.0:
             return k + 1
+        rp = 1.0 / piv
+        A[k, LOWER] = rp
         nz = 0  # the pivot row's nonzero entries right of the diagonal: offsets, values
         for c in range(LOWER + 1, min(n - 1 - k, UPPER) + LOWER + 1):
             if A[k, c] != 0.0:
@@ -278,7 +283,7 @@ def factorise(B, gamma, A, work):
         for i in range(k + 1, min(n, k + LOWER + 1)):
             c = k - i + LOWER
             if A[i, c] != 0.0:
-                mult = A[i, c] / piv
+                mult = A[i, c] * rp
                 A[i, c] = mult
                 for e in range(nz):
                     A[i, c + int(work[e])] -= mult * work[UPPER + e]
@@ -299,30 +304,41 @@ def solve(A, r, w, x):
     w[4 * nt + 4] = 0.0
     for q in range(4):  # the drum and the receiver
         w[4 * nt + 5 + q] = r[2 * nt + 2 + q]
-    # forward and back substitution; the full rows' sums in two halves (one chain of dependent
-    # additions would bound the speed)
+    # Forward substitution.  Each row waits for the one before: the last seven values are kept
+    # in registers (p1 = w[i - 1] ... p7 = w[i - 7]; a value read back from memory just after
+    # it was written waits longer), and the sum without p1, in two halves, does not wait.
     for i in range(LOWER):
         s = w[i]
         for k in range(i):
             s -= A[i, k - i + LOWER] * w[k]
         w[i] = s
+    p1, p2, p3, p4, p5, p6, p7 = w[6], w[5], w[4], w[3], w[2], w[1], w[0]
     for i in range(LOWER, n):
         a = A[i]
-        s1 = w[i] - a[0] * w[i - 7] - a[2] * w[i - 5] - a[4] * w[i - 3] - a[6] * w[i - 1]
-        s2 = a[1] * w[i - 6] + a[3] * w[i - 4] + a[5] * w[i - 2]
-        w[i] = s1 - s2
+        s1 = w[i] - a[0] * p7 - a[2] * p5 - a[4] * p3
+        s2 = a[1] * p6 + a[3] * p4 + a[5] * p2
+        v = (s1 - s2) - a[6] * p1
+        w[i] = v
+        p7, p6, p5, p4, p3, p2, p1 = p6, p5, p4, p3, p2, p1, v
+    # Back substitution (the diagonal holds the pivots' reciprocals), the value just above
+    # in a register.  The Y and V rows are skipped: no state's row refers to them right of the
+    # diagonal (those entries are exact zeros), so their values never reach the solution.
     for i in range(n - 1, n - 1 - UPPER, -1):
         s = w[i]
         for j in range(i + 1, n):
             s -= A[i, j - i + LOWER] * w[j]
-        w[i] = s / A[i, LOWER]
+        w[i] = s * A[i, LOWER]
+    above = w[n - UPPER]
     for i in range(n - 1 - UPPER, -1, -1):
-        if i % 4 < 2:  # Y_k, V_k: no state's row refers to them right of the diagonal
+        if i % 4 < 2:  # Y_k, V_k
+            above = w[i]
             continue
         a = A[i]
-        s1 = w[i] - a[8] * w[i + 1] - a[10] * w[i + 3] - a[12] * w[i + 5]
+        s1 = w[i] - a[10] * w[i + 3] - a[12] * w[i + 5]
         s2 = a[9] * w[i + 2] + a[11] * w[i + 4] + a[13] * w[i + 6]
-        w[i] = (s1 - s2) / a[LOWER]
+        v = ((s1 - s2) - a[8] * above) * a[LOWER]
+        w[i] = v
+        above = v
     for k in range(nt + 1):
         x[2 * k] = w[4 * k + 2]
         x[2 * k + 1] = w[4 * k + 3]
