@@ -27,6 +27,7 @@ import math
 import numba as nb
 import numpy as np
 
+from .. import _jitcache  # noqa: F401 - numba's cache keyed on every kernel module (see there)
 from ..thermo.kernels import (bubble_T_y, component_vapor_enthalpies, liquid_enthalpy_1,
                               liquid_molar_volume_1, tabulated)
 from .layout import (I_H, I_H1V, I_H2V, I_HV, I_L, I_T, I_V, I_X, I_Y, I_YSTAR, N_INTERNAL_ROWS, P_AREA, P_CW,

@@ -13,6 +13,7 @@ import math
 
 import numba as nb
 
+from .. import _jitcache  # noqa: F401 - numba's cache keyed on every kernel module (see there)
 from ..signals import E_TD, E_TT, E_VALID, E_VY, E_XD, E_XNT, M_D, M_MD, M_R, M_VNT, M_XD
 from ..thermo.kernels import bubble_point_1, composition_from_vapour
 

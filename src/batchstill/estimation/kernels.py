@@ -14,6 +14,7 @@ import math
 import numba as nb
 import numpy as np
 
+from .. import _jitcache  # noqa: F401 - numba's cache keyed on every kernel module (see there)
 from ..signals import (E_KB, E_T, E_TD, E_TT, E_VALID, E_VY, E_XB, E_XD, E_XNT, M_D, M_MB, M_MD, M_P,
                        M_QR, M_R, M_T, M_T1, M_TB, M_TD, M_TNT, M_VNT, M_X1, M_XB, M_XD, N_MEAS)
 from ..thermo.kernels import (bubble_point_1, bubble_T_y, composition_from_temperature_ends,

@@ -17,6 +17,7 @@ import numba as nb
 import numpy as np
 from numba import types
 
+from .. import _jitcache  # noqa: F401 - numba's cache keyed on every kernel module (see there)
 from ..column import kernel
 from ..column.layout import (I_V, N_INTERNAL_ROWS, N_INPUTS, S_D, S_R, U_D, U_D_END, U_EFF, U_MODE, U_P, U_QR,
                              U_R, U_R_END, U_T0, U_T1)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from .. import _jitcache  # noqa: F401 - numba's cache keyed on every kernel module (see there)
 from ..column.config import Column
 from ..signals import Measurement
 from ..thermo.kernels import bubble_T_y, composition_from_temperature_ends

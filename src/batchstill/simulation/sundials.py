@@ -32,6 +32,7 @@ from numba import carray, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from .. import _jitcache  # noqa: F401 - numba's cache keyed on every kernel module (see there)
 from ..column import kernel, structured
 from ..column.layout import N_INPUTS, N_INTERNAL_ROWS
 

@@ -12,6 +12,7 @@ import math
 import numba as nb
 import numpy as np
 
+from .. import _jitcache  # noqa: F401 - numba's cache keyed on every kernel module (see there)
 from .mixture import (GUESS_N, N_MIX_PARAMS, N_MIX_TABLE, IA1, IA2, IB1, IB2, IC1, IC2, ICP1, ICP2, IH1, IH2, IR12, IR21, ITB1,
                       ITB2, ITC1, ITC2, ITREF, IV1, IV2, IW12, IW21, T0_C)
 
