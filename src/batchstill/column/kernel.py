@@ -41,8 +41,7 @@ _JIT = dict(cache=True, nogil=True, error_model="numpy")
 M_FLOOR = 1e-9
 
 
-@nb.njit(**_JIT)
-def stage_properties(y, u, p, out, scal, k):
+def _stage_properties(y, u, p, out, scal, k):
     """What stage ``k``'s own holdups fix (columns of ``out``): composition, bubble point,
     liquid enthalpy, the pure components' vapour enthalpies at the bubble temperature (rows
     ``I_H1V``, ``I_H2V``) and, on a tray, the Francis-weir liquid flow
@@ -75,6 +74,13 @@ def stage_properties(y, u, p, out, scal, k):
         out[I_L, k] = p[P_CW] * p[P_LW] * 60.0 * how * math.sqrt(how) / v if how > 0.0 else 0.0
 
 
+stage_properties = nb.njit(**_JIT)(_stage_properties)
+# internals' loop over the stages inlines it (numba's inlining, in that one place): a call
+# per stage passes every array field by field and keeps the stages from overlapping in the
+# processor (112 trays: 56 -> 38 ns a stage, 0.17 s more to compile internals)
+_stage_properties_inlined = nb.njit(inline="always", **_JIT)(_stage_properties)
+
+
 @nb.njit(**_JIT)
 def demanded_flows(t, u):
     """Reflux and distillate demanded at ``t`` (linear ramp between U_T0 and U_T1, held outside)."""
@@ -99,7 +105,7 @@ def internals(t, y, u, p, out, scal):
     1 = R and D as demanded).
     """
     for k in range(int(p[P_NT]) + 2):
-        stage_properties(y, u, p, out, scal, k)
+        _stage_properties_inlined(y, u, p, out, scal, k)
     flows(t, y, u, p, out, scal)
 
 
@@ -111,9 +117,12 @@ def flows(t, y, u, p, out, scal):
     drum = nt + 1
     eff = u[U_EFF]
     # Murphree vapour compositions (the still is an equilibrium stage) and vapour enthalpies
+    # (the recursions are written so that each stage waits for the one beneath only through a
+    # multiply-add: a division or a subtraction on that chain made it twice as long)
     out[I_Y, 0] = out[I_YSTAR, 0]
+    keep = 1.0 - eff
     for n in range(1, nt + 1):
-        out[I_Y, n] = out[I_Y, n - 1] + eff * (out[I_YSTAR, n] - out[I_Y, n - 1])
+        out[I_Y, n] = keep * out[I_Y, n - 1] + eff * out[I_YSTAR, n]
     out[I_Y, drum] = out[I_X, drum]
     for n in range(nt + 1):  # ideal vapour: the mole-fraction average of the pure enthalpies
         yn = out[I_Y, n]
@@ -127,7 +136,8 @@ def flows(t, y, u, p, out, scal):
     L = out[I_L]
     V[0] = (u[U_QR] + L[1] * (h[1] - h[0])) / (Hv[0] - h[0])
     for n in range(1, nt):
-        V[n] = (V[n - 1] * (Hv[n - 1] - h[n]) + L[n + 1] * (h[n + 1] - h[n])) / (Hv[n] - h[n])
+        rd = 1.0 / (Hv[n] - h[n])
+        V[n] = V[n - 1] * ((Hv[n - 1] - h[n]) * rd) + L[n + 1] * (h[n + 1] - h[n]) * rd
     # top tray: the reflux enters at the drum's bubble point
     a = V[nt - 1] * (Hv[nt - 1] - h[nt]) / (Hv[nt] - h[nt])
     b = (h[drum] - h[nt]) / (Hv[nt] - h[nt])  # dV_NT/dR

@@ -396,7 +396,7 @@ _C_SIGNATURES = {
     "SUNLinSolFree": (_int, _vp), "CVodeCreate": (_vp, _int, _vp), "CVodeInit": (_int, _vp, _vp, _dbl, _vp),
     "CVodeSStolerances": (_int, _vp, _dbl, _dbl), "CVodeSetLinearSolver": (_int, _vp, _vp, _vp),
     "CVodeSetJacFn": (_int, _vp, _vp), "CVodeSetUserData": (_int, _vp, _vp), "CVodeSetMaxNumSteps": (_int, _vp, _long),
-    "CVodeSetMaxStep": (_int, _vp, _dbl), "CVodeRootInit": (_int, _vp, _int, _vp),
+    "CVodeSetMaxStep": (_int, _vp, _dbl), "CVodeSetStabLimDet": (_int, _vp, _int), "CVodeRootInit": (_int, _vp, _int, _vp),
     "CVodeSetRootDirection": (_int, _vp, _vp), "CVodeFree": (None, _vp),
     "SUNLinSolNewEmpty": (_vp, _vp), "SUNLinSolFreeEmpty": (None, _vp),
 }
@@ -487,6 +487,10 @@ def create(h, n, ud, rtol, atol, max_step, max_num_steps, rhs_addr, jac_addr, ev
     flag |= _C["CVodeSetJacFn"](mem, jac_addr)
     flag |= _C["CVodeSetUserData"](mem, ud.ctypes.data)
     flag |= _C["CVodeSetMaxNumSteps"](mem, max_num_steps)
+    # BDF of order 5 is not stable near the imaginary axis: late in a tall column's startup it
+    # held the step at its stability limit for hundreds of steps (112 trays: 3 400-4 400 steps
+    # depending on rounding, 3 230-3 410 with the detection, which lowers the order instead)
+    flag |= _C["CVodeSetStabLimDet"](mem, 1)
     if max_step > 0.0:
         flag |= _C["CVodeSetMaxStep"](mem, max_step)
     flag |= _C["CVodeRootInit"](mem, 2, events_addr)
