@@ -10,6 +10,7 @@ import socket
 import subprocess
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -166,13 +167,30 @@ def test_a_chunk_file_cut_short_by_a_kill_is_removed_and_recomputed(reference, t
     pd.testing.assert_frame_equal(results(d), reference)
 
 
+@contextmanager
+def counting_runs():
+    """The runs a serial sweep computes in this process, in order (run_one counted)."""
+    import batchstill.sweep as S
+
+    computed: list[int] = []
+    real = S.run_one
+
+    def counting(sd, bt, run):
+        computed.append(run)
+        return real(sd, bt, run)
+
+    S.run_one = counting
+    try:
+        yield computed
+    finally:
+        S.run_one = real
+
+
 def test_a_resume_keeps_the_finished_runs_whatever_chunks_made_them(reference, tmp_path):
     """Interrupted with chunks of one run on two local workers, resumed with chunks of three on
     one (as a cluster's or another machine's chunks differ): only the missing runs are
     computed, and the results are the reference's.  A file of the older naming (chunk index
     first) is read too, and a file whose rows are not its runs is recomputed."""
-    import batchstill.sweep as S
-
     d = tmp_path / "o"
     assert main(["--quiet", "sweep", str(spec(tmp_path, chunk=1)), "--out", str(d), "--workers", "2"]) == 0
     chunks = sorted((d / "chunks").glob("chunk-*.parquet"))
@@ -182,44 +200,22 @@ def test_a_resume_keeps_the_finished_runs_whatever_chunks_made_them(reference, t
     chunks[0].rename(d / "chunks" / "chunk-00000-0-0.parquet")  # the older naming
     chunks[1].rename(d / "chunks" / "chunk-0000001-0000002.parquet")  # claims run 2, holds run 1 only
     (d / "runs.parquet").unlink()
-    computed = []
-    real = S.run_one
-
-    def counting(sd, bt, run):
-        computed.append(run)
-        return real(sd, bt, run)
-
-    S.run_one = counting
-    try:
+    with counting_runs() as computed:
         assert main(["--quiet", "sweep", str(spec(tmp_path, chunk=3)), "--out", str(d), "--workers", "1"]) == 0
-    finally:
-        S.run_one = real
     assert sorted(computed) == [1, *range(5, 16)]
     pd.testing.assert_frame_equal(results(d), reference)
 
 
 def test_a_larger_runs_extends_a_finished_sweep_and_a_smaller_keeps_the_first(reference, tmp_path):
-    import batchstill.sweep as S
-
     d = tmp_path / "o"
     assert main(["--quiet", "sweep", str(spec(tmp_path, runs=6)), "--out", str(d), "--workers", "1"]) == 0
     pd.testing.assert_frame_equal(results(d), reference[reference.run < 6].reset_index(drop=True))
-    computed = []
-    real = S.run_one
-
-    def counting(sd, bt, run):
-        computed.append(run)
-        return real(sd, bt, run)
-
-    S.run_one = counting
-    try:
+    with counting_runs() as computed:
         assert main(["--quiet", "sweep", str(spec(tmp_path, runs=16)), "--out", str(d), "--workers", "1"]) == 0
         assert sorted(computed) == list(range(6, 16))
         pd.testing.assert_frame_equal(results(d), reference)
         assert main(["--quiet", "sweep", str(spec(tmp_path, runs=3)), "--out", str(d), "--workers", "1"]) == 0
         assert sorted(computed) == list(range(6, 16))  # nothing more computed
-    finally:
-        S.run_one = real
     pd.testing.assert_frame_equal(results(d), reference[reference.run < 3].reset_index(drop=True))
     assert json.loads((d / "sweep.json").read_text())["runs"] == 3
 
