@@ -442,8 +442,8 @@ def test_a_startup_base_is_refused_in_one_line(tmp_path, capsys):
     f.write_text('base = "fig2"\nruns = 2\n')
     assert main(["sweep", str(f), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
-    assert err.strip().splitlines() == [f"error: {f}: base = 'fig2' is a startup scenario; a sweep compares "
-                                        "production runs"]
+    expected = f"error: {f}: base = 'fig2' is a startup scenario; a sweep compares production runs"
+    assert err.strip().splitlines() == [expected]
 
 
 def test_an_integer_parameter_varies_by_a_grid_of_integers(tmp_path):
