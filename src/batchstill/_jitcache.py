@@ -76,7 +76,7 @@ def install() -> None:
     _INSTALLED.append(True)
     from numba.core import caching
 
-    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # (numba < 0.61: private)
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # (private in older numba)
     own = [c for c in impl._locator_classes if not c.__name__.startswith("BatchstillStamped")]
     impl._locator_classes = [_stamped(c) for c in own] + own
 
