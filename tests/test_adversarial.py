@@ -401,3 +401,149 @@ def test_concurrent_runs_into_one_folder(tmp_path):
 @pytest.mark.parametrize("k", range(10))
 def test_concurrent_runs_into_one_folder_long(tmp_path, k):
     _concurrent_case(tmp_path, random.Random(300 + k), 2 + k % 3)
+
+
+# ------------------------------------------------------------------------------------------
+# family 5: schema-aware mutation of sweep files
+# ------------------------------------------------------------------------------------------
+
+#: A valid sweep of every distribution, an integer grid included, on a shortened base (b.toml).
+SWEEP_DOC = {
+    "base": "b.toml", "controllers": ["pi"], "runs": 3, "seed": 5, "chunk": 2,
+    "parameters": {
+        "column.murphree_efficiency": {"distribution": "uniform", "low": 0.6, "high": 0.9},
+        "operation.heat_input": {"distribution": "normal", "mean": 5000.0, "std": 200.0, "low": 4500.0,
+                                 "high": 5500.0},
+        "column.drum_holdup": {"distribution": "lognormal", "median": 900.0, "sigma": 0.05},
+        "measurement.noise.T_D": {"distribution": "grid", "values": [0.0, 0.02]},
+        "measurement.noise.seed": {"distribution": "grid", "values": [1, 2]},
+    },
+}
+
+
+def _base_paths(base_doc: dict) -> list[str]:
+    """Every key path of the base scenario's TOML as a sweep names it (tables, arrays and strings
+    included: a sweep must refuse what is not a number), and array elements."""
+    out = []
+
+    def walk(d, prefix):
+        for k, v in d.items():
+            p = f"{prefix}.{k}" if prefix else k
+            out.append(p)
+            if isinstance(v, dict):
+                walk(v, p)
+            elif isinstance(v, list):
+                for i, item in enumerate(v[:2]):
+                    out.append(f"{p}[{i}]")
+                    if isinstance(item, list):
+                        out.extend(f"{p}[{i}][{j}]" for j in range(len(item)))
+    walk(base_doc, "")
+    return out
+
+
+def mutate_sweep(doc: dict, rng: random.Random, base_paths: list[str]) -> tuple[dict, str]:
+    """One mutation of a sweep file: the generic ones of :func:`mutate`, or one of a sweep's own
+    (a parameter renamed to another key path of the base, a distribution swapped, bounds
+    reversed or pushed into a tail, a hostile base, a parameter table replaced)."""
+    if rng.random() < 0.5:
+        new, path, op = mutate(doc, rng)
+        return new, f"{op} {'.'.join(map(str, path))}"
+    doc = copy.deepcopy(doc)
+    params = doc["parameters"]
+    name = rng.choice(list(params))
+    op = rng.choice(["rename", "rename", "swap", "bounds", "tail", "base", "empty_grid", "extra", "int_grid"])
+    if op == "rename":
+        params[rng.choice(base_paths + ["column.nope", "a..b", "column.trays.weir_height[0]", "schedule.setpoint[9][1]",
+                                        "x" * 300, "é", "column[0]"])] = params.pop(name)
+    elif op == "swap":
+        spec = params[name]
+        spec["distribution"] = rng.choice(["uniform", "normal", "lognormal", "grid", "beta", "", "GRID"])
+    elif op == "bounds":
+        spec = params[name]
+        spec["low"], spec["high"] = spec.get("high", 1.0), spec.get("low", 0.0)
+    elif op == "tail":
+        spec = params[name]
+        spec["low"] = rng.choice([1e6, -1e6, 9000.0, 0.999])
+        spec.pop("high", None)
+    elif op == "base":
+        doc["base"] = rng.choice(["fig2", "fig99", "../../escape.toml", "/etc/passwd", ".", "", "chunks", "b.toml/x",
+                                  "sweep.toml", "fig8"])
+    elif op == "empty_grid":
+        params[name] = {"distribution": "grid", "values": rng.choice([[], [math.nan], ["a"], [[1.0]], [True]])}
+    elif op == "extra":
+        params[name][rng.choice(["mean", "median", "values", "step", "Low"])] = 1.0
+    else:
+        params[name] = {"distribution": "grid", "values": rng.choice([[10, 20], [0, 3], [14], [2**40], [-1, 5]])}
+        if rng.random() < 0.5:
+            params[rng.choice(["column.n_trays", "measurement.noise.seed"])] = params.pop(name)
+    return doc, f"{op} {name}"
+
+
+def _sweep_cases(n: int, seed: int, tmp_path: Path, run_every: int) -> dict:
+    from batchstill.sweep import SweepError, load_sweep
+
+    base_text = scenario_to_toml(shortened("fig8"))
+    base_paths = _base_paths(tomllib.loads(base_text))
+    rng = random.Random(seed)
+    stats = {"tried": 0, "refused": 0, "ran": 0, "validated_only": 0}
+    for i in range(n):
+        doc, what = mutate_sweep(SWEEP_DOC, rng, base_paths)
+        case = tmp_path / f"sweep{i}"
+        case.mkdir()
+        (case / "b.toml").write_text(base_text)
+        f = case / "sweep.toml"
+        try:
+            f.write_text(tomli_w.dumps(doc))
+        except (TypeError, ValueError):  # not representable in TOML
+            continue
+        stats["tried"] += 1
+        try:
+            sw = load_sweep(f)
+        except SweepError as err:
+            stats["refused"] += 1
+            lines = str(err).splitlines()
+            assert lines and all(ln.startswith(f"{f}:") for ln in lines), (what, lines)  # each names the file
+            code, _, err_text = run_main(["sweep", f, "--out", "o", "--workers", "1"], case)
+            assert code == 2, (what, err_text)
+            assert_promise(code, err_text, case / "o", case, {"b.toml", "sweep.toml"})
+            assert not (case / "o").exists(), what  # refused before anything is written
+            continue
+        except Exception as exc:  # noqa: BLE001 - anything else escaping the loader is a finding
+            pytest.fail(f"sweep mutation {what} -> {type(exc).__name__}: {exc}")
+        for r in range(min(sw.runs, 50)):  # every accepted file draws within its bounds
+            for prm, v in sw.draw(r).items():
+                a = next(p for p in sw.parameters if p.path == prm).args
+                assert a.get("low", -math.inf) <= v <= a.get("high", math.inf), (what, prm, v)
+        scn_ok = True
+        try:
+            cheap = load_scenario(case / "b.toml") if sw.base == "b.toml" else get_scenario(sw.base)
+            scn_ok = cheap.column.n_trays <= 40 and (cheap.t_end - cheap.operation.production_start) <= 10
+        except (ConfigError, KeyError):
+            scn_ok = False
+        if i % run_every or sw.runs > 4 or not scn_ok or any(
+                p.path == "column.n_trays" and max(p.args["values"]) > 40 for p in sw.parameters if p.integer):
+            stats["validated_only"] += 1
+            continue
+        code, _, err_text = run_main(["--quiet", "sweep", f, "--out", "o", "--workers", "1"], case)
+        stats["ran"] += 1
+        assert code in (0, 1), (what, err_text)
+        assert_promise(code, err_text, case / "o", case, {"b.toml", "sweep.toml", "o"})
+        if code == 0:
+            import pandas as pd
+
+            df = pd.read_parquet(case / "o" / "runs.parquet")
+            assert list(df.columns[:2]) == ["run", "controller"]
+            assert len(df) == sw.runs * len(sw.controllers), what
+            assert set(df.status) <= {"ok", "stopped", "failed"}
+    return stats
+
+
+def test_mutated_sweep_files_keep_the_promise(tmp_path):
+    stats = _sweep_cases(40, seed=2026, tmp_path=tmp_path, run_every=4)
+    assert stats["tried"] >= 35 and stats["refused"] >= 5 and stats["ran"] >= 1, stats
+
+
+@pytest.mark.fuzz
+def test_mutated_sweep_files_keep_the_promise_long(tmp_path):
+    stats = _sweep_cases(400, seed=77, tmp_path=tmp_path, run_every=3)
+    print(f"\nFUZZ sweep files: {stats}")

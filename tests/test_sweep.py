@@ -423,6 +423,10 @@ def test_a_dask_worker_that_dies_loses_only_its_chunk(reference, cluster, tmp_pa
      'column.n_trays is an integer (the base has 14); vary it with distribution = "grid"'),
     (lambda t: t.replace('"measurement.noise.T_D"', '"measurement.noise.seed"'),
      "values = [0.0, 0.02] must be integers: measurement.noise.seed is an integer"),
+    # bounds on a grid used to be accepted and ignored (found by the sweep-file fuzzer)
+    (lambda t: t.replace("values = [0.0, 0.02]", "values = [0.0, 0.02]\nlow = 0.01"),
+     "a grid takes its values only (low, high bound a drawn distribution)"),
+    (lambda t: t.replace('distribution = "grid"', "distribution = []"), "distribution = [] is not one of"),
 ])
 def test_bad_sweep_files_are_refused_before_any_run(tmp_path, edit, needle, capsys):
     f = tmp_path / "bad.toml"

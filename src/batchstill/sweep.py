@@ -299,7 +299,7 @@ def load_sweep(path) -> Sweep:
         integer = scn is not None and isinstance(current, int)
         dist = spec.get("distribution")
         need = {"uniform": ("low", "high"), "normal": ("mean", "std"), "lognormal": ("median", "sigma"),
-                "grid": ("values",)}.get(dist)
+                "grid": ("values",)}.get(dist) if isinstance(dist, str) else None
         if need is None:
             problems.append(f"{where}: distribution = {dist!r} is not one of {DISTRIBUTIONS}")
             continue
@@ -307,7 +307,10 @@ def load_sweep(path) -> Sweep:
             problems.append(f"{where}: {path_} is an integer (the base has {current}); vary it with "
                             f"distribution = \"grid\" and integer values")
             continue
-        extra = set(spec) - set(need) - {"distribution", "low", "high"}
+        extra = set(spec) - set(need) - {"distribution"} - (set() if dist == "grid" else {"low", "high"})
+        if dist == "grid" and extra & {"low", "high"}:  # they bound a draw; a grid's values are as given
+            problems.append(f"{where}: a grid takes its values only (low, high bound a drawn distribution)")
+            extra -= {"low", "high"}
         if extra:
             problems.append(f"{where}: unknown key(s) {', '.join(sorted(extra))} for a {dist} distribution")
         args = {}
