@@ -314,6 +314,54 @@ def test_an_interrupted_sweep_exits_130_and_resumes(reference, tmp_path):
     pd.testing.assert_frame_equal(results(d), reference)
 
 
+def _interrupted_and_resumed(reference, tmp_path, rng) -> tuple:
+    """A sweep on 1 or 2 local workers stopped by SIGINT, SIGTERM or SIGKILL (to its process
+    group) at a random moment, then the same file resumed on 1 or 2 workers (another chunk plan
+    too): the exit status means what the README says, and the results are the reference's."""
+    import random  # noqa: F401 - rng is a random.Random
+
+    f = spec(tmp_path)
+    d = tmp_path / "o"
+    workers, again = rng.choice([1, 2]), rng.choice([1, 2])
+    sig = rng.choice([signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
+    delay = rng.uniform(0.3, 4.0)
+    p = subprocess.Popen([PY, "-m", "batchstill", "sweep", str(f), "--out", str(d), "--workers", str(workers)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    time.sleep(delay)
+    os.killpg(p.pid, sig)
+    _, err = p.communicate(timeout=60)
+    code = p.returncode
+    assert "Traceback" not in err and "internal error" not in err, err
+    if sig == signal.SIGKILL:
+        assert code in (0, -9), (code, err)
+    else:
+        assert code in (0, 128 + sig, -sig), (code, err)  # -sig: before the handlers were installed
+        if code == 128 + sig:
+            assert ("error: interrupted" if sig == signal.SIGINT else "error: terminated") in err
+    if (d / "runs.parquet").exists():  # stopped after the table was written (figures, manifest): it is whole
+        pd.testing.assert_frame_equal(results(d), reference)
+    assert not list(d.glob("chunks/.*")) or sig == signal.SIGKILL  # a kill may leave a temporary file
+    assert main(["--quiet", "sweep", str(f), "--out", str(d), "--workers", str(again)]) == 0
+    pd.testing.assert_frame_equal(results(d), reference)
+    assert verify_folder(d) == [] and not list(d.glob("chunks/.*"))
+    return workers, again, sig, round(delay, 2), code
+
+
+@pytest.mark.parametrize("k", range(2))
+def test_a_sweep_stopped_at_a_random_moment_resumes_to_the_same_results(reference, tmp_path, k):
+    import random
+
+    _interrupted_and_resumed(reference, tmp_path, random.Random(40 + k))
+
+
+@pytest.mark.fuzz
+@pytest.mark.parametrize("k", range(12))
+def test_a_sweep_stopped_at_a_random_moment_resumes_to_the_same_results_long(reference, tmp_path, k):
+    import random
+
+    print(_interrupted_and_resumed(reference, tmp_path, random.Random(400 + k)))
+
+
 @pytest.mark.parametrize("runs_done", [1, 3])
 def test_an_interrupt_inside_a_serial_run_is_not_recorded_as_a_failed_run(reference, tmp_path, runs_done):
     # with --workers 1 the runs execute in the signalled process itself: a Ctrl-C that lands
