@@ -128,7 +128,7 @@ def test_the_banded_newton_solve_is_the_dense_solve(rng, n_trays, random_state, 
         J = _jacobian_from_band(B, n)
         for gamma in (1e-6, 1e-3, 0.05, 1.0, 30.0):
             A = np.empty_like(B)
-            assert S.factorise(B, gamma, A, np.empty(2 * S.UPPER)) == 0
+            assert S.factorise(B, gamma, A) == 0
             r = rng.normal(size=n)
             x = np.empty(n)
             S.solve(A, r, np.empty(B.shape[0]), x)
@@ -158,7 +158,7 @@ def test_the_factorisation_stays_in_the_band(rng, random_state, random_inputs):
         M[k + 1:, k] /= M[k, k]
         M[k + 1:, k + 1:] -= np.outer(M[k + 1:, k], M[k, k + 1:])
     A = np.empty_like(B)
-    assert S.factorise(B, gamma, A, np.empty(2 * S.UPPER)) == 0
+    assert S.factorise(B, gamma, A) == 0
     A[:, S.LOWER] = 1.0 / A[:, S.LOWER]  # the diagonal holds the pivots' reciprocals
     band = _dense(np.where(np.isnan(A), 0.0, A))
     rows, cols = np.indices(M.shape)
@@ -171,7 +171,7 @@ def test_a_zero_pivot_is_reported_not_divided_by():
     column = _column(3)
     B = np.zeros((S.n_augmented(2 * column.n_stages + 2), S.WIDTH))
     # all-zero Jacobian: the state rows are the identity, the first cascade row is zero
-    assert S.factorise(B, 0.1, np.empty_like(B), np.empty(2 * S.UPPER)) == 1
+    assert S.factorise(B, 0.1, np.empty_like(B)) == 1
 
 
 @pytest.mark.parametrize("n_trays", [1, 2])
@@ -229,3 +229,31 @@ def test_solver_stats_count_since_the_last_reinitialisation():
     plant.advance(30.5, u, 0.5)  # a new segment: re-initialised
     s2 = plant.integrator.solver.stats()
     assert 0 < s2["steps"] < s["steps"] / 10
+
+
+@pytest.mark.parametrize("n_trays", [1, 2, 3, 14])
+def test_the_linear_algebra_stays_inside_its_arrays(rng, n_trays, random_state, random_inputs):
+    """Bounds-checked twins of factorise and solve (numba checks every index; the kernels do
+    not) on the smallest columns, where the band's ends meet: an index past an array's end
+    is an IndexError here, not memory overwritten (as a factorisation that updated a row past
+    the last once did)."""
+    import numba
+
+    factorise = numba.njit(boundscheck=True)(S.factorise.py_func)
+    solve = numba.njit(boundscheck=True)(S.solve.py_func)
+    column = _column(n_trays)
+    n = 2 * column.n_stages + 2
+    for production in (False, True):
+        B = _band(column, random_state(column, rng), random_inputs(production, rng))
+        A = np.empty_like(B)
+        assert factorise(B, 0.3, A) == 0
+        assert np.array_equal(np.nan_to_num(A), np.nan_to_num(_factorised(B, 0.3)))
+        x = np.empty(n)
+        solve(A, rng.normal(size=n), np.empty(B.shape[0]), x)
+        assert np.all(np.isfinite(x))
+
+
+def _factorised(B, gamma):
+    A = np.empty_like(B)
+    assert S.factorise(B, gamma, A) == 0
+    return A

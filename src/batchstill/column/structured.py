@@ -28,11 +28,12 @@ equation couples neighbouring stages only: lower bandwidth :data:`LOWER` = 7, up
   forward differences of :func:`kernel.stage_properties`, two per stage with the steps of
   :func:`kernel.jacobian`; the flows and balances are differentiated by hand.
 * :func:`factorise` forms the Newton matrix for a gamma and factorises it (LU without row
-  exchanges, skipping zeros); :func:`solve` solves with it, from and to CVODE's solver order.
+  exchanges, skipping zero multipliers); :func:`solve` solves with it, from and to CVODE's
+  solver order.
 
 Per unknown, a factorisation costs at most LOWER (UPPER + 1) multiply-adds and a solve at
-most LOWER + UPPER; measured at 112 trays, ~12 us and ~6 us, against SUNDIALS' dense ~80 us
-(copy, scaling, LU, from a profile) and ~12 us.
+most LOWER + UPPER; measured at 112 trays in a compiled loop, 6.7 us and 2.1 us, against
+SUNDIALS' dense ~80 us (copy, scaling, LU, from a profile) and ~12 us.
 :func:`kernel.jacobian`, the dense forward-difference Jacobian, is the check
 (``tests/test_structured.py``).
 """
@@ -251,13 +252,16 @@ def augmented_positions(n_states: int) -> np.ndarray:
 
 
 @nb.njit(**_JIT)
-def factorise(B, gamma, A, work):
+def factorise(B, gamma, A):
     """The band of the augmented Newton matrix ``[I - gamma f_s, -gamma f_c; g_s g_c]`` into
     ``A`` from ``B`` (:func:`augmented_jacobian`), factorised in place by an LU
     factorisation without row exchanges: the unit lower factor's multipliers below the
     diagonal, the upper factor above it, and on the diagonal the pivots' *reciprocals* (a solve
-    multiplies instead of dividing); ``work``: 2 UPPER floats of scratch.  Returns 0, or
-    ``k + 1`` if the ``k``-th pivot is zero."""
+    multiplies instead of dividing).  Returns 0, or ``k + 1`` if the ``k``-th pivot is zero.
+
+    A zero multiplier is skipped; a pivot row's six entries right of the diagonal are applied
+    whether zero or not (``x - m * 0`` is ``x`` exactly: the factors are those of an
+    elimination that skipped them too, and branch-free rows of six run twice as fast)."""
     n = B.shape[0]
     nt = (n - 9) // 4
     for i in range(n):
@@ -274,19 +278,28 @@ def factorise(B, gamma, A, work):
             return k + 1
         rp = 1.0 / piv
         A[k, LOWER] = rp
-        nz = 0  # the pivot row's nonzero entries right of the diagonal: offsets, values
-        for c in range(LOWER + 1, min(n - 1 - k, UPPER) + LOWER + 1):
-            if A[k, c] != 0.0:
-                work[nz] = c - LOWER
-                work[UPPER + nz] = A[k, c]
-                nz += 1
-        for i in range(k + 1, min(n, k + LOWER + 1)):
-            c = k - i + LOWER
-            if A[i, c] != 0.0:
-                mult = A[i, c] * rp
-                A[i, c] = mult
-                for e in range(nz):
-                    A[i, c + int(work[e])] -= mult * work[UPPER + e]
+        if k < n - LOWER:  # whole rows below and right: registers, a fixed loop, unrolled updates
+            u1, u2, u3 = A[k, LOWER + 1], A[k, LOWER + 2], A[k, LOWER + 3]
+            u4, u5, u6 = A[k, LOWER + 4], A[k, LOWER + 5], A[k, LOWER + 6]
+            for i in range(k + 1, k + LOWER + 1):
+                c = k - i + LOWER
+                if A[i, c] != 0.0:
+                    mult = A[i, c] * rp
+                    A[i, c] = mult
+                    A[i, c + 1] -= mult * u1
+                    A[i, c + 2] -= mult * u2
+                    A[i, c + 3] -= mult * u3
+                    A[i, c + 4] -= mult * u4
+                    A[i, c + 5] -= mult * u5
+                    A[i, c + 6] -= mult * u6
+        else:  # the last rows: the band's end
+            for i in range(k + 1, n):
+                c = k - i + LOWER
+                if A[i, c] != 0.0:
+                    mult = A[i, c] * rp
+                    A[i, c] = mult
+                    for e in range(1, n - k):
+                        A[i, c + e] -= mult * A[k, LOWER + e]
     return 0
 
 

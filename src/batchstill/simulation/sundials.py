@@ -266,8 +266,7 @@ def _content(S):
 def _lsetup(S, J):
     ud = _content(S)
     # > 0: a zero pivot, which CVODE recovers from
-    return structured.factorise(_band(ud, 0), -carray(SUNDenseMatrix_Data(J), (2,))[1], _band(ud, 1),
-                                _augmented_rhs(ud))
+    return structured.factorise(_band(ud, 0), -carray(SUNDenseMatrix_Data(J), (2,))[1], _band(ud, 1))
 
 
 def _lsolve(S, J, x, b, tol):
@@ -364,7 +363,7 @@ def compile_plan() -> list:
         d("augmented_jacobian", HELPER, St.augmented_jacobian, (f64, v, v, v, m, types.float64[:, :, ::1], m, v, m),
           ("stage_properties", "internals")),  # 1.45 s
         cb("jacobian", ("from_solver", "augmented_jacobian"), HELPER),  # 0.55 s
-        d("factorise", MAIN, St.factorise, (m, f64, m, v)),  # 0.45 s
+        d("factorise", MAIN, St.factorise, (m, f64, m)),  # 0.45 s
         d("solve", MAIN, St.solve, (m, v, v, v)),  # 0.4-0.5 s
         cb("lsetup", ("factorise",)),  # 0.25 s
         cb("lsolve", ("solve",)),  # 0.3 s
