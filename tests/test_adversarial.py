@@ -445,12 +445,26 @@ def mutate_sweep(doc: dict, rng: random.Random, base_paths: list[str]) -> tuple[
     """One mutation of a sweep file: the generic ones of :func:`mutate`, or one of a sweep's own
     (a parameter renamed to another key path of the base, a distribution swapped, bounds
     reversed or pushed into a tail, a hostile base, a parameter table replaced)."""
-    if rng.random() < 0.5:
+    r = rng.random()
+    if r < 0.35:
         new, path, op = mutate(doc, rng)
         return new, f"{op} {'.'.join(map(str, path))}"
     doc = copy.deepcopy(doc)
     params = doc["parameters"]
     name = rng.choice(list(params))
+    if r < 0.6:  # a valid variation, so that accepted files run too
+        what = rng.choice(["drop", "runs", "seed", "controllers", "chunk"])
+        if what == "drop":
+            del params[name]
+        elif what == "runs":
+            doc["runs"] = rng.randint(1, 4)
+        elif what == "seed":
+            doc["seed"] = rng.choice([0, 1, 2**63 - 1, rng.randint(0, 10**9)])
+        elif what == "controllers":
+            doc["controllers"] = rng.sample(["pi", "gmc_ase", "cgmc_ase", "pi_tuned"], rng.randint(1, 3))
+        else:
+            doc["chunk"] = rng.randint(1, 5)
+        return doc, f"valid {what}"
     op = rng.choice(["rename", "rename", "swap", "bounds", "tail", "base", "empty_grid", "extra", "int_grid"])
     if op == "rename":
         params[rng.choice(base_paths + ["column.nope", "a..b", "column.trays.weir_height[0]", "schedule.setpoint[9][1]",
@@ -539,7 +553,7 @@ def _sweep_cases(n: int, seed: int, tmp_path: Path, run_every: int) -> dict:
 
 
 def test_mutated_sweep_files_keep_the_promise(tmp_path):
-    stats = _sweep_cases(40, seed=2026, tmp_path=tmp_path, run_every=4)
+    stats = _sweep_cases(40, seed=2026, tmp_path=tmp_path, run_every=2)
     assert stats["tried"] >= 35 and stats["refused"] >= 5 and stats["ran"] >= 1, stats
 
 
