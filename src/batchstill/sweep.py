@@ -604,12 +604,15 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
                 progress(finished, sweep.runs)
 
         if todo:
-            if scheduler:
-                _run_dask(scheduler, sd, bt, plan, todo, save, sweep.fingerprint())
-            else:
-                _run_local(workers, sd, bt, plan, todo, chunk_file, save,
-                           tick=None if progress is None else (lambda: progress(finished, sweep.runs)))
-            _remove_strays(chunks_dir)  # of workers that died while the sweep went on
+            try:
+                if scheduler:
+                    _run_dask(scheduler, sd, bt, plan, todo, save, sweep.fingerprint())
+                else:
+                    _run_local(workers, sd, bt, plan, todo, chunk_file, save,
+                               tick=None if progress is None else (lambda: progress(finished, sweep.runs)))
+            finally:  # the temporary files of workers that died, or that a broken pool ended while
+                # they wrote (the pool is closed: none of this command's workers writes any more)
+                _remove_strays(chunks_dir)
         df = _frame([row for r in range(sweep.runs) for row in done[r]], sweep)
         _write_parquet(out / "runs.parquet", df)
         summary = summarize(df, sweep)
