@@ -117,6 +117,8 @@ def tabulated(x, P, p):
     if ``p`` has no table made at pressure ``P``."""
     if not (p.shape[0] >= N_MIX_TABLE and p[N_MIX_PARAMS] == P):
         return False, 0.0, 0.0, 0.0, 0.0
+    if not (x >= 0.0):  # NaN (or negative): no table index from it (int(nan) is undefined)
+        return True, math.nan, math.nan, math.nan, math.nan
     h = 1.0 / (GUESS_N - 1)
     r = math.sqrt(x) / h
     i = int(r)
@@ -325,6 +327,8 @@ def composition_from_temperature_ends(T, P, p, x_top, T_lo, T_hi):
     (bisection fallback) to ``|dT| < 1e-10`` K.  ``T_lo = T_bubble(0)`` (hottest) and
     ``T_hi = T_bubble(x_top)`` (coldest) are passed in.
     """
+    if math.isnan(T):  # a missing reading has no composition
+        return math.nan
     if T >= T_lo:
         return 0.0
     if T <= T_hi:
