@@ -274,3 +274,30 @@ def test_the_sensor_inversion_started_from_the_table_finds_the_same_composition(
     assert ok.mean() > 0.95 and np.all(with_table[~ok] > 0.85)
     assert np.max(np.abs(g[ok] - with_table[ok])) < 1e-5
     assert np.isnan(kernels.composition_guess(T[10], 101325.0, mixture.packed(), sm.x_top))
+
+
+def test_a_missing_reading_has_no_composition_and_reads_no_table_out_of_bounds():
+    """A NaN temperature (a missing sensor) inverts to NaN, and the table gives NaN for a NaN or
+    negative composition, with bounds-checked twins (numba checks every index): the table index
+    of int(sqrt(nan)) is undefined, and after a change of the kernels it crashed the process."""
+    import math
+
+    import numba
+
+    from batchstill.column import Column
+
+    col = Column()
+    p = col.mixture.packed(col.pressure)
+    P = col.pressure
+    x_top = 0.894
+    T_lo, T_hi = kernels.bubble_point_1(0.0, P, p)[0], kernels.bubble_point_1(x_top, P, p)[0]
+    tab = numba.njit(boundscheck=True)(kernels.tabulated.py_func)
+    for x in (math.nan, -0.1):
+        for f in (kernels.tabulated, tab):
+            found, *values = f(x, P, p)
+            assert found and all(math.isnan(v) for v in values), (x, values)
+    inv = numba.njit(boundscheck=True)(kernels.composition_from_temperature_ends.py_func)
+    for f in (kernels.composition_from_temperature_ends, inv):
+        assert math.isnan(f(math.nan, P, p, x_top, T_lo, T_hi))
+        x = f(0.5 * (T_lo + T_hi), P, p, x_top, T_lo, T_hi)  # and a reading still inverts
+        assert 0.0 < x < x_top and abs(kernels.bubble_point_1(x, P, p)[0] - 0.5 * (T_lo + T_hi)) < 1e-8
