@@ -318,8 +318,6 @@ def _interrupted_and_resumed(reference, tmp_path, rng) -> tuple:
     """A sweep on 1 or 2 local workers stopped by SIGINT, SIGTERM or SIGKILL (to its process
     group) at a random moment, then the same file resumed on 1 or 2 workers (another chunk plan
     too): the exit status means what the README says, and the results are the reference's."""
-    import random  # noqa: F401 - rng is a random.Random
-
     f = spec(tmp_path)
     d = tmp_path / "o"
     workers, again = rng.choice([1, 2]), rng.choice([1, 2])

@@ -307,10 +307,9 @@ def load_sweep(path) -> Sweep:
             problems.append(f"{where}: {path_} is an integer (the base has {current}); vary it with "
                             f"distribution = \"grid\" and integer values")
             continue
-        extra = set(spec) - set(need) - {"distribution"} - (set() if dist == "grid" else {"low", "high"})
-        if dist == "grid" and extra & {"low", "high"}:  # they bound a draw; a grid's values are as given
+        if dist == "grid" and {"low", "high"} & set(spec):  # they bound a draw; a grid's values are as given
             problems.append(f"{where}: a grid takes its values only (low, high bound a drawn distribution)")
-            extra -= {"low", "high"}
+        extra = set(spec) - set(need) - {"distribution", "low", "high"}
         if extra:
             problems.append(f"{where}: unknown key(s) {', '.join(sorted(extra))} for a {dist} distribution")
         args = {}
