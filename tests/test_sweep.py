@@ -125,6 +125,34 @@ def test_the_summary_and_the_figures(reference, tmp_path):
     pd.testing.assert_frame_equal(results(d), reference[reference.run < 6].reset_index(drop=True))
 
 
+def test_the_figures_show_every_metric_and_say_when_one_has_no_value(reference, tmp_path):
+    from batchstill.plots import plt
+    from batchstill.sweep import METRICS, sweep_figure
+
+    sw = load_sweep(spec(tmp_path))
+    df = reference.assign(wall_s=0.0)
+    df.loc[df.controller == "pi", "x_D_end"] = np.nan  # one controller without a value: its box is empty
+    df["distillate_purity"] = np.nan  # no controller with a value: the panel says so
+    for path in (None, "column.murphree_efficiency", "measurement.noise.T_D"):
+        fig = sweep_figure(df, sw, path)
+        try:
+            panels = [ax for ax in fig.axes if ax.get_title()]
+            assert [ax.get_title() for ax in panels] == list(METRICS)
+            blank = {ax.get_title() for ax in panels if any(t.get_text() == "no finite value" for t in ax.texts)}
+            assert blank == {"distillate_purity"}
+            drawn = {ax.get_title(): ax for ax in panels}
+            if path is None:  # one box per controller, labelled
+                assert [t.get_text() for t in drawn["ise"].get_xticklabels()] == list(sw.controllers)
+            else:  # a point per (run, controller) whose status is ok
+                pts = sum(len(line.get_xdata()) for line in drawn["ise"].get_lines())
+                assert pts == int((df.status == "ok").sum())
+                assert drawn["ise"].get_xlabel() == path
+            if (df.loc[df.status == "ok", "ise"] > 0).all():
+                assert drawn["ise"].get_yscale() == "log"
+        finally:
+            plt.close(fig)
+
+
 def _sweep_until(f: Path, d: Path, workers: int, *, chunks: int, poll: float = 0.1, **popen) -> subprocess.Popen:
     """``batchstill sweep f --out d --workers N`` started in a new process, returned once it has
     written ``chunks`` chunk files (or after 120 s)."""

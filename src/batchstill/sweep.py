@@ -41,7 +41,8 @@ columns ``run`` and ``controller``: the parameters, every metric of the run, ``s
 ``ok``/``stopped``/``failed``, ``error``, ``wall_s``), ``summary.json`` (per metric and
 controller: mean, std, quantiles; the fraction of runs in which each controller beats each
 other in ISE and in product on specification), ``sweep.json`` (the sweep as read), figures
-(``distributions.png``; ``vs_<parameter>.png``) and ``manifest.json``.  Finished chunks are
+(``distributions.png``: each metric's distribution per controller; ``vs_<parameter>.png``:
+each metric against that parameter) and ``manifest.json``.  Finished chunks are
 kept in ``chunks/`` (each file named by its first and last run): the same command after an
 interruption computes only the missing runs, with any number of local workers or on a
 cluster, and the final ``runs.parquet`` equals an uninterrupted sweep's (all columns but
@@ -73,8 +74,6 @@ METRICS = ("ise", "iae", "max_abs_error", "reflux_total_variation", "time_at_ref
            "time_at_total_reflux_min", "reflux_min", "reflux_max", "drum_holdup_range_pct", "drum_at_minimum_min",
            "distillate_mol", "distillate_purity", "distillate_on_spec_mol", "energy_used_kJ", "x_D_end",
            "controller_fallbacks", "conservation_total_rel_error", "conservation_ethanol_rel_error")
-#: Metrics the figures and the summary's comparisons show.
-SHOWN = ("ise", "iae", "max_abs_error", "distillate_on_spec_mol", "reflux_total_variation", "time_at_reflux_bound_min")
 _PATH = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\.[A-Za-z_][A-Za-z0-9_]*)*)((?:\[\d+\])*)$")
 
 
@@ -866,7 +865,7 @@ def summarize(df, sweep: Sweep) -> dict:
     return out
 
 
-_GRID = dict(left=0.05, right=0.99, bottom=0.08, top=0.9, wspace=0.32, hspace=0.42)
+_GRID = dict(left=0.035, right=0.99, bottom=0.07, top=0.92, wspace=0.32, hspace=0.45)
 
 
 def _figures(df, sweep: Sweep, out: Path, workers: int = 1) -> None:
@@ -883,36 +882,65 @@ def _figures(df, sweep: Sweep, out: Path, workers: int = 1) -> None:
 
 
 def _figure(df, sweep: Sweep, out: Path, path: str | None) -> None:
-    """One figure of the sweep: the distributions (``path`` None) or the metrics against the
-    varied parameter ``path``."""
+    """Draw and save one figure of the sweep (see :func:`sweep_figure`)."""
     from .io import safe_name, save_figure
+
+    save_figure(out / ("distributions.png" if path is None else f"vs_{safe_name(path)}.png"),
+                sweep_figure(df, sweep, path))
+
+
+#: Panels of a sweep figure: rows, columns (one panel per metric of :data:`METRICS`).
+_PANELS = (3, 6)
+
+
+def sweep_figure(df, sweep: Sweep, path: str | None = None):
+    """A figure of a sweep's results ``df`` (the rows of ``runs.parquet``), one panel per metric
+    of :data:`METRICS`, titled by the metric's column name: with ``path`` None, each metric's
+    distribution per controller (box plots of the runs whose status is ``ok``); otherwise each
+    metric against the varied parameter ``path`` (a point per run and controller).  A panel
+    whose metric has no finite value says so.  ISE and IAE are on a log scale when every value
+    is positive."""
+    from matplotlib.ticker import FormatStrFormatter, MaxNLocator
+
     from .plots import plt
 
+    plain = FormatStrFormatter("%g")  # each label whole: no offset or multiplier over the title
+
     ok = df[df.status == "ok"]
-    n = len(SHOWN)
-    fig, axes = plt.subplots(2, (n + 1) // 2, figsize=(12, 6.5))
-    if path is None:
-        for ax, m in zip(axes.flat, SHOWN):
-            data = [ok.loc[ok.controller == c, m].dropna().to_numpy() for c in sweep.controllers]
-            if any(len(d) for d in data):
-                ax.boxplot([d if len(d) else [np.nan] for d in data], showfliers=True)
-                ax.set_xticks(range(1, len(sweep.controllers) + 1), sweep.controllers, fontsize=8)
-            ax.set_title(m, fontsize=9, y=1.0)  # a fixed position: no bounding-box search per title
-            if m in ("ise", "iae") and len(ok) and (ok[m] > 0).all():
-                ax.set_yscale("log")
-            ax.grid(alpha=0.3)
-        fig.suptitle(f"batchstill sweep of {sweep.base}: {sweep.runs} runs ({len(ok)} results ok)", fontsize=10)
-        fig.subplots_adjust(**_GRID)  # fixed margins: tight_layout takes a third of a second per figure
-        save_figure(out / "distributions.png", fig)
-        return
-    for ax, m in zip(axes.flat, SHOWN):
-        for c in sweep.controllers:
-            s = ok[ok.controller == c]
-            ax.plot(s[path], s[m], ".", ms=3, label=c)
-        ax.set_xlabel(path, fontsize=8)
-        ax.set_title(m, fontsize=9, y=1.0)
+    rows, cols = _PANELS
+    fig, axes = plt.subplots(rows, cols, figsize=(18, 8.6))
+    for ax, m in zip(axes.flat, METRICS):
+        ax.set_title(m, fontsize=8, y=1.0)  # a fixed position: no bounding-box search per title
+        ax.tick_params(labelsize=7)
+        v = ok[m].to_numpy(dtype=float) if m in ok else np.array([])
+        if not np.isfinite(v).any():
+            ax.text(0.5, 0.5, "no finite value", ha="center", va="center", fontsize=8, color="0.4",
+                    transform=ax.transAxes)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            continue
+        if path is None:
+            data = [ok.loc[ok.controller == c, m].to_numpy(dtype=float) for c in sweep.controllers]
+            data = [d[np.isfinite(d)] for d in data]
+            ax.boxplot([d if len(d) else [np.nan] for d in data], showfliers=True)
+            ax.set_xticks(range(1, len(sweep.controllers) + 1), sweep.controllers, fontsize=7)
+        else:
+            for c in sweep.controllers:
+                s = ok[ok.controller == c]
+                ax.plot(s[path], s[m], ".", ms=3, label=c)
+            ax.xaxis.set_major_locator(MaxNLocator(4))
+            ax.xaxis.set_major_formatter(plain)
+            ax.set_xlabel(path, fontsize=7, labelpad=1)
+        if m in ("ise", "iae") and (v[np.isfinite(v)] > 0).all():
+            ax.set_yscale("log")
+        else:
+            ax.yaxis.set_major_locator(MaxNLocator(5, integer=m == "controller_fallbacks"))
+            ax.yaxis.set_major_formatter(plain)
         ax.grid(alpha=0.3)
-    axes.flat[0].legend(fontsize=7)
-    fig.suptitle(f"batchstill sweep of {sweep.base}: metrics against {path}", fontsize=10)
-    fig.subplots_adjust(**_GRID)
-    save_figure(out / f"vs_{safe_name(path)}.png", fig)
+    if path is not None:
+        axes.flat[0].legend(fontsize=7)
+    about = "each metric per controller" if path is None else f"each metric against {path}"
+    fig.suptitle(f"batchstill sweep of {sweep.base}: {about}; {sweep.runs} runs, {len(ok)} results ok",
+                 fontsize=10)
+    fig.subplots_adjust(**_GRID)  # fixed margins: tight_layout takes a third of a second per figure
+    return fig
