@@ -6,7 +6,9 @@ Reading a sweep's results
 varied parameters, every metric, the status and the error.  This script plots the ISE of each
 controller against the tray efficiency and prints who beats whom.
 
-``python examples/sweep/plot_sweep_results.py DIR`` reads the sweep in ``DIR``; without an
+``python examples/sweep/plot_sweep_results.py DIR [FIGURE.png]`` reads the sweep in ``DIR`` and
+writes the figure to ``FIGURE.png`` (default ``sweep_ise.png`` in the current folder; the sweep's
+own folder is left as the sweep wrote it), then shows it where a window can open.  Without an
 argument it first runs a small version of ``paper_robustness.toml`` (8 runs) in a temporary
 folder.
 """
@@ -22,8 +24,10 @@ import pandas as pd
 
 from batchstill.sweep import load_sweep, run_sweep
 
-if len(sys.argv) > 1 and not sys.argv[1].startswith("-"):
-    folder = Path(sys.argv[1])
+args = [a for a in sys.argv[1:] if not a.startswith("-")]
+figure_file = Path(args[1]) if len(args) > 1 else Path("sweep_ise.png")
+if args:
+    folder = Path(args[0])
 else:  # a small sweep, so that the example runs on its own (and in the docs build)
     candidates = [Path(__file__).resolve().parent] if "__file__" in globals() else []
     here = next(d for d in candidates + [Path("."), Path("examples/sweep")] if (d / "paper_robustness.toml").exists())
@@ -44,8 +48,12 @@ ax.set_title(f"{runs.run.nunique()} batches of {json.loads((folder / 'sweep.json
 ax.grid(alpha=0.3)
 ax.legend()
 fig.tight_layout()
+if args:  # the gallery of the documentation keeps its own copy
+    fig.savefig(figure_file, dpi=110)
+    print(f"wrote {figure_file}")
 
 summary = json.loads((folder / "summary.json").read_text())
 for pair, fraction in summary["beats"]["ise"].items():
     print(f"{pair:>22}: lower ISE in {fraction:.0%} of the runs")
-plt.show()
+if plt.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo", "template"):
+    plt.show()
