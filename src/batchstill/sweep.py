@@ -937,8 +937,10 @@ def sweep_figure(df, sweep: Sweep, path: str | None = None):
             ax.yaxis.set_major_locator(MaxNLocator(5, integer=m == "controller_fallbacks"))
             ax.yaxis.set_major_formatter(plain)
         ax.grid(alpha=0.3)
-    if path is not None:
-        axes.flat[0].legend(fontsize=7)
+    if path is not None:  # one legend for every panel, beside the title: no panel's points hidden
+        handles, labels = axes.flat[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="upper right", ncol=len(labels), fontsize=8, frameon=False,
+                   markerscale=2)
     about = "each metric per controller" if path is None else f"each metric against {path}"
     fig.suptitle(f"batchstill sweep of {sweep.base}: {about}; {sweep.runs} runs, {len(ok)} results ok",
                  fontsize=10)
