@@ -425,23 +425,29 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture
-def cluster():
+def _scheduler() -> tuple[str, subprocess.Popen]:
     port = _free_port()
-    addr = f"tcp://127.0.0.1:{port}"
-    procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              start_new_session=True)]
+    p = subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                          "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                         start_new_session=True)
     time.sleep(2.0)
-    for _ in range(2):
-        procs.append(subprocess.Popen([str(BIN / "dask"), "worker", addr, "--nworkers", "1", "--nthreads", "1",
-                                       "--no-dashboard", "--no-nanny"], stdout=subprocess.DEVNULL,
-                                      stderr=subprocess.DEVNULL, start_new_session=True))
+    return f"tcp://127.0.0.1:{port}", p
+
+
+def _worker(addr: str, **env) -> subprocess.Popen:
+    return subprocess.Popen([str(BIN / "dask"), "worker", addr, "--nworkers", "1", "--nthreads", "1",
+                             "--no-dashboard", "--no-nanny"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True, env={**os.environ, **env})
+
+
+def _wait_for_workers(addr: str, n: int) -> None:
     from distributed import Client
 
     with Client(addr, timeout="30s") as c:
-        c.wait_for_workers(2, timeout=60)
-    yield addr, procs
+        c.wait_for_workers(n, timeout=60)
+
+
+def _stop(procs) -> None:
     for p in procs:
         try:
             os.killpg(p.pid, signal.SIGKILL)
@@ -450,11 +456,91 @@ def cluster():
         p.wait(timeout=30)
 
 
+@pytest.fixture
+def cluster():
+    addr, scheduler = _scheduler()
+    procs = [scheduler, _worker(addr), _worker(addr)]
+    _wait_for_workers(addr, 2)
+    yield addr, procs
+    _stop(procs)
+
+
 def test_the_same_sweep_on_a_dask_cluster_gives_the_same_results(reference, cluster, tmp_path):
     addr, _ = cluster
     d = tmp_path / "o"
     assert main(["sweep", str(spec(tmp_path)), "--out", str(d), "--scheduler", addr]) == 0
     pd.testing.assert_frame_equal(results(d), reference)
+
+
+def _other_install(tmp_path) -> Path:
+    """A copy of batchstill's package with one module edited: another install's code."""
+    import shutil
+
+    import batchstill
+
+    root = tmp_path / "other"
+    shutil.copytree(Path(batchstill.__file__).parent, root / "batchstill",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
+    with open(root / "batchstill" / "thermo" / "vle.py", "a") as fh:
+        fh.write("\n# an edit of the model on one machine\n")
+    return root
+
+
+def test_dask_workers_with_other_code_are_refused_before_any_run(tmp_path, capsys):
+    import warnings
+
+    from distributed import Client
+
+    from batchstill.sweep import NoWorkersYet, check_workers
+
+    addr, scheduler = _scheduler()
+    procs = [scheduler]
+    try:
+        with Client(addr, timeout="30s") as c, warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            check_workers(c, addr)  # no worker yet: the sweep would wait, and says so
+        assert [w.category for w in seen] == [NoWorkersYet] and "dask worker " + addr in str(seen[0].message)
+        procs += [_worker(addr), _worker(addr, PYTHONPATH=str(_other_install(tmp_path)))]
+        _wait_for_workers(addr, 2)
+        d = tmp_path / "o"
+        assert main(["sweep", str(spec(tmp_path)), "--out", str(d), "--scheduler", addr]) == 2
+        err = capsys.readouterr().err
+        assert "1 of 2 workers run other code" in err and "code " in err and err.count("error:") == 1, err
+        assert not d.exists()  # refused before anything was written
+    finally:
+        _stop(procs)
+
+
+def test_a_chunk_on_other_code_fails_before_any_run(tmp_path):
+    from batchstill.sweep import OtherCode, code_identity, run_chunk
+
+    sw = load_sweep(spec(tmp_path))
+    other = {**code_identity(), "numba": "0.1.0"}
+    with pytest.raises(OtherCode, match=r"numba .* -> 0\.1\.0"):
+        run_chunk(sw.as_dict(), sw.base_toml, [0], other)
+
+
+def test_a_folder_made_by_other_code_is_refused(reference, tmp_path, capsys):
+    """A resume after an upgrade would mix two codes' numbers in one runs.parquet."""
+    from batchstill.sweep import code_identity
+
+    d = tmp_path / "o"
+    f = spec(tmp_path, runs=2)
+    assert main(["--quiet", "sweep", str(f), "--out", str(d), "--workers", "1"]) == 0
+    marker = d / "sweep.json"
+    doc = json.loads(marker.read_text())
+    assert doc["code"] == code_identity()
+    before = {p.name: p.read_bytes() for p in d.rglob("*") if p.is_file()}
+    for key, value in (("batchstill", "0.0.9"), ("code", "0" * 16), ("scikit-sundae", "9.9")):
+        marker.write_text(json.dumps({**doc, "code": {**doc["code"], key: value}}))
+        assert main(["--quiet", "sweep", str(spec(tmp_path, runs=4)), "--out", str(d), "--workers", "1"]) == 2
+        err = capsys.readouterr().err
+        assert "other code" in err and f"{key} {value} -> " in err and err.count("error:") == 1, err
+        assert {p.name: p.read_bytes() for p in d.rglob("*") if p.is_file() and p != marker} == \
+            {k: v for k, v in before.items() if k != "sweep.json"}
+    marker.write_text(json.dumps(doc))
+    assert main(["--quiet", "sweep", str(spec(tmp_path, runs=4)), "--out", str(d), "--workers", "1"]) == 0
+    pd.testing.assert_frame_equal(results(d), reference[reference.run < 4].reset_index(drop=True))
 
 
 def test_a_dask_worker_that_dies_loses_only_its_chunk(reference, cluster, tmp_path):

@@ -433,7 +433,7 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
 
     from .io import FolderBusy, check_parents
-    from .sweep import check_scheduler, folder_fingerprint, load_sweep, run_sweep
+    from .sweep import check_scheduler, folder_problem, load_sweep, run_sweep
 
     sw = load_sweep(spec)
     if str(out) == "":
@@ -445,8 +445,8 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
         raise UserError(str(err)) from None
     if o.is_dir() and any(o.iterdir()) and not (o / "sweep.json").exists():
         raise UserError(f"--out {o}: the folder holds files that are not a batchstill sweep's; choose a new or empty folder")
-    if (o / "sweep.json").exists() and not sw.matches(folder_fingerprint(o)):
-        raise UserError(f"--out {o}: the folder holds the results of another sweep; choose another folder")
+    if (problem := folder_problem(sw, o)) is not None:
+        raise UserError(f"--out {problem}")
     if scheduler is not None and workers is not None:
         raise UserError("--workers sets the number of local processes; with --scheduler the cluster's "
                         "workers run the sweep: give one of the two")

@@ -48,7 +48,8 @@ interruption computes only the missing runs, with any number of local workers or
 cluster, and the final ``runs.parquet`` equals an uninterrupted sweep's (all columns but
 ``wall_s``).  The same file with a larger ``runs`` extends a finished sweep (only the new runs
 are computed), with a smaller one keeps the first runs; any other change is another sweep,
-refused in the same folder.
+refused in the same folder; so is a folder whose runs were made by other code
+(:func:`code_identity`, recorded in ``sweep.json``).
 A worker that dies loses only the chunks it had not finished: Dask retries them (three times
 at most), the local pool is replaced and they are run again (:data:`LOCAL_RESTARTS`).
 """
@@ -425,8 +426,16 @@ def run_one(sweep_dict: dict, base_toml: dict, run: int) -> list[dict]:
     return rows
 
 
-def run_chunk(sweep_dict: dict, base_toml: dict, runs: list[int]) -> list[dict]:
-    """Every row of the runs ``runs`` (the unit of work sent to a process or a Dask worker)."""
+def run_chunk(sweep_dict: dict, base_toml: dict, runs: list[int], code: dict | None = None) -> list[dict]:
+    """Every row of the runs ``runs`` (the unit of work sent to a process or a Dask worker).
+    ``code``: the command's :func:`code_identity`; a process whose own differs raises
+    :class:`OtherCode` before any run."""
+    if code is not None and (diff := identity_difference(code_identity(), code)):
+        import socket
+
+        raise OtherCode(f"the worker on {socket.gethostname()} (process {os.getpid()}) runs other code than the "
+                        f"command (worker -> command: {diff}): install the same batchstill and libraries on "
+                        "every worker")
     _limit_threads()
     out = []
     for i in runs:
@@ -499,6 +508,82 @@ def folder_fingerprint(folder) -> str | None:
     return fp if isinstance(fp, str) else None
 
 
+#: Files of the package that only present results: an edit of them leaves every run's numbers
+#: as they were, so :func:`code_identity` leaves them out.
+_PRESENTATION = ("__main__.py", "bench.py", "cli.py", "plots.py", "report.py", "envs")
+
+
+def code_identity() -> dict[str, str]:
+    """What decides a run's numbers besides the sweep file: batchstill's version and a SHA-256 of
+    its modules (``code``: every ``.py`` file of the package but the presentation ones), the
+    versions of the numerical libraries, Python's minor version and the machine's
+    architecture.  ``sweep.json`` records it: a folder made by other code is refused on
+    resume (its finished runs could differ from this code's), and every chunk checks it where it
+    runs (a Dask worker with another install fails its chunk instead of mixing its numbers
+    in)."""
+    if not _IDENTITY:
+        import importlib.metadata as md
+        import platform
+
+        from . import __version__
+
+        root = Path(__file__).resolve().parent
+        h = hashlib.sha256()
+        for f in sorted(root.rglob("*.py")):
+            rel = f.relative_to(root)
+            if rel.parts[0] in _PRESENTATION:
+                continue
+            h.update(rel.as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+        out = {"batchstill": __version__, "code": h.hexdigest()[:16]}
+        for pkg in ("numpy", "scipy", "numba", "scikit-sundae"):
+            try:
+                out[pkg] = md.version(pkg)
+            except md.PackageNotFoundError:
+                out[pkg] = "none"
+        out["python"] = ".".join(platform.python_version_tuple()[:2])
+        out["machine"] = platform.machine()
+        _IDENTITY.append(out)
+    return dict(_IDENTITY[0])
+
+
+_IDENTITY: list[dict] = []
+
+
+def identity_difference(theirs, ours: dict | None = None) -> str:
+    """``"key a -> b, ..."``: how the identity ``theirs`` differs from ``ours`` (this process's by
+    default); empty if they are the same."""
+    ours = code_identity() if ours is None else ours
+    if not isinstance(theirs, dict):
+        return f"an unreadable identity ({theirs!r:.60})"
+    keys = list(ours) + [k for k in theirs if k not in ours]
+    return ", ".join(f"{k} {theirs.get(k, 'none')} -> {ours.get(k, 'none')}" for k in keys
+                     if theirs.get(k) != ours.get(k))
+
+
+class OtherCode(RuntimeError):
+    """A chunk sent to a process whose batchstill code or numerical libraries differ from the
+    command's (:func:`code_identity`): its numbers would not be the sweep's."""
+
+
+def folder_problem(sweep: Sweep, folder) -> str | None:
+    """Why ``sweep`` cannot resume in ``folder`` (None if it can, or the folder is no sweep's
+    yet): the folder holds another sweep, or runs made by other code."""
+    out = Path(folder)
+    if not (out / "sweep.json").exists():
+        return None
+    if not sweep.matches(folder_fingerprint(out)):
+        return f"{out} holds the results of another sweep (its sweep.json differs); choose another folder or remove it"
+    try:
+        doc = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        doc = {}
+    if "code" in doc and (diff := identity_difference(doc["code"])):
+        return (f"{out} holds runs made by other code than this command's (the folder's -> this command's: "
+                f"{diff}): their numbers may differ from this code's; choose another folder, or remove it "
+                "to start again")
+    return None
+
+
 def plan_chunks(sweep: Sweep, workers: int, runs: list[int] | None = None) -> list[list[int]]:
     """The chunks (lists of consecutive runs) that compute ``runs`` (default: every run) on
     ``workers`` workers: ``sweep.chunk`` runs each, or about 16 chunks a worker (1 to 50 runs)."""
@@ -569,12 +654,12 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     chunks_dir = out / "chunks"
-    spec = {"fingerprint": sweep.fingerprint(), **sweep.as_dict()}
+    code = code_identity()
+    spec = {"fingerprint": sweep.fingerprint(), **sweep.as_dict(), "code": code}
     with folder_lock(out):
         marker = out / "sweep.json"
-        if marker.exists() and not sweep.matches(folder_fingerprint(out)):
-            raise ValueError(f"{out} holds the results of another sweep (its sweep.json differs); "
-                             "choose another folder or remove it")
+        if (problem := folder_problem(sweep, out)) is not None:
+            raise ValueError(problem)
         write_json(marker, spec)
         chunks_dir.mkdir(exist_ok=True)
         workers = workers or os.cpu_count() or 1
@@ -604,9 +689,9 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
         if todo:
             try:
                 if scheduler:
-                    _run_dask(scheduler, sd, bt, plan, todo, save, sweep.fingerprint())
+                    _run_dask(scheduler, sd, bt, plan, todo, save, sweep.fingerprint(), code)
                 else:
-                    _run_local(workers, sd, bt, plan, todo, chunk_file, save,
+                    _run_local(workers, sd, bt, plan, todo, chunk_file, save, code,
                                tick=None if progress is None else (lambda: progress(finished, sweep.runs)))
             finally:  # the temporary files of workers that died, or that a broken pool ended while
                 # they wrote (the pool is closed: none of this command's workers writes any more)
@@ -686,11 +771,11 @@ def _local_pool(workers: int):
             gc.unfreeze()
 
 
-def run_and_keep(sweep_dict: dict, base_toml: dict, runs: list[int], path: str) -> list[dict]:
+def run_and_keep(sweep_dict: dict, base_toml: dict, runs: list[int], path: str, code: dict | None = None) -> list[dict]:
     """:func:`run_chunk`, its rows also written (atomically) to the chunk file ``path``: a local
     worker keeps its own results, so that the command's process, which shares the cores with
     the workers, only collects them."""
-    rows = run_chunk(sweep_dict, base_toml, runs)
+    rows = run_chunk(sweep_dict, base_toml, runs, code)
     _write_parquet(Path(path), _frame(rows, _sweep_from_dict(sweep_dict, base_toml)))
     return rows
 
@@ -704,7 +789,7 @@ class WorkerLost(UserWarning):
     """A local worker died (a signal, the kernel's out-of-memory killer): its chunks are rerun."""
 
 
-def _run_local(workers, sd, bt, plan, todo, chunk_file, save, tick=None):
+def _run_local(workers, sd, bt, plan, todo, chunk_file, save, code, tick=None):
     """Run the chunks ``todo`` on ``workers`` local processes (in this process for one).  A
     worker that dies breaks the pool (``concurrent.futures`` cannot tell which chunk it held):
     the chunks not yet finished go to a new pool, at most :data:`LOCAL_RESTARTS` times."""
@@ -714,12 +799,12 @@ def _run_local(workers, sd, bt, plan, todo, chunk_file, save, tick=None):
 
     if workers == 1:
         for i in todo:
-            save(i, run_and_keep(sd, bt, plan[i], str(chunk_file(i))), kept=True)
+            save(i, run_and_keep(sd, bt, plan[i], str(chunk_file(i)), code), kept=True)
         return
     left, losses = list(todo), 0
     while True:
         with _local_pool(workers) as pool:
-            futures = {pool.submit(run_and_keep, sd, bt, plan[i], str(chunk_file(i))): i for i in left}
+            futures = {pool.submit(run_and_keep, sd, bt, plan[i], str(chunk_file(i)), code): i for i in left}
             pending, broken = set(futures), False
             try:
                 while pending:  # waits of at most half a second: ``tick`` keeps a progress display alive
@@ -775,7 +860,7 @@ def _how_workers_ended(procs) -> str:
     return ", ".join(sorted(ends)) or "its process ended"
 
 
-def _run_dask(address, sd, bt, plan, todo, save, fingerprint):
+def _run_dask(address, sd, bt, plan, todo, save, fingerprint, code):
     from distributed import Client, as_completed
 
     try:
@@ -783,7 +868,8 @@ def _run_dask(address, sd, bt, plan, todo, save, fingerprint):
     except (OSError, TimeoutError) as err:
         raise ValueError(f"--scheduler {address}: cannot reach the Dask scheduler ({err})") from None
     try:
-        futures = {client.submit(run_chunk, sd, bt, plan[i], pure=False, retries=3,
+        check_workers(client, address)
+        futures = {client.submit(run_chunk, sd, bt, plan[i], code, pure=False, retries=3,
                                  key=f"batchstill-chunk-{plan[i][0]}-{plan[i][-1]}-{fingerprint}"): i for i in todo}
         for fut in as_completed(futures):  # a chunk lost with a worker is rerun by the scheduler
             save(futures[fut], fut.result())
@@ -819,15 +905,40 @@ def check_scheduler_address(address: str) -> None:
 
 
 def check_scheduler(address: str) -> None:
-    """Raise ``ValueError`` unless a Dask scheduler answers at ``address`` (before any run)."""
+    """Raise ``ValueError`` unless a Dask scheduler answers at ``address`` and its workers run
+    this command's code (:func:`check_workers`), before any run."""
     from distributed import Client
 
     check_scheduler_address(address)
     try:
         with Client(address, timeout="5s") as c:
-            c.scheduler_info()
+            check_workers(c, address)
     except (OSError, TimeoutError) as err:
         raise ValueError(f"--scheduler {address}: cannot reach the Dask scheduler ({err})") from None
+
+
+class NoWorkersYet(UserWarning):
+    """The Dask scheduler has no workers: the sweep waits for them."""
+
+
+def check_workers(client, address: str) -> None:
+    """Raise ``ValueError`` if a worker of the cluster runs other code than this command
+    (:func:`code_identity`), naming the worker and the difference; warn
+    (:class:`NoWorkersYet`) if the scheduler has no worker yet.  A worker that joins later is
+    checked by each chunk it runs (:class:`OtherCode`)."""
+    import warnings
+
+    ours = code_identity()
+    theirs = client.run(code_identity)
+    if not theirs:
+        warnings.warn(NoWorkersYet(f"the Dask scheduler at {address} has no workers: the sweep waits for them "
+                                   f"(start one with: dask worker {address})"), stacklevel=2)
+    bad = {w: d for w, i in sorted(theirs.items()) if (d := identity_difference(i, ours))}
+    if bad:
+        raise ValueError(f"--scheduler {address}: {len(bad)} of {len(theirs)} workers run other code than this "
+                         "command; install the same batchstill and libraries on every worker ("
+                         + "; ".join(f"{w}: {d}" for w, d in list(bad.items())[:3])
+                         + (" ..." if len(bad) > 3 else "") + ", worker -> command)")
 
 
 # ------------------------------------------------------------------------------------------
