@@ -507,6 +507,15 @@ def test_dask_workers_with_other_code_are_refused_before_any_run(tmp_path, capsy
         err = capsys.readouterr().err
         assert "1 of 2 workers run other code" in err and "code " in err and err.count("error:") == 1, err
         assert not d.exists()  # refused before anything was written
+        broken = tmp_path / "broken" / "batchstill"
+        broken.mkdir(parents=True)
+        (broken / "__init__.py").write_text('raise ImportError("a broken install")\n')
+        procs.append(_worker(addr, PYTHONPATH=str(broken.parent)))  # a worker that cannot import batchstill
+        _wait_for_workers(addr, 3)
+        assert main(["sweep", str(spec(tmp_path)), "--out", str(d), "--scheduler", addr]) == 2
+        err = capsys.readouterr().err
+        assert "1 of 3 workers cannot run batchstill" in err and "a broken install" in err, err
+        assert err.count("error:") == 1 and "internal error" not in err and not d.exists()
     finally:
         _stop(procs)
 

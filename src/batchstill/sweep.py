@@ -929,7 +929,12 @@ def check_workers(client, address: str) -> None:
     import warnings
 
     ours = code_identity()
-    theirs = client.run(code_identity)
+    theirs = client.run(code_identity, on_error="return")
+    broken = {w: i for w, i in sorted(theirs.items()) if isinstance(i, BaseException)}
+    if broken:
+        w, e = next(iter(broken.items()))
+        raise ValueError(f"--scheduler {address}: {len(broken)} of {len(theirs)} workers cannot run batchstill "
+                         f"({w}: {type(e).__name__}: {' '.join(str(e).split())[:200]}); install batchstill on every worker")
     if not theirs:
         warnings.warn(NoWorkersYet(f"the Dask scheduler at {address} has no workers: the sweep waits for them "
                                    f"(start one with: dask worker {address})"), stacklevel=2)
