@@ -933,17 +933,18 @@ def check_workers(client, address: str) -> None:
     broken = {w: i for w, i in sorted(theirs.items()) if isinstance(i, BaseException)}
     if broken:
         w, e = next(iter(broken.items()))
+        why = " ".join(str(e).split())[:200]
         raise ValueError(f"--scheduler {address}: {len(broken)} of {len(theirs)} workers cannot run batchstill "
-                         f"({w}: {type(e).__name__}: {' '.join(str(e).split())[:200]}); install batchstill on every worker")
+                         f"({w}: {type(e).__name__}: {why}); install batchstill on every worker")
     if not theirs:
         warnings.warn(NoWorkersYet(f"the Dask scheduler at {address} has no workers: the sweep waits for them "
                                    f"(start one with: dask worker {address})"), stacklevel=2)
     bad = {w: d for w, i in sorted(theirs.items()) if (d := identity_difference(i, ours))}
     if bad:
+        shown = "; ".join(f"{w}: {d}" for w, d in list(bad.items())[:3]) + ("; ..." if len(bad) > 3 else "")
         raise ValueError(f"--scheduler {address}: {len(bad)} of {len(theirs)} workers run other code than this "
-                         "command; install the same batchstill and libraries on every worker ("
-                         + "; ".join(f"{w}: {d}" for w, d in list(bad.items())[:3])
-                         + (" ..." if len(bad) > 3 else "") + ", worker -> command)")
+                         f"command (worker -> command: {shown}); install the same batchstill and libraries on "
+                         "every worker")
 
 
 # ------------------------------------------------------------------------------------------
