@@ -987,10 +987,11 @@ _GRID = dict(left=0.035, right=0.99, bottom=0.07, top=0.92, wspace=0.32, hspace=
 
 def _figures(df, sweep: Sweep, out: Path, workers: int = 1) -> None:
     """``distributions.png`` and ``vs_<parameter>.png`` (one figure per varied parameter), drawn
-    side by side by up to ``workers`` forked processes where the local pool forks."""
+    side by side by forked processes where the local pool forks: one per figure, up to twice
+    ``workers`` (three figures on two cores take the time of one and a half, not of two)."""
     jobs = [None] + [p.path for p in sweep.parameters]
     if workers > 1 and len(jobs) > 1 and _pool_context().get_start_method() == "fork":
-        with _local_pool(min(workers, len(jobs))) as pool:
+        with _local_pool(min(2 * workers, len(jobs))) as pool:
             for _ in pool.map(_figure, [df] * len(jobs), [sweep] * len(jobs), [out] * len(jobs), jobs):
                 pass
         return
