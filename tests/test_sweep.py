@@ -434,8 +434,8 @@ def _scheduler() -> tuple[str, subprocess.Popen]:
     return f"tcp://127.0.0.1:{port}", p
 
 
-def _worker(addr: str, **env) -> subprocess.Popen:
-    return subprocess.Popen([str(BIN / "dask"), "worker", addr, "--nworkers", "1", "--nthreads", "1",
+def _worker(addr: str, threads: int = 1, **env) -> subprocess.Popen:
+    return subprocess.Popen([str(BIN / "dask"), "worker", addr, "--nworkers", "1", "--nthreads", str(threads),
                              "--no-dashboard", "--no-nanny"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True, env={**os.environ, **env})
 
@@ -491,7 +491,7 @@ def test_dask_workers_with_other_code_are_refused_before_any_run(tmp_path, capsy
 
     from distributed import Client
 
-    from batchstill.sweep import NoWorkersYet, check_workers
+    from batchstill.sweep import NoWorkersYet, ThreadedWorkers, check_workers
 
     addr, scheduler = _scheduler()
     procs = [scheduler]
@@ -500,8 +500,11 @@ def test_dask_workers_with_other_code_are_refused_before_any_run(tmp_path, capsy
             warnings.simplefilter("always")
             check_workers(c, addr)  # no worker yet: the sweep would wait, and says so
         assert [w.category for w in seen] == [NoWorkersYet] and "dask worker " + addr in str(seen[0].message)
-        procs += [_worker(addr), _worker(addr, PYTHONPATH=str(_other_install(tmp_path)))]
+        procs += [_worker(addr, threads=2), _worker(addr, PYTHONPATH=str(_other_install(tmp_path)))]
         _wait_for_workers(addr, 2)
+        with Client(addr, timeout="30s") as c, pytest.warns(ThreadedWorkers, match=r"1 of .* 2 threads"), \
+                pytest.raises(ValueError, match="1 of 2 workers run other code"):
+            check_workers(c, addr)
         d = tmp_path / "o"
         assert main(["sweep", str(spec(tmp_path)), "--out", str(d), "--scheduler", addr]) == 2
         err = capsys.readouterr().err

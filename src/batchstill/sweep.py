@@ -921,10 +921,17 @@ class NoWorkersYet(UserWarning):
     """The Dask scheduler has no workers: the sweep waits for them."""
 
 
+class ThreadedWorkers(UserWarning):
+    """Dask workers with more than one thread: batchstill's runs hold Python's GIL (the compiled
+    loop does not release it), so a worker's threads take turns instead of running side by
+    side."""
+
+
 def check_workers(client, address: str) -> None:
     """Raise ``ValueError`` if a worker of the cluster runs other code than this command
-    (:func:`code_identity`), naming the worker and the difference; warn
-    (:class:`NoWorkersYet`) if the scheduler has no worker yet.  A worker that joins later is
+    (:func:`code_identity`), naming the worker and the difference; warn if the scheduler has no
+    worker yet (:class:`NoWorkersYet`) or a worker runs more than one thread
+    (:class:`ThreadedWorkers`).  A worker that joins later is
     checked by each chunk it runs (:class:`OtherCode`)."""
     import warnings
 
@@ -936,6 +943,14 @@ def check_workers(client, address: str) -> None:
         why = " ".join(str(e).split())[:200]
         raise ValueError(f"--scheduler {address}: {len(broken)} of {len(theirs)} workers cannot run batchstill "
                          f"({w}: {type(e).__name__}: {why}); install batchstill on every worker")
+    threads = {w: n for w, n in sorted(client.nthreads().items()) if n > 1}
+    if threads:
+        w, n = next(iter(threads.items()))
+        warnings.warn(ThreadedWorkers(
+            f"{len(threads)} of the Dask scheduler's workers run more than one thread ({w}: {n} threads); "
+            "batchstill's runs hold Python's GIL, so the threads of a worker take turns: start the workers "
+            "with --nthreads 1 and one process per core (dask worker ADDRESS --nworkers -1 --nthreads 1)"),
+            stacklevel=2)
     if not theirs:
         warnings.warn(NoWorkersYet(f"the Dask scheduler at {address} has no workers: the sweep waits for them "
                                    f"(start one with: dask worker {address})"), stacklevel=2)
