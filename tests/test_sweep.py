@@ -739,3 +739,31 @@ def test_the_share_inside_the_bounds_is_the_distributions():
         want = ref.cdf(args.get("high", np.inf)) - ref.cdf(args.get("low", -np.inf))
         assert _mass_within(dist, args) == pytest.approx(want, rel=1e-12, abs=1e-15)
     assert _mass_within("normal", dict(mean=1.0, std=0.0, low=0.0, high=2.0)) == 1.0
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+def test_a_worker_whose_environment_pinned_the_mmap_threshold_gets_the_heap_back():
+    """Dask's nanny sets MALLOC_TRIM_THRESHOLD_, which pins glibc's mmap threshold at 128 KiB
+    (every larger array mapped and unmapped: runs ~20 % slower); a chunk restores the threshold
+    glibc would reach by itself, and leaves a deliberate MALLOC_MMAP_THRESHOLD_, or no setting,
+    alone."""
+    code = """
+import ctypes
+from batchstill.sweep import _restore_mmap_threshold as f
+class Info(ctypes.Structure):  # glibc's struct mallinfo2
+    _fields_ = [(n, ctypes.c_size_t) for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks",
+                                                "fsmblks", "uordblks", "fordblks", "keepcost")]
+libc = ctypes.CDLL(None)
+libc.mallinfo2.restype = Info
+first = f()
+before = libc.mallinfo2().hblks
+block = bytearray(1_000_000)  # 1 MB: above a pinned threshold, below the restored one
+print(first, f(), libc.mallinfo2().hblks > before)
+"""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}
+    cases = [({"MALLOC_TRIM_THRESHOLD_": "65536"}, "True True False"),  # from the heap again
+             ({"MALLOC_TRIM_THRESHOLD_": "65536", "MALLOC_MMAP_THRESHOLD_": "131072"}, "False False True"),
+             ({}, "False False True")]  # left alone: glibc's dynamic threshold starts at 128 KiB
+    for extra, expected in cases:
+        out = subprocess.run([PY, "-c", code], env={**env, **extra}, capture_output=True, text=True, check=True)
+        assert out.stdout.split() == expected.split(), (extra, out.stdout, out.stderr)

@@ -61,6 +61,7 @@ import json
 import math
 import os
 import re
+import sys
 import time
 import tomllib
 from contextlib import contextmanager
@@ -382,6 +383,38 @@ def _limit_threads() -> None:
         os.environ.setdefault(var, "1")
 
 
+#: glibc's ``mallopt`` parameter for the mmap threshold, and the value it grows to by itself
+#: on 64-bit Linux (``DEFAULT_MMAP_THRESHOLD_MAX``).
+_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX = -3, 32 * 1024 * 1024
+_MALLOC_TUNED: list[bool] = []
+
+
+def _restore_mmap_threshold() -> bool:
+    """Let large arrays come from the heap again where the process's environment pinned
+    glibc's mmap threshold: Dask's nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_``
+    set, and setting it turns off glibc's dynamic mmap threshold, so that every array above
+    128 KiB is mapped and unmapped (page faults at each use): a fig8 run then took 33-36 ms
+    instead of 27-28.  The mmap threshold is set to the value glibc's dynamic threshold
+    reaches by itself (the trim threshold, which returns memory to the system, is kept).  Left
+    alone: a process whose environment sets ``MALLOC_MMAP_THRESHOLD_`` itself (a deliberate
+    choice), or sets neither, and other C libraries.  Once a process; True if it acted."""
+    if _MALLOC_TUNED:
+        return _MALLOC_TUNED[0]
+    acted = False
+    if (sys.platform.startswith("linux") and "MALLOC_TRIM_THRESHOLD_" in os.environ
+            and "MALLOC_MMAP_THRESHOLD_" not in os.environ):
+        import ctypes
+        import platform
+
+        if platform.libc_ver()[0] == "glibc":
+            try:
+                acted = bool(ctypes.CDLL(None).mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX))
+            except (OSError, AttributeError):
+                acted = False
+    _MALLOC_TUNED.append(acted)
+    return acted
+
+
 def run_one(sweep_dict: dict, base_toml: dict, run: int) -> list[dict]:
     """The rows of run ``run``: one per controller (a failed run gives rows with its error)."""
     from ._interrupts import interrupt_in
@@ -437,6 +470,7 @@ def run_chunk(sweep_dict: dict, base_toml: dict, runs: list[int], code: dict | N
                         f"command (worker -> command: {diff}): install the same batchstill and libraries on "
                         "every worker")
     _limit_threads()
+    _restore_mmap_threshold()
     out = []
     for i in runs:
         out += run_one(sweep_dict, base_toml, i)
