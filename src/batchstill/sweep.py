@@ -956,9 +956,9 @@ class NoWorkersYet(UserWarning):
 
 
 class ThreadedWorkers(UserWarning):
-    """Dask workers with more than one thread: batchstill's runs hold Python's GIL (the compiled
-    loop does not release it), so a worker's threads take turns instead of running side by
-    side."""
+    """Dask workers with more than one thread: much of a batchstill run is Python code that holds
+    the GIL (the compiled kernels release it, the scenario's set-up, tables and metrics do not),
+    so a worker's threads mostly take turns: two threads were no faster than one."""
 
 
 def check_workers(client, address: str) -> None:
@@ -982,7 +982,7 @@ def check_workers(client, address: str) -> None:
         w, n = next(iter(threads.items()))
         warnings.warn(ThreadedWorkers(
             f"{len(threads)} of the Dask scheduler's workers run more than one thread ({w}: {n} threads); "
-            "batchstill's runs hold Python's GIL, so the threads of a worker take turns: start the workers "
+            "much of a batchstill run holds Python's GIL, so the threads of a worker take turns: start the workers "
             "with --nthreads 1 and one process per core (dask worker ADDRESS --nworkers -1 --nthreads 1)"),
             stacklevel=2)
     if not theirs:
