@@ -62,6 +62,7 @@ import math
 import os
 import re
 import sys
+import threading
 import time
 import tomllib
 from contextlib import contextmanager
@@ -376,6 +377,7 @@ def load_sweep(path) -> Sweep:
 # ------------------------------------------------------------------------------------------
 
 _STARTUPS: dict = {}
+_STARTUPS_LOCK = threading.Lock()
 
 
 def _limit_threads() -> None:
@@ -434,8 +436,9 @@ def run_one(sweep_dict: dict, base_toml: dict, run: int) -> list[dict]:
 
         scn = dataclasses.replace(scn, controllers=sweep.controllers)
         outcome = run_scenario(scn, figures=False, startup_cache=_STARTUPS)
-        if len(_STARTUPS) > 8:  # a sweep over startup parameters: keep the cache small
-            _STARTUPS.pop(next(iter(_STARTUPS)))
+        with _STARTUPS_LOCK:  # a sweep over startup parameters: keep the 8 newest startups
+            for key in list(_STARTUPS)[:-8]:  # (one copy: the threads of a Dask worker share the cache)
+                _STARTUPS.pop(key, None)
         wall = time.perf_counter() - t0
         for name in sweep.controllers:
             r = outcome.metrics["runs"].get(name)
@@ -751,8 +754,6 @@ def _pool_context():
     milliseconds, with every module and compiled kernel this process already holds), else
     spawned (a new interpreter that imports and loads the kernels: about a second each)."""
     import multiprocessing as mp
-    import sys
-    import threading
 
     if sys.platform.startswith("linux") and threading.active_count() == 1:
         return mp.get_context("fork")
@@ -764,7 +765,6 @@ def _worker_start(parent: int) -> None:
     for BLAS and numba, and has the signal handling of a new interpreter (a forked worker
     inherits the command's handlers)."""
     import signal
-    import sys
 
     from ._interrupts import die_with_parent
 
