@@ -767,3 +767,45 @@ print(first, f(), libc.mallinfo2().hblks > before)
     for extra, expected in cases:
         out = subprocess.run([PY, "-c", code], env={**env, **extra}, capture_output=True, text=True, check=True)
         assert out.stdout.split() == expected.split(), (extra, out.stdout, out.stderr)
+
+
+def _a_local_worker(parent, q, task):
+    """A process started as the pool starts its workers, then idle (waiting for work, as a
+    pool's worker does between tasks) or inside a task (a chunk of the sweep ``task``)."""
+    from batchstill.sweep import _worker_start, load_sweep, run_and_keep
+
+    _worker_start(parent)
+    if task is None:
+        q.put("ready")
+        q.get()
+        return
+    sw = load_sweep(Path(task[0]))
+    q.put("ready")
+    try:
+        run_and_keep(sw.as_dict(), sw.base_toml, list(range(40)), task[1])
+    except KeyboardInterrupt:
+        q.put("interrupted inside the task")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="forked workers")
+def test_ctrl_c_ends_an_idle_local_worker_quietly_and_stops_a_running_task(tmp_path, capfd):
+    """Ctrl-C reaches every process of the terminal's group: a worker between two tasks (the
+    figures' workers at the end of a sweep) exits with 130 without the traceback the pool's
+    loop would print (found by the random-signal test in CI); inside a task it still raises
+    KeyboardInterrupt, which the pool hands to the command."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    for task in (None, (str(spec(tmp_path, runs=40)), str(tmp_path / "chunk.parquet"))):
+        q = ctx.Queue()
+        proc = ctx.Process(target=_a_local_worker, args=(os.getpid(), q, task))
+        proc.start()
+        assert q.get(timeout=60) == "ready"
+        time.sleep(0.5)  # idle: waiting on the queue; a task: inside its runs
+        os.kill(proc.pid, signal.SIGINT)
+        if task is not None:
+            assert q.get(timeout=60) == "interrupted inside the task"
+        proc.join(timeout=60)
+        err = capfd.readouterr().err
+        assert proc.exitcode == (130 if task is None else 0), (task, proc.exitcode, err)
+        assert "Traceback" not in err and "KeyboardInterrupt" not in err, err

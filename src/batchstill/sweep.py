@@ -763,7 +763,8 @@ def _pool_context():
 def _worker_start(parent: int) -> None:
     """A local worker's start: it dies with the command (process ``parent``), uses one thread
     for BLAS and numba, and has the signal handling of a new interpreter (a forked worker
-    inherits the command's handlers)."""
+    inherits the command's handlers), except that Ctrl-C reaching a worker between two tasks
+    ends it quietly (:func:`_worker_interrupt`)."""
     import signal
 
     from ._interrupts import die_with_parent
@@ -773,12 +774,30 @@ def _worker_start(parent: int) -> None:
     if not die_with_parent(parent):
         os._exit(1)
     _limit_threads()
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGINT, _worker_interrupt)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     sys.unraisablehook = sys.__unraisablehook__
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(1)  # a forked worker's BLAS was started with the parent's thread count
+
+
+#: The functions a local worker runs as tasks: an interrupt inside one stops it.
+_TASKS = ("run_and_keep", "_figure")
+
+
+def _worker_interrupt(signum, frame) -> None:
+    """SIGINT in a local worker: inside a task (a chunk, a figure) a ``KeyboardInterrupt``, which
+    the pool hands to the command like any exception of the task; between two tasks (waiting
+    for the next, or for the pool to close) a quiet exit with status 130.  Ctrl-C reaches every
+    process of the terminal's group, and the pool's loop would otherwise print a traceback for
+    each idle worker."""
+    f = frame
+    while f is not None:
+        if f.f_code.co_name in _TASKS and f.f_globals.get("__name__") == __name__:
+            raise KeyboardInterrupt
+        f = f.f_back
+    raise SystemExit(130)
 
 
 @contextmanager
