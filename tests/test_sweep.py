@@ -769,15 +769,15 @@ print(first, f(), libc.mallinfo2().hblks > before)
         assert out.stdout.split() == expected.split(), (extra, out.stdout, out.stderr)
 
 
-def _a_local_worker(parent, q, task):
+def _a_local_worker(parent, q, inbox, task, ignore_interrupts):
     """A process started as the pool starts its workers, then idle (waiting for work, as a
     pool's worker does between tasks) or inside a task (a chunk of the sweep ``task``)."""
     from batchstill.sweep import _worker_start, load_sweep, run_and_keep
 
-    _worker_start(parent)
+    _worker_start(parent, ignore_interrupts)
     if task is None:
         q.put("ready")
-        q.get()
+        q.put(f"got {inbox.get()}")
         return
     sw = load_sweep(Path(task[0]))
     q.put("ready")
@@ -788,24 +788,30 @@ def _a_local_worker(parent, q, task):
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="forked workers")
-def test_ctrl_c_ends_an_idle_local_worker_quietly_and_stops_a_running_task(tmp_path, capfd):
-    """Ctrl-C reaches every process of the terminal's group: a worker between two tasks (the
-    figures' workers at the end of a sweep) exits with 130 without the traceback the pool's
-    loop would print (found by the random-signal test in CI); inside a task it still raises
-    KeyboardInterrupt, which the pool hands to the command."""
+def test_ctrl_c_leaves_a_figure_worker_drawing_and_stops_a_runs_worker(tmp_path, capfd):
+    """Ctrl-C reaches every process of the terminal's group.  A figures' worker ignores it (the
+    command stops, its pool letting a figure being drawn finish): interrupted while waiting
+    for the pool to close, each printed a traceback (found by the random-signal test in CI).
+    A runs' worker still stops inside its chunk with KeyboardInterrupt, which the pool hands
+    to the command."""
     import multiprocessing as mp
 
     ctx = mp.get_context("fork")
-    for task in (None, (str(spec(tmp_path, runs=40)), str(tmp_path / "chunk.parquet"))):
-        q = ctx.Queue()
-        proc = ctx.Process(target=_a_local_worker, args=(os.getpid(), q, task))
+    for task, ignore in ((None, True), ((str(spec(tmp_path, runs=40)), str(tmp_path / "chunk.parquet")), False)):
+        q, inbox = ctx.Queue(), ctx.Queue()
+        proc = ctx.Process(target=_a_local_worker, args=(os.getpid(), q, inbox, task, ignore))
         proc.start()
         assert q.get(timeout=60) == "ready"
         time.sleep(0.5)  # idle: waiting on the queue; a task: inside its runs
         os.kill(proc.pid, signal.SIGINT)
-        if task is not None:
+        if task is None:
+            time.sleep(0.5)
+            assert proc.is_alive()
+            inbox.put("the next task")
+            assert q.get(timeout=60) == "got the next task"
+        else:
             assert q.get(timeout=60) == "interrupted inside the task"
         proc.join(timeout=60)
         err = capfd.readouterr().err
-        assert proc.exitcode == (130 if task is None else 0), (task, proc.exitcode, err)
+        assert proc.exitcode == 0, (task, proc.exitcode, err)
         assert "Traceback" not in err and "KeyboardInterrupt" not in err, err

@@ -760,11 +760,13 @@ def _pool_context():
     return mp.get_context("spawn")
 
 
-def _worker_start(parent: int) -> None:
+def _worker_start(parent: int, ignore_interrupts: bool = False) -> None:
     """A local worker's start: it dies with the command (process ``parent``), uses one thread
     for BLAS and numba, and has the signal handling of a new interpreter (a forked worker
-    inherits the command's handlers), except that Ctrl-C reaching a worker between two tasks
-    ends it quietly (:func:`_worker_interrupt`)."""
+    inherits the command's handlers).  ``ignore_interrupts``: Ctrl-C is ignored (the figures'
+    workers: the command, which Ctrl-C reaches too, stops, and its pool lets a figure being
+    drawn finish, a second or so; interrupted while waiting for the pool to close, each
+    worker printed a traceback)."""
     import signal
 
     from ._interrupts import die_with_parent
@@ -774,7 +776,7 @@ def _worker_start(parent: int) -> None:
     if not die_with_parent(parent):
         os._exit(1)
     _limit_threads()
-    signal.signal(signal.SIGINT, _worker_interrupt)
+    signal.signal(signal.SIGINT, signal.SIG_IGN if ignore_interrupts else signal.default_int_handler)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     sys.unraisablehook = sys.__unraisablehook__
     from threadpoolctl import threadpool_limits
@@ -782,27 +784,10 @@ def _worker_start(parent: int) -> None:
     threadpool_limits(1)  # a forked worker's BLAS was started with the parent's thread count
 
 
-#: The functions a local worker runs as tasks: an interrupt inside one stops it.
-_TASKS = ("run_and_keep", "_figure")
-
-
-def _worker_interrupt(signum, frame) -> None:
-    """SIGINT in a local worker: inside a task (a chunk, a figure) a ``KeyboardInterrupt``, which
-    the pool hands to the command like any exception of the task; between two tasks (waiting
-    for the next, or for the pool to close) a quiet exit with status 130.  Ctrl-C reaches every
-    process of the terminal's group, and the pool's loop would otherwise print a traceback for
-    each idle worker."""
-    f = frame
-    while f is not None:
-        if f.f_code.co_name in _TASKS and f.f_globals.get("__name__") == __name__:
-            raise KeyboardInterrupt
-        f = f.f_back
-    raise SystemExit(130)
-
-
 @contextmanager
-def _local_pool(workers: int):
-    """A process pool of ``workers`` local workers (see :func:`_pool_context`).  While it
+def _local_pool(workers: int, *, ignore_interrupts: bool = False):
+    """A process pool of ``workers`` local workers (see :func:`_pool_context` and, for
+    ``ignore_interrupts``, :func:`_worker_start`).  While it
     lives, this process's objects are frozen out of the garbage collector, so that the
     collections in forked workers do not touch, and copy, the pages they inherited, and its
     own BLAS runs one thread (idle BLAS threads spin, taking the workers' cores)."""
@@ -817,7 +802,7 @@ def _local_pool(workers: int):
         gc.freeze()
     try:
         with threadpool_limits(1), ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                                       initializer=_worker_start, initargs=(os.getpid(),)) as pool:
+                                                       initializer=_worker_start, initargs=(os.getpid(), ignore_interrupts)) as pool:
             yield pool
     finally:
         if frozen:
@@ -1059,7 +1044,7 @@ def _figures(df, sweep: Sweep, out: Path, workers: int = 1) -> None:
     ``workers`` (three figures on two cores take the time of one and a half, not of two)."""
     jobs = [None] + [p.path for p in sweep.parameters]
     if workers > 1 and len(jobs) > 1 and _pool_context().get_start_method() == "fork":
-        with _local_pool(min(2 * workers, len(jobs))) as pool:
+        with _local_pool(min(2 * workers, len(jobs)), ignore_interrupts=True) as pool:
             for _ in pool.map(_figure, [df] * len(jobs), [sweep] * len(jobs), [out] * len(jobs), jobs):
                 pass
         return
