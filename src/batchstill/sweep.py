@@ -56,6 +56,7 @@ at most), the local pool is replaced and they are run again (:data:`LOCAL_RESTAR
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -388,9 +389,9 @@ def _limit_threads() -> None:
 #: glibc's ``mallopt`` parameter for the mmap threshold, and the value it grows to by itself
 #: on 64-bit Linux (``DEFAULT_MMAP_THRESHOLD_MAX``).
 _M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX = -3, 32 * 1024 * 1024
-_MALLOC_TUNED: list[bool] = []
 
 
+@functools.cache
 def _restore_mmap_threshold() -> bool:
     """Let large arrays come from the heap again where the process's environment pinned
     glibc's mmap threshold: Dask's nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_``
@@ -400,21 +401,18 @@ def _restore_mmap_threshold() -> bool:
     reaches by itself (the trim threshold, which returns memory to the system, is kept).  Left
     alone: a process whose environment sets ``MALLOC_MMAP_THRESHOLD_`` itself (a deliberate
     choice), or sets neither, and other C libraries.  Once a process; True if it acted."""
-    if _MALLOC_TUNED:
-        return _MALLOC_TUNED[0]
-    acted = False
-    if (sys.platform.startswith("linux") and "MALLOC_TRIM_THRESHOLD_" in os.environ
+    if not (sys.platform.startswith("linux") and "MALLOC_TRIM_THRESHOLD_" in os.environ
             and "MALLOC_MMAP_THRESHOLD_" not in os.environ):
-        import ctypes
-        import platform
+        return False
+    import ctypes
+    import platform
 
-        if platform.libc_ver()[0] == "glibc":
-            try:
-                acted = bool(ctypes.CDLL(None).mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX))
-            except (OSError, AttributeError):
-                acted = False
-    _MALLOC_TUNED.append(acted)
-    return acted
+    if platform.libc_ver()[0] != "glibc":
+        return False
+    try:
+        return bool(ctypes.CDLL(None).mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX))
+    except (OSError, AttributeError):
+        return False
 
 
 def run_one(sweep_dict: dict, base_toml: dict, run: int) -> list[dict]:
@@ -553,37 +551,30 @@ _PRESENTATION = ("__main__.py", "bench.py", "cli.py", "plots.py", "report.py", "
 def code_identity() -> dict[str, str]:
     """What decides a run's numbers besides the sweep file: batchstill's version and a SHA-256 of
     its modules (``code``: every ``.py`` file of the package but the presentation ones), the
-    versions of the numerical libraries, Python's minor version and the machine's
-    architecture.  ``sweep.json`` records it: a folder made by other code is refused on
-    resume (its finished runs could differ from this code's), and every chunk checks it where it
-    runs (a Dask worker with another install fails its chunk instead of mixing its numbers
-    in)."""
-    if not _IDENTITY:
-        import importlib.metadata as md
-        import platform
+    versions of the numerical libraries (from :func:`~batchstill.scenarios.runner.software_versions`),
+    Python's minor version and the machine's architecture.  ``sweep.json`` records it: a folder
+    made by other code is refused on resume (its finished runs could differ from this code's),
+    and every chunk checks it where it runs (a Dask worker with another install fails its chunk
+    instead of mixing its numbers in)."""
+    return dict(_code_identity())
 
-        from . import __version__
 
-        root = Path(__file__).resolve().parent
-        h = hashlib.sha256()
-        for f in sorted(root.rglob("*.py")):
-            rel = f.relative_to(root)
-            if rel.parts[0] in _PRESENTATION:
-                continue
+@functools.cache
+def _code_identity() -> tuple:
+    import platform
+
+    from .scenarios.runner import software_versions
+
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for f in sorted(root.rglob("*.py")):
+        rel = f.relative_to(root)
+        if rel.parts[0] not in _PRESENTATION:
             h.update(rel.as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
-        out = {"batchstill": __version__, "code": h.hexdigest()[:16]}
-        for pkg in ("numpy", "scipy", "numba", "scikit-sundae"):
-            try:
-                out[pkg] = md.version(pkg)
-            except md.PackageNotFoundError:
-                out[pkg] = "none"
-        out["python"] = ".".join(platform.python_version_tuple()[:2])
-        out["machine"] = platform.machine()
-        _IDENTITY.append(out)
-    return dict(_IDENTITY[0])
-
-
-_IDENTITY: list[dict] = []
+    v = software_versions()
+    return (("batchstill", v["batchstill"]), ("code", h.hexdigest()[:16]),
+            *((pkg, v[pkg]) for pkg in ("numpy", "scipy", "numba", "scikit-sundae")),
+            ("python", ".".join(platform.python_version_tuple()[:2])), ("machine", platform.machine()))
 
 
 def identity_difference(theirs, ours: dict | None = None) -> str:
@@ -1060,8 +1051,8 @@ def _figure(df, sweep: Sweep, out: Path, path: str | None) -> None:
                 sweep_figure(df, sweep, path))
 
 
-#: Panels of a sweep figure: rows, columns (one panel per metric of :data:`METRICS`).
-_PANELS = (3, 6)
+#: Panels a row in a sweep figure (one panel per metric of :data:`METRICS`).
+_PANEL_COLUMNS = 6
 
 
 def sweep_figure(df, sweep: Sweep, path: str | None = None):
@@ -1078,8 +1069,10 @@ def sweep_figure(df, sweep: Sweep, path: str | None = None):
     plain = FormatStrFormatter("%g")  # each label whole: no offset or multiplier over the title
 
     ok = df[df.status == "ok"]
-    rows, cols = _PANELS
-    fig, axes = plt.subplots(rows, cols, figsize=(18, 8.6))
+    rows = -(-len(METRICS) // _PANEL_COLUMNS)
+    fig, axes = plt.subplots(rows, _PANEL_COLUMNS, figsize=(3 * _PANEL_COLUMNS, 2.87 * rows))
+    for ax in axes.flat[len(METRICS):]:
+        ax.set_visible(False)
     for ax, m in zip(axes.flat, METRICS):
         ax.set_title(m, fontsize=8, y=1.0)  # a fixed position: no bounding-box search per title
         ax.tick_params(labelsize=7)
