@@ -491,7 +491,7 @@ def test_dask_workers_with_other_code_are_refused_before_any_run(tmp_path, capsy
 
     from distributed import Client
 
-    from batchstill.sweep import NoWorkersYet, ThreadedWorkers, check_workers
+    from batchstill.sweep import NoWorkersYet, SchedulerRefused, ThreadedWorkers, check_workers
 
     addr, scheduler = _scheduler()
     procs = [scheduler]
@@ -510,6 +510,9 @@ def test_dask_workers_with_other_code_are_refused_before_any_run(tmp_path, capsy
         err = capsys.readouterr().err
         assert "1 of 2 workers run other code" in err and "code " in err and err.count("error:") == 1, err
         assert not d.exists()  # refused before anything was written
+        with pytest.warns(ThreadedWorkers), pytest.raises(SchedulerRefused, match="1 of 2 workers run other code"):
+            run_sweep(load_sweep(spec(tmp_path)), d, scheduler=addr)  # the API too writes nothing
+        assert not d.exists()
         broken = tmp_path / "broken" / "batchstill"
         broken.mkdir(parents=True)
         (broken / "__init__.py").write_text('raise ImportError("a broken install")\n')
@@ -645,6 +648,11 @@ def test_an_unreachable_scheduler_is_refused_before_any_run(tmp_path, capsys):
                  f"tcp://127.0.0.1:{port}"]) == 2
     assert "cannot reach the Dask scheduler" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+    from batchstill.sweep import SchedulerRefused
+
+    with pytest.raises(SchedulerRefused, match="cannot reach the Dask scheduler"):
+        run_sweep(load_sweep(spec(tmp_path)), tmp_path / "o", scheduler=f"tcp://127.0.0.1:{port}")
+    assert not (tmp_path / "o").exists()  # the API, too, writes nothing
 
 
 @pytest.mark.parametrize("address, needle", [

@@ -103,13 +103,16 @@ def per_sample_us(repeat: int = 3) -> float:
     return _best_of(once, repeat) / sim.n_samples * 1e6
 
 
-def sweep_figures(runs: int = 200, workers: int | None = None, repeat: int = 2) -> dict:
+def sweep_figures(runs: int = 200, workers: int | None = None, repeat: int = 3) -> dict:
     """A ``runs``-run sweep of fig8 (GMC-ASE and PI; efficiency and heat input varied) on
     local processes, end to end (workers' start, runs, tables, summary, figures): runs per second
     in parallel (a run is one startup and one production batch per controller), production
     batches per second (rows of ``runs.parquet``), and the serial time over the parallel one;
     each time the best of ``repeat`` sweeps, parallel and serial alternating (as the other
-    figures are best-of: on a shared machine one sweep can meet a busy neighbour).
+    figures are best-of: on a shared machine one sweep can meet a busy neighbour), after a
+    warm-up sweep of a few runs in this process (as the other figures are timed after
+    warm-up: in a new process the first parallel sweep's workers each loaded the compiled
+    kernels and matplotlib, which the serial sweeps after it found loaded).
 
     ``sweep_parallel_ceiling``: the serial time over the CPU time per core of that parallel
     sweep (the command's process and its workers): the speed-up the sweep would reach were
@@ -132,6 +135,9 @@ def sweep_figures(runs: int = 200, workers: int | None = None, repeat: int = 2) 
         f = Path(d) / "s.toml"
         f.write_text(text)
         sw = load_sweep(f)
+        warm = Path(d) / "warm.toml"
+        warm.write_text(text.replace(f"runs = {runs}", "runs = 4"))
+        run_sweep(load_sweep(warm), Path(d) / "warm", workers=1)
         for i in range(max(1, repeat)):
             for label, w in (("parallel", workers), ("serial", 1)):
                 t0, c0 = time.perf_counter(), _cpu_s()

@@ -433,7 +433,7 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
 
     from .io import FolderBusy, check_parents
-    from .sweep import check_scheduler, folder_problem, load_sweep, run_sweep
+    from .sweep import SchedulerRefused, check_scheduler_address, folder_problem, load_sweep, run_sweep
 
     sw = load_sweep(spec)
     if str(out) == "":
@@ -452,7 +452,7 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
                         "workers run the sweep: give one of the two")
     if scheduler is not None:
         try:
-            check_scheduler(scheduler)
+            check_scheduler_address(scheduler)  # its form; the scheduler is reached by run_sweep
         except ValueError as err:
             raise UserError(str(err)) from None
     console = Console(stderr=True)
@@ -465,7 +465,7 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
             task = prog.add_task(f"sweep of {sw.base}", total=sw.runs)
             summary = run_sweep(sw, o, scheduler=scheduler, workers=workers,
                                 progress=lambda n, total: prog.update(task, completed=n, refresh=not scheduler))
-    except FolderBusy as err:
+    except (FolderBusy, SchedulerRefused) as err:  # refused before anything was written
         raise UserError(str(err)) from None
     failed = {c: v.get("failed", 0) for c, v in summary["status"].items()}
     n_runs, n_c = sw.runs, len(sw.controllers)

@@ -675,10 +675,18 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
     how many runs are finished (when a chunk finishes, and at least every half second while
     local workers run).
     """
+    # the cluster is reached and its workers checked before anything is written
+    client = _dask_client(scheduler) if scheduler is not None else None
+    try:
+        return _run_sweep(sweep, out_dir, client, scheduler, workers, progress)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _run_sweep(sweep, out_dir, client, scheduler, workers, progress) -> dict:
     from .io import folder_lock, write_json, write_manifest
 
-    if scheduler is not None:
-        check_scheduler_address(scheduler)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     chunks_dir = out / "chunks"
@@ -717,7 +725,7 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
         if todo:
             try:
                 if scheduler:
-                    _run_dask(scheduler, sd, bt, plan, todo, save, sweep.fingerprint(), code)
+                    _run_dask(client, sd, bt, plan, todo, save, sweep.fingerprint(), code)
                 else:
                     _run_local(workers, sd, bt, plan, todo, chunk_file, save, code,
                                tick=None if progress is None else (lambda: progress(finished, sweep.runs)))
@@ -889,21 +897,41 @@ def _how_workers_ended(procs) -> str:
     return ", ".join(sorted(ends)) or "its process ended"
 
 
-def _run_dask(address, sd, bt, plan, todo, save, fingerprint, code):
-    from distributed import Client, as_completed
+class SchedulerRefused(ValueError):
+    """The Dask scheduler cannot be reached, or its workers cannot run this sweep (another
+    code, batchstill missing): raised before anything is written (the command's exit 2)."""
+
+
+def _dask_client(address: str, timeout: str = "5s"):
+    """A client of the Dask scheduler at ``address`` whose workers were checked
+    (:func:`check_workers`); :class:`SchedulerRefused` otherwise."""
+    from distributed import Client
 
     try:
-        client = Client(address, timeout="10s")
-    except (OSError, TimeoutError) as err:
-        raise ValueError(f"--scheduler {address}: cannot reach the Dask scheduler ({err})") from None
-    try:
-        check_workers(client, address)
-        futures = {client.submit(run_chunk, sd, bt, plan[i], code, pure=False, retries=3,
-                                 key=f"batchstill-chunk-{plan[i][0]}-{plan[i][-1]}-{fingerprint}"): i for i in todo}
-        for fut in as_completed(futures):  # a chunk lost with a worker is rerun by the scheduler
-            save(futures[fut], fut.result())
-    finally:
-        client.close()
+        check_scheduler_address(address)
+        try:
+            client = Client(address, timeout=timeout)
+        except (OSError, TimeoutError) as err:
+            raise ValueError(f"--scheduler {address}: cannot reach the Dask scheduler ({err})") from None
+        try:
+            check_workers(client, address)
+        except BaseException:
+            client.close()
+            raise
+    except SchedulerRefused:
+        raise
+    except ValueError as err:
+        raise SchedulerRefused(str(err)) from None
+    return client
+
+
+def _run_dask(client, sd, bt, plan, todo, save, fingerprint, code):
+    from distributed import as_completed
+
+    futures = {client.submit(run_chunk, sd, bt, plan[i], code, pure=False, retries=3,
+                             key=f"batchstill-chunk-{plan[i][0]}-{plan[i][-1]}-{fingerprint}"): i for i in todo}
+    for fut in as_completed(futures):  # a chunk lost with a worker is rerun by the scheduler
+        save(futures[fut], fut.result())
 
 
 #: What ``--scheduler`` takes.
@@ -934,16 +962,10 @@ def check_scheduler_address(address: str) -> None:
 
 
 def check_scheduler(address: str) -> None:
-    """Raise ``ValueError`` unless a Dask scheduler answers at ``address`` and its workers run
-    this command's code (:func:`check_workers`), before any run."""
-    from distributed import Client
-
-    check_scheduler_address(address)
-    try:
-        with Client(address, timeout="5s") as c:
-            check_workers(c, address)
-    except (OSError, TimeoutError) as err:
-        raise ValueError(f"--scheduler {address}: cannot reach the Dask scheduler ({err})") from None
+    """Raise :class:`SchedulerRefused` (a ``ValueError``) unless a Dask scheduler answers at
+    ``address`` and its workers run this command's code (:func:`check_workers`).
+    :func:`run_sweep` makes the same check before it writes anything."""
+    _dask_client(address).close()
 
 
 class NoWorkersYet(UserWarning):
@@ -1035,12 +1057,26 @@ def _figures(df, sweep: Sweep, out: Path, workers: int = 1) -> None:
     ``workers`` (three figures on two cores take the time of one and a half, not of two)."""
     jobs = [None] + [p.path for p in sweep.parameters]
     if workers > 1 and len(jobs) > 1 and _pool_context().get_start_method() == "fork":
+        _warm_matplotlib()  # once here rather than once in each forked worker
         with _local_pool(min(2 * workers, len(jobs)), ignore_interrupts=True) as pool:
             for _ in pool.map(_figure, [df] * len(jobs), [sweep] * len(jobs), [out] * len(jobs), jobs):
                 pass
         return
     for job in jobs:
         _figure(df, sweep, out, job)
+
+
+def _warm_matplotlib() -> None:
+    """Import matplotlib (0.4 s) and load its font (a text drawn once) in this process, so that
+    the figures' forked workers inherit both: a command's process had neither, and three
+    workers each imported it (a 200-run sweep's figures on two cores: 1.74-1.79 s before,
+    1.60-1.65 s after)."""
+    from .plots import plt
+
+    fig = plt.figure(figsize=(1, 1))
+    fig.text(0.5, 0.5, "0")
+    fig.canvas.draw()
+    plt.close(fig)
 
 
 def _figure(df, sweep: Sweep, out: Path, path: str | None) -> None:
