@@ -823,3 +823,20 @@ def test_ctrl_c_leaves_a_figure_worker_drawing_and_stops_a_runs_worker(tmp_path,
         err = capfd.readouterr().err
         assert proc.exitcode == 0, (task, proc.exitcode, err)
         assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+
+
+def test_the_example_script_plots_a_sweeps_folder_and_says_when_there_is_none(tmp_path):
+    script = Path(__file__).resolve().parents[1] / "examples" / "sweep" / "plot_sweep_results.py"
+    env = dict(os.environ, MPLBACKEND="Agg")
+    missing = subprocess.run([PY, str(script), str(tmp_path / "none")], capture_output=True, text=True, env=env,
+                             cwd=tmp_path, timeout=120)
+    assert missing.returncode == 1 and "no runs.parquet here" in missing.stderr
+    assert "Traceback" not in missing.stderr and not list(tmp_path.iterdir())
+    d = tmp_path / "o"
+    assert main(["--quiet", "sweep", str(spec(tmp_path, runs=2)), "--out", str(d), "--workers", "1"]) == 0
+    before = sorted(p.name for p in d.rglob("*"))
+    done = subprocess.run([PY, str(script), str(d), str(tmp_path / "ise.png")], capture_output=True, text=True,
+                          env=env, cwd=tmp_path, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "ise.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "lower ISE in" in done.stdout and sorted(p.name for p in d.rglob("*")) == before

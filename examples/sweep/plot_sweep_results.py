@@ -4,7 +4,8 @@ Reading a sweep's results
 
 ``runs.parquet`` has one row per run and controller (keyed by ``run`` and ``controller``): the
 varied parameters, every metric, the status and the error.  This script plots the ISE of each
-controller against the tray efficiency and prints who beats whom.
+controller against the tray efficiency (or, if the sweep did not vary it, its first varied
+parameter) and prints who beats whom.
 
 ``python examples/sweep/plot_sweep_results.py DIR [FIGURE.png]`` reads the sweep in ``DIR`` and
 writes the figure to ``FIGURE.png`` (default ``sweep_ise.png`` in the current folder; the sweep's
@@ -37,14 +38,19 @@ else:  # a small sweep, so that the example runs on its own (and in the docs bui
     folder = tmp / "out"
     run_sweep(load_sweep(tmp / "small.toml"), folder, workers=1)
 
+if not (folder / "runs.parquet").is_file():
+    sys.exit(f"{folder}: no runs.parquet here; run `batchstill sweep SPEC.toml --out {folder}` first")
 runs = pd.read_parquet(folder / "runs.parquet")
+sweep = json.loads((folder / "sweep.json").read_text())
+# the tray efficiency if the sweep varied it, else its first varied parameter
+x = "column.murphree_efficiency" if "column.murphree_efficiency" in sweep["parameters"] else next(iter(sweep["parameters"]))
 ok = runs[runs.status == "ok"]
 fig, ax = plt.subplots(figsize=(7, 4))
 for controller, rows in ok.groupby("controller"):
-    ax.semilogy(rows["column.murphree_efficiency"], rows["ise"], "o", ms=4, label=controller)
-ax.set_xlabel("tray Murphree efficiency [-]")
+    ax.semilogy(rows[x], rows["ise"], "o", ms=4, label=controller)
+ax.set_xlabel("tray Murphree efficiency [-]" if x == "column.murphree_efficiency" else x)
 ax.set_ylabel("ISE of x_D [min]")
-ax.set_title(f"{runs.run.nunique()} batches of {json.loads((folder / 'sweep.json').read_text())['base']}")
+ax.set_title(f"{runs.run.nunique()} batches of {sweep['base']}")
 ax.grid(alpha=0.3)
 ax.legend()
 fig.tight_layout()
