@@ -732,6 +732,8 @@ def _run_sweep(sweep, out_dir, client, scheduler, workers, progress) -> dict:
             finally:  # the temporary files of workers that died, or that a broken pool ended while
                 # they wrote (the pool is closed: none of this command's workers writes any more)
                 _remove_strays(chunks_dir)
+        if client is not None:  # done with the cluster (its threads would keep the figures from forking)
+            client.close()
         df = _frame([row for r in range(sweep.runs) for row in done[r]], sweep)
         _write_parquet(out / "runs.parquet", df)
         summary = summarize(df, sweep)
