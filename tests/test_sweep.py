@@ -840,3 +840,31 @@ def test_the_example_script_plots_a_sweeps_folder_and_says_when_there_is_none(tm
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "ise.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "lower ISE in" in done.stdout and sorted(p.name for p in d.rglob("*")) == before
+
+
+@pytest.mark.parametrize("change, needle", [
+    (dict(workers=0), "workers = 0 must be an integer in [1, 1024]"),
+    (dict(workers=-2), "workers = -2 must be"),
+    (dict(workers=2.5), "workers = 2.5 must be"),
+    (dict(workers=True), "workers = True must be"),
+    (dict(workers="2"), "workers = '2' must be"),
+    (dict(workers=2000), "workers = 2000 must be"),
+    (dict(scheduler=8786), "scheduler = 8786 must be"),
+    (dict(scheduler="tcp://127.0.0.1:8786", workers=2), "give one of the two"),
+    (dict(progress=5), "progress = 5 must be a function"),
+    (dict(out_dir=""), "out_dir = '' must name a folder"),
+    (dict(out_dir=3), "out_dir = 3 must name a folder"),
+    (dict(sweep="fig8"), "sweep = 'fig8' must be a Sweep"),
+])
+def test_run_sweeps_bad_arguments_are_refused_by_name_before_anything_is_written(tmp_path, monkeypatch, change,
+                                                                                  needle):
+    import distributed
+
+    monkeypatch.setattr(distributed, "Client", lambda *a, **k: pytest.fail("a connection was tried"))
+    monkeypatch.chdir(tmp_path)  # an empty out_dir would have been this folder
+    args = dict(sweep=load_sweep(spec(tmp_path)), out_dir=tmp_path / "o")
+    args.update(change)
+    before = sorted(tmp_path.iterdir())
+    with pytest.raises(ValueError) as err:
+        run_sweep(args.pop("sweep"), args.pop("out_dir"), **args)
+    assert needle in str(err.value) and sorted(tmp_path.iterdir()) == before

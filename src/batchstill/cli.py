@@ -425,6 +425,7 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
           out: str = typer.Option(..., "--out", metavar="DIR", help="output folder (resumable: finished runs are kept)"),
           scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS",
                                                   help="a Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: local processes)"),
+          # max: sweep.MAX_WORKERS (not imported here: the sweep module is a slow import)
           workers: Optional[int] = typer.Option(None, "--workers", metavar="N", min=1, max=1024,
                                                 help="local processes (default: every core; not with --scheduler)")):
     """Run many batches of a scenario with varied parameters (Monte Carlo or grids) and write

@@ -673,8 +673,10 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
     ``scheduler``: a Dask scheduler address (``tcp://host:8786``); otherwise a local process
     pool of ``workers`` processes (default: every core).  ``progress(done, total)`` is told
     how many runs are finished (when a chunk finishes, and at least every half second while
-    local workers run).
+    local workers run).  Bad arguments raise ``ValueError`` naming the argument, and a
+    scheduler that cannot run the sweep :class:`SchedulerRefused`, before anything is written.
     """
+    _check_run_arguments(sweep, out_dir, scheduler, workers, progress)
     # the cluster is reached and its workers checked before anything is written
     client = _dask_client(scheduler) if scheduler is not None else None
     try:
@@ -682,6 +684,28 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
     finally:
         if client is not None:
             client.close()
+
+
+#: Most local worker processes (``--workers``).
+MAX_WORKERS = 1024
+
+
+def _check_run_arguments(sweep, out_dir, scheduler, workers, progress) -> None:
+    """:func:`run_sweep`'s arguments, checked before anything is written."""
+    if not isinstance(sweep, Sweep):
+        raise ValueError(f"sweep = {sweep!r:.60} must be a Sweep (from load_sweep)")
+    if not isinstance(out_dir, (str, os.PathLike)) or str(out_dir) == "":
+        raise ValueError(f"out_dir = {out_dir!r:.60} must name a folder (a non-empty str or path)")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or not 1 <= workers <= MAX_WORKERS):
+        raise ValueError(f"workers = {workers!r:.60} must be an integer in [1, {MAX_WORKERS}] (None: every core)")
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise ValueError(f"scheduler = {scheduler!r:.60} must be {SCHEDULER_HINT} (a str), or None for local processes")
+    if scheduler is not None and workers is not None:
+        raise ValueError("workers sets the number of local processes; with a scheduler the cluster's workers run "
+                         "the sweep: give one of the two")
+    if progress is not None and not callable(progress):
+        raise ValueError(f"progress = {progress!r:.60} must be a function progress(done, total), or None")
 
 
 def _run_sweep(sweep, out_dir, client, scheduler, workers, progress) -> dict:
