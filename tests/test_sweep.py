@@ -149,6 +149,10 @@ def test_the_figures_show_every_metric_and_say_when_one_has_no_value(reference, 
                 assert drawn["ise"].get_xlabel() == path
             if (df.loc[df.status == "ok", "ise"] > 0).all():
                 assert drawn["ise"].get_yscale() == "log"
+            if df["controller_fallbacks"].nunique() == 1:  # a count: whole ticks, even when every run has the same
+                fig.canvas.draw()
+                ticks = drawn["controller_fallbacks"].get_yticks()
+                assert len(ticks) >= 2 and np.all(ticks == np.round(ticks)), ticks
         finally:
             plt.close(fig)
 

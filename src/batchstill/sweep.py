@@ -1162,6 +1162,9 @@ def sweep_figure(df, sweep: Sweep, path: str | None = None):
         else:
             ax.yaxis.set_major_locator(MaxNLocator(5, integer=m == "controller_fallbacks"))
             ax.yaxis.set_major_formatter(plain)
+            finite = v[np.isfinite(v)]
+            if m == "controller_fallbacks" and finite.min() == finite.max():  # one count: ticks a count apart
+                ax.set_ylim(finite.min() - 1, finite.max() + 1)
         ax.grid(alpha=0.3)
     if path is not None:  # one legend for every panel, beside the title: no panel's points hidden
         handles, labels = axes.flat[0].get_legend_handles_labels()
