@@ -1,3 +1,7 @@
+import os
+
+os.environ.setdefault("MPLBACKEND", "Agg")  # the tests' figures never need a screen, wherever they run
+
 import numpy as np
 import pytest
 

@@ -141,8 +141,6 @@ def save_figure(path, fig, *, close: bool = True) -> Path:
     ``.pdf``) and close it (unless ``close`` is False)."""
     import io
 
-    import matplotlib.pyplot as plt
-
     path = Path(path)
     fmt = path.suffix.lower().lstrip(".")
     try:
@@ -153,7 +151,9 @@ def save_figure(path, fig, *, close: bool = True) -> Path:
         fig.savefig(buf, format=fmt, dpi=110, metadata={"CreationDate": None} if fmt == "pdf" else
                     ({"Date": None} if fmt == "svg" else None))
     finally:
-        if close:
+        if close and getattr(fig.canvas, "manager", None) is not None:  # pyplot's figure (a bare Figure has none)
+            import matplotlib.pyplot as plt
+
             plt.close(fig)
     return write_bytes(path, buf.getvalue())
 

@@ -1,11 +1,21 @@
-"""Figures laid out like the paper's.  The only module that imports matplotlib; functions
-return figures and never show them."""
+"""Figures laid out like the paper's.  Functions return figures (made with pyplot, so that a
+script's ``plt.show()`` and the documentation's gallery find them) and never show them.
+
+The backend: one the user chose is kept — pyplot already imported (a script that shows
+figures, a notebook) or ``MPLBACKEND`` set; otherwise Agg, as batchstill's figures go to files
+(the command line, a process without a screen).  Importing this module used to switch every
+process to Agg, so ``plt.show()`` in the examples showed nothing, and a notebook's figures were
+closed."""
 
 from __future__ import annotations
 
+import os
+import sys
+
 import matplotlib
 
-matplotlib.use("Agg")
+if "matplotlib.pyplot" not in sys.modules and not os.environ.get("MPLBACKEND"):
+    matplotlib.use("Agg")
 matplotlib.rcParams["svg.hashsalt"] = "batchstill"  # deterministic SVG ids
 
 import matplotlib.pyplot as plt  # noqa: E402

@@ -1096,13 +1096,13 @@ def _warm_matplotlib() -> None:
     """Import matplotlib (0.4 s) and load its font (a text drawn once) in this process, so that
     the figures' forked workers inherit both: a command's process had neither, and three
     workers each imported it (a 200-run sweep's figures on two cores: 1.74-1.79 s before,
-    1.60-1.65 s after)."""
-    from .plots import plt
+    1.60-1.65 s after).  Without pyplot, as :func:`sweep_figure`."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    fig = plt.figure(figsize=(1, 1))
+    fig = Figure(figsize=(1, 1))
     fig.text(0.5, 0.5, "0")
-    fig.canvas.draw()
-    plt.close(fig)
+    FigureCanvasAgg(fig).draw()
 
 
 def _figure(df, sweep: Sweep, out: Path, path: str | None) -> None:
@@ -1123,16 +1123,20 @@ def sweep_figure(df, sweep: Sweep, path: str | None = None):
     distribution per controller (box plots of the runs whose status is ``ok``); otherwise each
     metric against the varied parameter ``path`` (a point per run and controller).  A panel
     whose metric has no finite value says so.  ISE and IAE are on a log scale when every value
-    is positive."""
-    from matplotlib.ticker import FormatStrFormatter, MaxNLocator
+    is positive.
 
-    from .plots import plt
+    The figure is made without pyplot (a ``matplotlib.figure.Figure``, saved with
+    ``savefig``): it leaves the caller's backend and pyplot's figures alone, and the sweep's
+    forked workers never start a window system that their parent may hold."""
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import FormatStrFormatter, MaxNLocator
 
     plain = FormatStrFormatter("%g")  # each label whole: no offset or multiplier over the title
 
     ok = df[df.status == "ok"]
     rows = -(-len(METRICS) // _PANEL_COLUMNS)
-    fig, axes = plt.subplots(rows, _PANEL_COLUMNS, figsize=(3 * _PANEL_COLUMNS, 2.87 * rows))
+    fig = Figure(figsize=(3 * _PANEL_COLUMNS, 2.87 * rows))
+    axes = fig.subplots(rows, _PANEL_COLUMNS, squeeze=False)
     for ax in axes.flat[len(METRICS):]:
         ax.set_visible(False)
     for ax, m in zip(axes.flat, METRICS):

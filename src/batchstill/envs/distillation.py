@@ -133,13 +133,15 @@ class BatchDistillationEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        # matplotlib's object API: the caller's backend and pyplot's figures are left alone
+        # (this switched the whole process to Agg)
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
 
         s = self.sim.samples()
-        fig, (a1, a2) = plt.subplots(2, 1, figsize=(6, 4.5), sharex=True)
+        fig = Figure(figsize=(6, 4.5))
+        canvas = FigureCanvasAgg(fig)
+        a1, a2 = fig.subplots(2, 1, sharex=True)
         a1.plot(s["t_min"], s["x_D_meas"], lw=0.8, label="x_D (sensor)")
         a1.step(s["t_min"], s["x_D_sp"], where="post", color="k", lw=0.8, label="set point")
         a1.set_ylabel("x_D [-]")
@@ -148,10 +150,8 @@ class BatchDistillationEnv(gym.Env):
         a2.set_ylabel("reflux R [mol/min]")
         a2.set_xlabel("t [min]")
         fig.tight_layout()
-        fig.canvas.draw()
-        img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-        plt.close(fig)
-        return img
+        canvas.draw()
+        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
     # -- helpers ----------------------------------------------------------------------------------
     def _observe(self, meas):
