@@ -759,10 +759,10 @@ def _run_sweep(sweep, out_dir, client, scheduler, workers, progress) -> dict:
         if client is not None:  # done with the cluster (its threads would keep the figures from forking)
             client.close()
         df = _frame([row for r in range(sweep.runs) for row in done[r]], sweep)
-        _write_parquet(out / "runs.parquet", df)
-        summary = summarize(df, sweep)
-        write_json(out / "summary.json", summary)
-        _figures(df, sweep, out, workers)
+        with _figures(df, sweep, out, workers):  # forked workers draw while this process writes
+            _write_parquet(out / "runs.parquet", df)
+            summary = summarize(df, sweep)
+            write_json(out / "summary.json", summary)
         write_manifest(out, {"sweep": sweep.base})
     return summary
 
@@ -1077,19 +1077,26 @@ def summarize(df, sweep: Sweep) -> dict:
 _GRID = dict(left=0.035, right=0.99, bottom=0.07, top=0.92, wspace=0.32, hspace=0.45)
 
 
-def _figures(df, sweep: Sweep, out: Path, workers: int = 1) -> None:
-    """``distributions.png`` and ``vs_<parameter>.png`` (one figure per varied parameter), drawn
-    side by side by forked processes where the local pool forks: one per figure, up to twice
-    ``workers`` (three figures on two cores take the time of one and a half, not of two)."""
+@contextmanager
+def _figures(df, sweep: Sweep, out: Path, workers: int = 1):
+    """``distributions.png`` and ``vs_<parameter>.png`` (one figure per varied parameter), all
+    drawn when the ``with`` block ends.  Where the local pool forks and ``workers`` > 1, forked
+    processes draw them side by side, one per figure, up to twice ``workers`` (three figures on
+    two cores take the time of one and a half, not of two), while the block runs in this
+    process (the tables and the summary: 0.07 s of a 200-run sweep); otherwise this process
+    draws them after the block."""
     jobs = [None] + [p.path for p in sweep.parameters]
-    if workers > 1 and len(jobs) > 1 and _pool_context().get_start_method() == "fork":
-        _warm_matplotlib()  # once here rather than once in each forked worker
-        with _local_pool(min(2 * workers, len(jobs)), ignore_interrupts=True) as pool:
-            for _ in pool.map(_figure, [df] * len(jobs), [sweep] * len(jobs), [out] * len(jobs), jobs):
-                pass
+    if not (workers > 1 and len(jobs) > 1 and _pool_context().get_start_method() == "fork"):
+        yield
+        for job in jobs:
+            _figure(df, sweep, out, job)
         return
-    for job in jobs:
-        _figure(df, sweep, out, job)
+    _warm_matplotlib()  # once here rather than once in each forked worker
+    with _local_pool(min(2 * workers, len(jobs)), ignore_interrupts=True) as pool:
+        drawn = [pool.submit(_figure, df, sweep, out, job) for job in jobs]
+        yield
+        for fut in drawn:
+            fut.result()  # a figure's error is raised here
 
 
 def _warm_matplotlib() -> None:
