@@ -781,9 +781,10 @@ print(first, f(), libc.mallinfo2().hblks > before)
         assert out.stdout.split() == expected.split(), (extra, out.stdout, out.stderr)
 
 
-def _a_local_worker(parent, q, inbox, task, ignore_interrupts):
+def _a_local_worker(parent, q, inbox, task, ignore_interrupts, idle_first):
     """A process started as the pool starts its workers, then idle (waiting for work, as a
-    pool's worker does between tasks) or inside a task (a chunk of the sweep ``task``)."""
+    pool's worker does between tasks) or inside a task (a chunk of the sweep ``task``); with
+    ``idle_first``, idle and then given the task."""
     from batchstill.sweep import _worker_start, load_sweep, run_and_keep
 
     _worker_start(parent, ignore_interrupts)
@@ -793,6 +794,8 @@ def _a_local_worker(parent, q, inbox, task, ignore_interrupts):
         return
     sw = load_sweep(Path(task[0]))
     q.put("ready")
+    if idle_first:
+        q.put(f"got {inbox.get()}")
     try:
         run_and_keep(sw.as_dict(), sw.base_toml, list(range(40)), task[1])
     except KeyboardInterrupt:
@@ -800,33 +803,42 @@ def _a_local_worker(parent, q, inbox, task, ignore_interrupts):
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="forked workers")
-def test_ctrl_c_leaves_a_figure_worker_drawing_and_stops_a_runs_worker(tmp_path, capfd):
+@pytest.mark.parametrize("case", ["figures' worker, idle", "runs' worker, in a chunk", "runs' worker, idle"])
+def test_ctrl_c_leaves_a_figure_worker_drawing_and_stops_a_runs_worker_inside_a_chunk(tmp_path, capfd, case):
     """Ctrl-C reaches every process of the terminal's group.  A figures' worker ignores it (the
     command stops, its pool letting a figure being drawn finish): interrupted while waiting
     for the pool to close, each printed a traceback (found by the random-signal test in CI).
-    A runs' worker still stops inside its chunk with KeyboardInterrupt, which the pool hands
-    to the command."""
+    A runs' worker stops inside its chunk with KeyboardInterrupt, which the pool hands to the
+    command; one waiting for work stays alive without a word (it printed a traceback: found
+    by the random-signal test in CI on a slow machine) and stops its next chunk at the start,
+    before any run."""
     import multiprocessing as mp
 
     ctx = mp.get_context("fork")
-    for task, ignore in ((None, True), ((str(spec(tmp_path, runs=40)), str(tmp_path / "chunk.parquet")), False)):
-        q, inbox = ctx.Queue(), ctx.Queue()
-        proc = ctx.Process(target=_a_local_worker, args=(os.getpid(), q, inbox, task, ignore))
-        proc.start()
-        assert q.get(timeout=60) == "ready"
-        time.sleep(0.5)  # idle: waiting on the queue; a task: inside its runs
-        os.kill(proc.pid, signal.SIGINT)
-        if task is None:
-            time.sleep(0.5)
-            assert proc.is_alive()
-            inbox.put("the next task")
-            assert q.get(timeout=60) == "got the next task"
-        else:
-            assert q.get(timeout=60) == "interrupted inside the task"
-        proc.join(timeout=60)
-        err = capfd.readouterr().err
-        assert proc.exitcode == 0, (task, proc.exitcode, err)
-        assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    chunk = tmp_path / "chunk.parquet"
+    task = None if case.startswith("figures") else (str(spec(tmp_path, runs=40)), str(chunk))
+    idle = case.endswith("idle")
+    q, inbox = ctx.Queue(), ctx.Queue()
+    proc = ctx.Process(target=_a_local_worker, args=(os.getpid(), q, inbox, task, task is None, idle))
+    proc.start()
+    assert q.get(timeout=60) == "ready"
+    time.sleep(0.5)  # idle: waiting on the queue; a task: inside its runs
+    os.kill(proc.pid, signal.SIGINT)
+    if idle:
+        time.sleep(0.5)
+        assert proc.is_alive()
+        inbox.put("the next task")
+        assert q.get(timeout=60) == "got the next task"
+    if task is not None:
+        t0 = time.perf_counter()
+        assert q.get(timeout=60) == "interrupted inside the task"
+        assert not chunk.exists()
+        if idle:  # at the chunk's start: 40 runs take seconds
+            assert time.perf_counter() - t0 < 1.0
+    proc.join(timeout=60)
+    err = capfd.readouterr().err
+    assert proc.exitcode == 0, (case, proc.exitcode, err)
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
 
 
 def test_the_example_script_plots_a_sweeps_folder_and_says_when_there_is_none(tmp_path):

@@ -785,10 +785,33 @@ def _pool_context():
     return mp.get_context("spawn")
 
 
+#: A runs' worker's state for Ctrl-C: inside a chunk (``busy``), and an interrupt that came
+#: while it was not (``pending``).
+_WORKER = {"busy": False, "pending": False}
+
+
+def _interrupt_in_chunk(signum, frame) -> None:
+    """A runs' worker's SIGINT handler: ``KeyboardInterrupt`` inside a chunk (the chunk stops,
+    and the pool hands the interrupt to the command); between two chunks the interrupt is kept
+    for the next chunk, which then stops at its start.  Raised there, between two chunks, it
+    came out of the pool's wait for work (``call_queue.get``, whose lock it releases) or out of
+    the send of a result (a message cut in half, which the command's pool would wait for the
+    rest of), and the worker died printing a traceback: found by the random-signal test in CI
+    on a slow machine, where a worker waits at the end while the other finishes its chunk.
+    (Leaving quietly there instead, as an earlier fix did, kept the queue's lock for ever: the
+    other worker then never got the pool's request to stop, and the sweep hung.)  The command,
+    which Ctrl-C reaches too, cancels the chunks not yet started and closes the pool, which
+    ends an idle worker."""
+    if _WORKER["busy"]:
+        raise KeyboardInterrupt
+    _WORKER["pending"] = True
+
+
 def _worker_start(parent: int, ignore_interrupts: bool = False) -> None:
     """A local worker's start: it dies with the command (process ``parent``), uses one thread
     for BLAS and numba, and has the signal handling of a new interpreter (a forked worker
-    inherits the command's handlers).  ``ignore_interrupts``: Ctrl-C is ignored (the figures'
+    inherits the command's handlers), but for Ctrl-C, which stops a chunk only inside it (see
+    :func:`_interrupt_in_chunk`).  ``ignore_interrupts``: Ctrl-C is ignored (the figures'
     workers: the command, which Ctrl-C reaches too, stops, and its pool lets a figure being
     drawn finish, a second or so; interrupted while waiting for the pool to close, each
     worker printed a traceback)."""
@@ -801,7 +824,8 @@ def _worker_start(parent: int, ignore_interrupts: bool = False) -> None:
     if not die_with_parent(parent):
         os._exit(1)
     _limit_threads()
-    signal.signal(signal.SIGINT, signal.SIG_IGN if ignore_interrupts else signal.default_int_handler)
+    _WORKER.update(busy=False, pending=False)
+    signal.signal(signal.SIGINT, signal.SIG_IGN if ignore_interrupts else _interrupt_in_chunk)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     sys.unraisablehook = sys.__unraisablehook__
     from threadpoolctl import threadpool_limits
@@ -837,9 +861,17 @@ def _local_pool(workers: int, *, ignore_interrupts: bool = False):
 def run_and_keep(sweep_dict: dict, base_toml: dict, runs: list[int], path: str, code: dict | None = None) -> list[dict]:
     """:func:`run_chunk`, its rows also written (atomically) to the chunk file ``path``: a local
     worker keeps its own results, so that the command's process, which shares the cores with
-    the workers, only collects them."""
-    rows = run_chunk(sweep_dict, base_toml, runs, code)
-    _write_parquet(Path(path), _frame(rows, _sweep_from_dict(sweep_dict, base_toml)))
+    the workers, only collects them.  In a local worker, Ctrl-C stops it only between its start
+    and its return (see :func:`_interrupt_in_chunk`)."""
+    _WORKER["busy"] = True
+    try:
+        if _WORKER["pending"]:  # Ctrl-C came while this worker waited for work
+            _WORKER["pending"] = False
+            raise KeyboardInterrupt
+        rows = run_chunk(sweep_dict, base_toml, runs, code)
+        _write_parquet(Path(path), _frame(rows, _sweep_from_dict(sweep_dict, base_toml)))
+    finally:
+        _WORKER["busy"] = False
     return rows
 
 
