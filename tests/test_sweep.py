@@ -841,6 +841,46 @@ def test_ctrl_c_leaves_a_figure_worker_drawing_and_stops_a_runs_worker_inside_a_
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="forked workers")
+def test_an_interrupt_as_the_workers_die_leaves_no_traceback_in_the_pools_thread(tmp_path, monkeypatch):
+    """SIGTERM to the process group: the workers die and the command stops at the same time.
+    The command cancelled its chunks not started while the pool's thread, which had seen a
+    worker die, marked the same chunks failed: InvalidStateError in that thread, printed as a
+    traceback (Python 3.11; found by the random-signal test).  Here a progress tick kills the
+    workers and raises, as the command's signal handler does, while the pool's thread is
+    held at the start of its handling of the dead workers (the interleaving of that failure,
+    where the interrupt came between the thread's wake-up and its marking of the chunks)."""
+    import multiprocessing as mp
+    import threading
+    from concurrent.futures import process
+
+    import batchstill.sweep as S
+
+    errors, entered = [], threading.Event()
+    monkeypatch.setattr(threading, "excepthook", lambda args: errors.append(args.exc_value))
+    original = process._ExecutorManagerThread.terminate_broken
+
+    def held(self, cause):
+        entered.set()
+        time.sleep(0.3)
+        return original(self, cause)
+
+    monkeypatch.setattr(process._ExecutorManagerThread, "terminate_broken", held)
+    sw = load_sweep(spec(tmp_path, runs=8, chunk=1))
+    plan = S.plan_chunks(sw, 2)
+
+    def tick():
+        for p in mp.active_children():
+            os.kill(p.pid, signal.SIGKILL)
+        assert entered.wait(10)
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        S._run_local(2, sw.as_dict(), sw.base_toml, plan, list(range(len(plan))),
+                     lambda i: tmp_path / f"c{i}.parquet", lambda *a, **k: None, None, tick)
+    assert errors == []
+
+
 def test_the_example_script_plots_a_sweeps_folder_and_says_when_there_is_none(tmp_path):
     script = Path(__file__).resolve().parents[1] / "examples" / "sweep" / "plot_sweep_results.py"
     env = dict(os.environ, MPLBACKEND="Agg")

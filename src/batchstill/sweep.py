@@ -918,8 +918,11 @@ def _run_local(workers, sd, bt, plan, todo, chunk_file, save, code, tick=None):
                 # seen may not have been collected yet)
                 procs = list((getattr(pool, "_processes", None) or {}).values()) if broken else []
             except BaseException:
-                for f in futures:
-                    f.cancel()
+                # the chunks not started are cancelled by the pool's own thread: cancelled here,
+                # a chunk that the pool then found orphaned by a worker's death (SIGTERM reaches
+                # the workers too) raised InvalidStateError in that thread, printed as a
+                # traceback (Python 3.11's concurrent.futures; found by the random-signal test)
+                pool.shutdown(wait=True, cancel_futures=True)
                 raise
         if not left:
             return
