@@ -159,6 +159,27 @@ def test_a_value_error_inside_the_estimator_is_a_run_failure_not_bad_input(tmp_p
     assert json.loads((out / "metrics.json").read_text())["completed"] is False
 
 
+def test_a_startup_without_vapour_at_the_top_ends_with_the_time_and_the_cause(tmp_path, capsys):
+    """Found by the mutation fuzzer (fig6, water's liquid heat capacity x10): the trays' energy
+    balances condensed all the vapour below the top, the startup reached t_p with V_NT < 0,
+    and the estimator's constructor refused its initial estimate, exit 2 naming "Vy0" (an
+    internal quantity), as if the file were bad.  Now the startup ends there: exit 1, the
+    time, the cause and when it began, and the startup's files written.  (Zero heat input,
+    V_NT = 0, is no such failure: tests/test_robustness.py runs it.)"""
+    f = toml_of(short("fig6"), tmp_path, edit=lambda t: t.replace("cp_liquid = 75.3 ", "cp_liquid = 753.0 ", 1))
+    assert "cp_liquid = 753.0" in f.read_text()
+    out = tmp_path / "o"
+    assert main(["run", "--config", str(f), "--out", str(out)]) == 1
+    msg = one_message(capsys.readouterr().err)
+    assert msg.startswith("error: startup: at t = 140.000 min (the start of production): the vapour flow to the "
+                          "condenser V_NT = -"), msg
+    assert re.search(r"first at t = \d+\.\d{3} min", msg) and "Vy0" not in msg and "everything up to then" in msg
+    ts = pd.read_csv(out / "timeseries_startup.csv")
+    assert ts.t_min.max() == pytest.approx(140.0) and (ts.V_NT <= 0).any()
+    assert json.loads((out / "metrics.json").read_text())["completed"] is False
+    assert verify_folder(out) == []
+
+
 def test_reproduce_exits_1_when_a_scenario_ends_early(tmp_path, monkeypatch, capsys):
     from batchstill import report
 

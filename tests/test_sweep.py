@@ -881,6 +881,18 @@ def test_an_interrupt_as_the_workers_die_leaves_no_traceback_in_the_pools_thread
     assert errors == []
 
 
+def test_a_startup_that_fails_is_a_failed_run_and_a_physical_stop_is_a_stopped_one(tmp_path):
+    """``status``: ``stopped`` only for a physical event (README); a startup that reached t_p
+    without vapour at the top (water's heat capacity x10) was ``stopped`` too."""
+    f = tmp_path / "s.toml"
+    f.write_text('base = "fig8"\nruns = 2\nseed = 1\ncontrollers = ["pi"]\n'
+                 '[parameters."mixture.heavy.cp_liquid"]\ndistribution = "grid"\nvalues = [75.3, 753.0]\n')
+    run_sweep(load_sweep(f), tmp_path / "o", workers=1)
+    df = pd.read_parquet(tmp_path / "o" / "runs.parquet").set_index("mixture.heavy.cp_liquid")
+    assert df.loc[75.3, "status"] == "ok" and df.loc[753.0, "status"] == "failed"
+    assert "the vapour flow to the condenser V_NT = -" in df.loc[753.0, "error"]
+
+
 def test_the_example_script_plots_a_sweeps_folder_and_says_when_there_is_none(tmp_path):
     script = Path(__file__).resolve().parents[1] / "examples" / "sweep" / "plot_sweep_results.py"
     env = dict(os.environ, MPLBACKEND="Agg")

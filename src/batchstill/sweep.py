@@ -442,7 +442,8 @@ def run_one(sweep_dict: dict, base_toml: dict, run: int) -> list[dict]:
             r = outcome.metrics["runs"].get(name)
             row = {"run": run, "controller": name, **values}
             if r is None:  # the startup ended the batch
-                row.update({k: math.nan for k in METRICS}, status="stopped" if outcome.message else "failed",
+                row.update({k: math.nan for k in METRICS},
+                           status="stopped" if outcome.message and _physical(outcome.message) else "failed",
                            error=outcome.message or "no result", wall_s=wall)
             else:
                 row.update({k: _float(r.get(k)) for k in METRICS})

@@ -116,6 +116,28 @@ def _last_row(plant) -> dict:
     return {"V_NT": V_NT, "Vy": V_NT * y_NT, "k_B": float(scal[S_KB])}
 
 
+#: A flow [mol/min] below minus this is negative (zero heat input gives flows of rounding size).
+_NO_FLOW = 1e-6
+
+
+class _NoVapourAtTop(Exception):
+    """The startup reached t_p with no vapour at the top (see :func:`_no_vapour_at_top`)."""
+
+
+def _no_vapour_at_top(plant, V_NT: float) -> str:
+    """The failure of a startup that reached t_p with a negative vapour flow at the top (the
+    energy balances condense all the vapour below, and the model, without vapour holdup, gives
+    a negative flow there): the time and the cause, with the first recorded row where it
+    began."""
+    ts = plant.result().timeseries
+    bad = ts.index[ts["V_NT"].to_numpy() < -_NO_FLOW]
+    since = f"; first at t = {ts['t_min'][bad[0]]:.3f} min" if len(bad) else ""
+    return (f"at t = {plant.t:.3f} min (the start of production): the vapour flow to the condenser "
+            f"V_NT = {V_NT:.4g} mol/min is negative{since}. The trays' energy balances condense all "
+            "the vapour from the still below the top, outside what the model holds (no negative flow); "
+            "look at the heat input and the enthalpy data (heat capacities, heats of vaporisation)")
+
+
 def _title(scn: Scenario) -> str:
     """A figure's title: the scenario's own, with the paper's figure as a reference."""
     ref = f" (cf. Jana 2007, {scn.figure})" if scn.figure not in ("", "-") else ""
@@ -247,9 +269,11 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
         sim._startup = startup_cache[key]
     try:
         base = sim.startup()
+        if (V_NT := _last_row(base)["V_NT"]) < -_NO_FLOW:
+            raise _NoVapourAtTop(_no_vapour_at_top(base, V_NT))
         if startup_cache is not None:
             startup_cache[key] = base
-    except (BatchStopped, IntegrationError) as err:
+    except (BatchStopped, IntegrationError, _NoVapourAtTop) as err:
         # the startup did not reach t_p: keep its time series and figure up to the event
         metrics.update(completed=False, message=f"startup: {err}")
         partial = sim.startup_record
