@@ -794,11 +794,11 @@ _WORKER = {"busy": False, "pending": False}
 def _interrupt_in_chunk(signum, frame) -> None:
     """A runs' worker's SIGINT handler: ``KeyboardInterrupt`` inside a chunk (the chunk stops,
     and the pool hands the interrupt to the command); between two chunks the interrupt is kept
-    for the next chunk, which then stops at its start.  Raised there, between two chunks, it
-    came out of the pool's wait for work (``call_queue.get``, whose lock it releases) or out of
-    the send of a result (a message cut in half, which the command's pool would wait for the
-    rest of), and the worker died printing a traceback: found by the random-signal test in CI
-    on a slow machine, where a worker waits at the end while the other finishes its chunk.
+    for the next chunk, which then stops at its start.  Raised between two chunks, it came out
+    of the pool's wait for work (``call_queue.get``, whose lock it releases) and the worker died
+    printing a traceback (found by the random-signal test in CI on a slow machine, where a
+    worker waits at the end while the other finishes its chunk); it could also have cut the
+    send of a result in half.
     (Leaving quietly there instead, as an earlier fix did, kept the queue's lock for ever: the
     other worker then never got the pool's request to stop, and the sweep hung.)  The command,
     which Ctrl-C reaches too, cancels the chunks not yet started and closes the pool, which

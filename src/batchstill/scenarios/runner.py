@@ -121,7 +121,8 @@ _NO_FLOW = 1e-6
 
 
 class _NoVapourAtTop(Exception):
-    """The startup reached t_p with no vapour at the top (see :func:`_no_vapour_at_top`)."""
+    """The startup reached t_p with a negative vapour flow at the top (see
+    :func:`_no_vapour_at_top`)."""
 
 
 def _no_vapour_at_top(plant, V_NT: float) -> str:
