@@ -159,6 +159,24 @@ def test_a_value_error_inside_the_estimator_is_a_run_failure_not_bad_input(tmp_p
     assert json.loads((out / "metrics.json").read_text())["completed"] is False
 
 
+def test_a_value_error_that_escapes_a_run_is_a_run_failure_not_bad_input(tmp_path, monkeypatch, capsys):
+    """The flag that tells a failure during a run (exit 1) from bad input (exit 2) was down again
+    by the time the exit status was chosen: every ValueError that left a run exited 2 (the
+    tune commands' request checks, which relied on it, now come before their runs)."""
+    from batchstill.scenarios import runner
+
+    def broken(*args, **kwargs):
+        raise ValueError("a model's own check failed mid-run")
+
+    monkeypatch.setattr(runner, "run_scenario", broken)
+    assert main(["run", "fig2", "--out", str(tmp_path / "o")]) == 1
+    assert one_message(capsys.readouterr().err) == "error: a model's own check failed mid-run"
+    assert main(["run", "no-such-scenario", "--out", str(tmp_path / "o")]) == 2  # bad input is still 2
+    assert "unknown scenario" in one_message(capsys.readouterr().err)
+    assert main(["tune", "cgmc_ase", "--scenarios", "fig3"]) == 2
+    assert "tuning needs control scenarios" in one_message(capsys.readouterr().err)
+
+
 def test_a_startup_without_vapour_at_the_top_ends_with_the_time_and_the_cause(tmp_path, capsys):
     """Found by the mutation fuzzer (fig6, water's liquid heat capacity x10): the trays' energy
     balances condensed all the vapour below the top, the startup reached t_p with V_NT < 0,

@@ -46,6 +46,9 @@ def running():
     _STATE["running"] = True
     try:
         yield
+    except BaseException as e:
+        _STATE["failed_in_run"] = e  # the flag is down again when the exit status is chosen
+        raise
     finally:
         _STATE["running"] = False
 
@@ -369,9 +372,13 @@ def tune_pi_cmd(scenario: str = typer.Argument(..., metavar="SCENARIO", help="a 
     from rich.progress import Progress
 
     from .scenarios import get_scenario
-    from .tuning import tune_pi
+    from .tuning import check_tune_pi_request, tune_pi
 
     scn = get_scenario(scenario)
+    try:
+        check_tune_pi_request(scn, max_evals)
+    except ValueError as err:
+        raise UserError(str(err)) from None
     with running(), Progress(transient=True, disable=_STATE["quiet"]) as prog:
         task = prog.add_task(f"tuning PI on {scenario}", total=max_evals)
         res = tune_pi(scn, max_evals=max_evals, progress=lambda n, total: prog.update(task, completed=n))
@@ -396,11 +403,15 @@ def tune_cmd(controller: str = typer.Argument(..., metavar="CONTROLLER", help="p
     controller; docs/cgmc.md) and print them as a [controller] TOML block."""
     from rich.progress import Progress
 
-    from .tuning import tune
+    from .tuning import check_tune_request, tune
 
     names = [v.strip() for v in scenarios.split(",") if v.strip()]
     if write is not None:
         _check_file_target(write, "--write", (".toml",))
+    try:
+        check_tune_request(controller, tuple(names), max_evals)
+    except ValueError as err:
+        raise UserError(str(err)) from None
     with running(), Progress(transient=True, disable=as_json or _STATE["quiet"]) as prog:
         task = prog.add_task(f"tuning {controller}", total=max_evals)
         res = tune(controller, scenarios=tuple(names), max_evals=max_evals,
@@ -641,7 +652,7 @@ def _main(argv) -> int:
     import warnings
 
     shown, warnings.showwarning = warnings.showwarning, _show_warning
-    _STATE["warned"] = set()
+    _STATE["warned"], _STATE["failed_in_run"] = set(), None
     try:
         return _dispatch(argv)
     finally:
@@ -681,7 +692,7 @@ def _dispatch(argv) -> int:
             # the command-line parser's usage errors (unknown command or option, bad value)
             _say([f"error: {' '.join(e.format_message().split())}"])
             return 2 if e.exit_code == 2 else 1
-        during = _STATE["running"]
+        during = _STATE["running"] or _STATE.get("failed_in_run") is e
         if isinstance(e, UserError) or _is_config_error(e) or type(e).__name__ == "SweepError" or (not during and isinstance(e, (ValueError, OSError))):
             _say([f"error: {line}" for line in (str(e).splitlines() or [type(e).__name__])])
             return 2

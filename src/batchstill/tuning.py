@@ -144,19 +144,9 @@ def _resolve(item) -> Scenario:
     return get_scenario(item)  # raises with the list of known ids
 
 
-def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
-         progress=None) -> TuneResult:
-    """Tune ``controller`` (``pi_tuned`` or ``cgmc_ase``) on ``scenarios`` (built-in ids,
-    TOML files or :class:`~batchstill.scenarios.Scenario` objects).
-
-    Nelder-Mead on the logarithms of the tuned constants (initial simplex: each constant x
-    e^0.5) from the design point and :data:`STARTS` - 1 seeded points about it, at most
-    ``max_evals`` evaluations of the whole set in all; the objective is the module's ``J``.
-    ``progress(done, total)`` is told after each evaluation.  Deterministic: the same call
-    gives the same result.
-    """
-    from scipy.optimize import minimize
-
+def check_tune_request(controller: str, scenarios=TUNING_SCENARIOS, max_evals: int = 400) -> list[Scenario]:
+    """The scenarios of a :func:`tune` request, or ``ValueError`` naming what is wrong with it
+    (before any simulation: the command line's bad input)."""
     table = _tunables()
     if controller not in table:
         raise ValueError(f"controller = {controller!r} cannot be tuned; choose one of {', '.join(table)}")
@@ -171,7 +161,24 @@ def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
     ids = [s.id for s in scns]
     if len(set(ids)) != len(ids):
         raise ValueError(f"scenarios: each scenario id may appear once (got {', '.join(ids)})")
-    tn = table[controller]
+    return scns
+
+
+def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
+         progress=None) -> TuneResult:
+    """Tune ``controller`` (``pi_tuned`` or ``cgmc_ase``) on ``scenarios`` (built-in ids,
+    TOML files or :class:`~batchstill.scenarios.Scenario` objects).
+
+    Nelder-Mead on the logarithms of the tuned constants (initial simplex: each constant x
+    e^0.5) from the design point and :data:`STARTS` - 1 seeded points about it, at most
+    ``max_evals`` evaluations of the whole set in all; the objective is the module's ``J``.
+    ``progress(done, total)`` is told after each evaluation.  Deterministic: the same call
+    gives the same result.
+    """
+    from scipy.optimize import minimize
+
+    scns = check_tune_request(controller, scenarios, max_evals)
+    tn = _tunables()[controller]
     refs = {s.id: run_metrics(s, "pi") for s in scns}
     ref = {k: v[0] for k, v in refs.items()}
     ref_tv = {k: max(v[1], 1e-9) for k, v in refs.items()}
@@ -224,6 +231,16 @@ def pi_ise(scenario: Scenario, gain: float, integral_time: float) -> float:
     return run_ise(scenario, "pi", replace(scenario.control, pi_gain=gain, pi_integral_time=integral_time))
 
 
+def check_tune_pi_request(scenario: Scenario, max_evals: int = 60) -> None:
+    """``ValueError`` naming what is wrong with a :func:`tune_pi` request (before any
+    simulation: the command line's bad input)."""
+    if scenario.kind != "control":
+        raise ValueError(f"scenario {scenario.id!r} is of kind {scenario.kind!r}; tune-pi needs a control "
+                         "scenario (fig8, fig9, fig10 or fig11)")
+    if not (isinstance(max_evals, int) and 3 <= max_evals <= 10_000):
+        raise ValueError(f"max_evals = {max_evals!r} is outside the allowed range [3, 10000]")
+
+
 def tune_pi(scenario: Scenario, *, max_evals: int = 60, progress=None) -> dict:
     """Minimise the PI's ISE over (log |K_c|, log tau_i) by Nelder-Mead from the paper's values.
 
@@ -231,11 +248,7 @@ def tune_pi(scenario: Scenario, *, max_evals: int = 60, progress=None) -> dict:
     """
     from scipy.optimize import minimize
 
-    if scenario.kind != "control":
-        raise ValueError(f"scenario {scenario.id!r} is of kind {scenario.kind!r}; tune-pi needs a control "
-                         "scenario (fig8, fig9, fig10 or fig11)")
-    if not (isinstance(max_evals, int) and 3 <= max_evals <= 10_000):
-        raise ValueError(f"max_evals = {max_evals!r} is outside the allowed range [3, 10000]")
+    check_tune_pi_request(scenario, max_evals)
     c = scenario.control
     history = []
 
