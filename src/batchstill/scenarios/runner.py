@@ -270,8 +270,9 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
         sim._startup = startup_cache[key]
     try:
         base = sim.startup()
-        if (V_NT := _last_row(base)["V_NT"]) < -_NO_FLOW:
-            raise _NoVapourAtTop(_no_vapour_at_top(base, V_NT))
+        start = _last_row(base)
+        if start["V_NT"] < -_NO_FLOW:
+            raise _NoVapourAtTop(_no_vapour_at_top(base, start["V_NT"]))
         if startup_cache is not None:
             startup_cache[key] = base
     except (BatchStopped, IntegrationError, _NoVapourAtTop) as err:
@@ -289,7 +290,6 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
                 figs[f"{scn.id}.png"] = startup_figure(res.timeseries, n_stages=col.n_stages, t_p=t_p,
                                                        steady_state_min=None, title=_title(scn) + " (startup only)")
         return ScenarioOutcome(scn, files, metrics, figs, metrics["message"])
-    start = _last_row(base)
     R_s = float(start["V_NT"]) - op.distillate_flow
     Vy0, kB0 = scn.estimator_initial or (float(start["Vy"]), float(start["k_B"]))
     ctx = RunContext(scn, R_s, float(start["Vy"]), float(start["k_B"]), Vy0, kB0)
