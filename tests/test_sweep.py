@@ -86,6 +86,14 @@ def test_a_local_sweep_writes_one_row_per_run_and_controller(reference, tmp_path
         assert np.array_equal(rows[c].to_numpy(), mine[c].to_numpy()), c
 
 
+def test_a_numpy_integer_sets_the_workers(reference, tmp_path):
+    # what np.arange or a count read from an array gives; it was refused as not an integer
+    run_sweep(load_sweep(spec(tmp_path, runs=2)), tmp_path / "o", workers=np.int64(1))
+    mine = results(tmp_path / "o")
+    theirs = reference[reference.run < 2].reset_index(drop=True)
+    pd.testing.assert_frame_equal(mine, theirs)
+
+
 def test_spawned_workers_give_the_forked_workers_results(reference, tmp_path):
     # with another thread running, the local workers are spawned, not forked (and the figures
     # drawn in this process): the same rows either way

@@ -72,6 +72,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .validation import is_integer
+
 DISTRIBUTIONS = ("uniform", "normal", "lognormal", "grid")
 #: Metrics of each (run, controller) row, in order (see batchstill.metrics.run_metrics).
 METRICS = ("ise", "iae", "max_abs_error", "reflux_total_variation", "time_at_reflux_bound_min",
@@ -678,6 +680,7 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
     scheduler that cannot run the sweep :class:`SchedulerRefused`, before anything is written.
     """
     _check_run_arguments(sweep, out_dir, scheduler, workers, progress)
+    workers = None if workers is None else int(workers)  # numpy's integers too
     # the cluster is reached and its workers checked before anything is written
     client = _dask_client(scheduler) if scheduler is not None else None
     try:
@@ -697,8 +700,7 @@ def _check_run_arguments(sweep, out_dir, scheduler, workers, progress) -> None:
         raise ValueError(f"sweep = {sweep!r:.60} must be a Sweep (from load_sweep)")
     if not isinstance(out_dir, (str, os.PathLike)) or str(out_dir) == "":
         raise ValueError(f"out_dir = {out_dir!r:.60} must name a folder (a non-empty str or path)")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
-                                or not 1 <= workers <= MAX_WORKERS):
+    if workers is not None and not (is_integer(workers) and 1 <= workers <= MAX_WORKERS):
         raise ValueError(f"workers = {workers!r:.60} must be an integer in [1, {MAX_WORKERS}] (None: every core)")
     if scheduler is not None and not isinstance(scheduler, str):
         raise ValueError(f"scheduler = {scheduler!r:.60} must be {SCHEDULER_HINT} (a str), or None for local processes")

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .scenarios.base import Scenario
+from .validation import is_integer
 
 #: The scenarios ``tune`` uses by default: the benchmark beyond the paper.
 TUNING_SCENARIOS = ("servo", "heat-step", "efficiency-step", "noisy-servo")
@@ -150,7 +151,7 @@ def check_tune_request(controller: str, scenarios=TUNING_SCENARIOS, max_evals: i
     table = _tunables()
     if controller not in table:
         raise ValueError(f"controller = {controller!r} cannot be tuned; choose one of {', '.join(table)}")
-    if not (isinstance(max_evals, int) and not isinstance(max_evals, bool) and 3 <= max_evals <= 10_000):
+    if not (is_integer(max_evals) and 3 <= max_evals <= 10_000):
         raise ValueError(f"max_evals = {max_evals!r} is outside the allowed range [3, 10000]")
     scns = [_resolve(s) for s in scenarios]
     if not scns:
@@ -178,6 +179,7 @@ def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
     from scipy.optimize import minimize
 
     scns = check_tune_request(controller, scenarios, max_evals)
+    max_evals = int(max_evals)
     tn = _tunables()[controller]
     refs = {s.id: run_metrics(s, "pi") for s in scns}
     ref = {k: v[0] for k, v in refs.items()}
@@ -237,7 +239,7 @@ def check_tune_pi_request(scenario: Scenario, max_evals: int = 60) -> None:
     if scenario.kind != "control":
         raise ValueError(f"scenario {scenario.id!r} is of kind {scenario.kind!r}; tune-pi needs a control "
                          "scenario (fig8, fig9, fig10 or fig11)")
-    if not (isinstance(max_evals, int) and 3 <= max_evals <= 10_000):
+    if not (is_integer(max_evals) and 3 <= max_evals <= 10_000):
         raise ValueError(f"max_evals = {max_evals!r} is outside the allowed range [3, 10000]")
 
 
@@ -249,6 +251,7 @@ def tune_pi(scenario: Scenario, *, max_evals: int = 60, progress=None) -> dict:
     from scipy.optimize import minimize
 
     check_tune_pi_request(scenario, max_evals)
+    max_evals = int(max_evals)
     c = scenario.control
     history = []
 

@@ -1,9 +1,40 @@
 """One range check for every configuration object, so that every message has the same form:
-``<Class>.<field> = <value> is outside the allowed range [low, high)``."""
+``<Class>.<field> = <value> is outside the allowed range [low, high)``.
+
+A number is any real number but a bool: Python's ``int`` and ``float``, numpy's scalars
+(``np.float32(0.7)``, ``np.int64(14)``: what indexing an array or ``np.arange`` gives), a
+``Fraction``.  :func:`check_types` stores numpy's scalars in a configuration object as the
+Python numbers they equal, so that the object's fields, its ``repr`` and the files written from
+it are the same whichever kind the caller passed.
+"""
 
 from __future__ import annotations
 
 import math
+import numbers
+
+
+def is_real(value) -> bool:
+    """Whether ``value`` is a real number and not a bool (numpy's ``bool_`` is not a number)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def is_integer(value) -> bool:
+    """Whether ``value`` is an integer (Python's or numpy's) and not a bool."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def is_finite(value) -> bool:
+    """Whether ``value`` is a finite real number (:func:`is_real`)."""
+    return is_real(value) and math.isfinite(value)
+
+
+def plain_number(value):
+    """``value`` as the Python number it equals if it is a number of another kind (a numpy
+    scalar: ``int`` for an integer, else ``float``), else ``value`` itself."""
+    if type(value) in (int, float) or not is_real(value):
+        return value
+    return int(value) if is_integer(value) else float(value)
 
 
 def check_range(label: str, value, low: float, high: float, *, low_open: bool = False,
@@ -16,13 +47,13 @@ def check_range(label: str, value, low: float, high: float, *, low_open: bool = 
     ...
     ValueError: Charge.total = -1.0 is outside the allowed range (0.0, 1000000000.0]
     """
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    ok = is_finite(value)
     if ok:
         ok = (value > low if low_open else value >= low) and (value < high if high_open else value <= high)
     if not ok:
         lb, rb = ("(" if low_open else "["), (")" if high_open else "]")
         u = f" {unit}" if unit else ""
-        raise ValueError(f"{label} = {value!r}{u} is outside the allowed range {lb}{low}, {high}{rb}")
+        raise ValueError(f"{label} = {plain_number(value)!r}{u} is outside the allowed range {lb}{low}, {high}{rb}")
 
 
 _HINTS: dict[type, dict] = {}
@@ -47,7 +78,9 @@ def _type_ok(value, hint) -> bool:
     if hint is int:
         return isinstance(value, numbers.Integral) and not isinstance(value, bool)
     if hint is bool:
-        return isinstance(value, (bool,)) or type(value).__name__ == "bool_"
+        import numpy as np
+
+        return isinstance(value, (bool, np.bool_))
     if hint is str:
         return isinstance(value, str)
     if origin is tuple or hint is tuple:
@@ -108,3 +141,32 @@ def check_types(obj) -> None:
         v = getattr(obj, f.name)
         if not _type_ok(v, hints[f.name]):
             raise ValueError(f"{cls.__name__}.{f.name} = {v!r:.80} must be {_describe_hint(hints[f.name])}")
+        plain = _plain(v, hints[f.name])
+        if plain is not v:  # a numpy scalar (or a tuple holding one): kept as the Python value
+            object.__setattr__(obj, f.name, plain)
+
+
+def _plain(value, hint):
+    """``value`` (of type ``hint``: :func:`_type_ok`) with the numbers it holds where ``hint``
+    declares numbers as Python numbers (:func:`plain_number`) and numpy's bools as ``bool``;
+    ``value`` itself when there is nothing to change."""
+    import types
+    import typing
+
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        for a in args:
+            if _type_ok(value, a):
+                return _plain(value, a)
+        return value
+    if hint is float or hint is int:
+        return plain_number(value)
+    if hint is bool:
+        return bool(value) if type(value) is not bool else value
+    if (origin is tuple or hint is tuple) and args and isinstance(value, (tuple, list)):
+        each = [args[0]] * len(value) if len(args) == 2 and args[1] is Ellipsis else list(args)
+        items = [_plain(v, a) for v, a in zip(value, each)]
+        if all(new is old for new, old in zip(items, value)):
+            return value
+        return type(value)(items)
+    return value

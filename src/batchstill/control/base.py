@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 from ..signals import Estimate, Measurement
+from ..validation import check_types
 
 
 @runtime_checkable
@@ -40,6 +41,7 @@ class OutputLimits:
     high: float = 225.0
 
     def __post_init__(self) -> None:
+        check_types(self)  # numbers only (numpy's kept as Python floats)
         if not (math.isfinite(self.low) and math.isfinite(self.high) and 0.0 <= self.low < self.high):
             raise ValueError(f"OutputLimits = ({self.low!r}, {self.high!r}) must satisfy 0 <= low < high")
 

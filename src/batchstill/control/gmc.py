@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from ..signals import Estimate, Measurement, estimate_array, measurement_array
+from ..validation import is_finite
 from . import kernels as K
 from .base import ConditionalIntegrator, OutputLimits
 
@@ -44,9 +45,9 @@ class GMCController:
     def __init__(self, *, K1: float = 5.0, K2: float = 0.0005, limits: OutputLimits = OutputLimits(),
                  plausible_factor: float = 5.0):
         for label, v in (("K1", K1), ("K2", K2)):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0.0):
+            if not (is_finite(v) and v >= 0.0):
                 raise ValueError(f"GMC {label} = {v!r} must be non-negative")
-        if not (math.isfinite(plausible_factor) and plausible_factor > 1.0):
+        if not (is_finite(plausible_factor) and plausible_factor > 1.0):
             raise ValueError(f"GMC plausible_factor = {plausible_factor!r} must exceed 1")
         self.K1, self.K2, self.limits = float(K1), float(K2), limits
         self.plausible_factor = plausible_factor

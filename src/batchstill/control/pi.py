@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from ..signals import Estimate, Measurement
+from ..validation import is_real
 from . import kernels as K
 from .base import ConditionalIntegrator, OutputLimits
 
@@ -50,7 +51,7 @@ class PIController:
     def __init__(self, *, gain: float, integral_time: float, limits: OutputLimits,
                  direction: int = 1, measured="x_D", name: str = "pi", ceiling=None):
         for label, v in (("gain", gain), ("integral_time", integral_time)):
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
+            if not is_real(v):
                 raise ValueError(f"PI {label} = {v!r} must be a number")
         if not (math.isfinite(gain) and gain >= 0.0):
             raise ValueError(f"PI gain = {gain!r} must be a non-negative number (its magnitude)")

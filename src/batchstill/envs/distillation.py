@@ -55,6 +55,7 @@ except ImportError as err:  # pragma: no cover
 
 from ..scenarios import get_scenario
 from ..simulation.simulator import Simulator
+from ..validation import is_finite
 
 #: The observation vector's readings, in order (units in the module docstring).
 OBSERVATION_FIELDS = ("T_D", "T_B", "T_1", "T_NT", "x_D", "x_B", "x_1", "x_NT", "m_D", "m_B", "R", "D", "V_NT",
@@ -91,7 +92,7 @@ class BatchDistillationEnv(gym.Env):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode = {render_mode!r} is not one of (None, 'rgb_array')")
         for label, v in (("bound_penalty", bound_penalty), ("drum_penalty", drum_penalty)):
-            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            if not (is_finite(v) and v >= 0):
                 raise ValueError(f"{label} = {v!r} must be a non-negative number")
         self.scenario, self.action_kind, self.render_mode = scn, action, render_mode
         self.bound_penalty, self.drum_penalty = float(bound_penalty), float(drum_penalty)

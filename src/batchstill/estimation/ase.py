@@ -26,7 +26,6 @@ temperatures (the vapour taken in equilibrium with the measured x_B)::
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -34,7 +33,7 @@ import numpy as np
 
 from ..signals import N_EST, Estimate, Measurement, estimate_from_array, measurement_array
 from ..thermo.mixture import Mixture
-from ..validation import check_range, check_types
+from ..validation import check_range, check_types, is_finite
 from .farza import FarzaObserver
 from .kernels import ASE_N_STATE, ASE_PREV, ASE_TH1, ASE_TH2, ASE_XB, ASE_XD, ase_start, ase_update
 from .kernels import still_flows as _still_flows_kernel
@@ -91,7 +90,7 @@ class AdaptiveStateEstimator:
 
     def __init__(self, mixture: Mixture, *, Vy0: float, kB0: float, tuning: ASETuning = ASETuning()):
         for label, v, lo, hi in (("Vy0", Vy0, 0.0, 1e6), ("kB0", kB0, 0.0, 1e3)):
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v < hi):
+            if not (is_finite(v) and lo <= v < hi):
                 raise ValueError(f"{label} = {v!r} is outside the allowed range [{lo}, {hi})")
         self.mixture = mixture
         self._packed = mixture.packed()

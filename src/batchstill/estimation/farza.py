@@ -33,6 +33,8 @@ from typing import Callable
 import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
 
+from ..validation import is_integer
+
 
 def lyapunov_S(alpha: float, n: int = 1) -> np.ndarray:
     """Solution ``S`` of ``alpha S + B^T S + S B - C^T C = 0`` (paper eq. 8), 2n x 2n.
@@ -120,9 +122,9 @@ class FarzaObserver:
 
     def __init__(self, n: int, f: Callable, g1: Callable, g2: Callable | None = None, *,
                  alpha, alpha_theta=None):
-        if not (isinstance(n, int) and n >= 1):
+        if not (is_integer(n) and n >= 1):
             raise ValueError(f"n = {n!r} must be a positive integer")
-        self.n = n
+        self.n = int(n)
         self.f, self.g1, self.g2 = f, g1, g2
         self.alpha = self._gain("alpha", alpha)
         self.alpha_theta = self.alpha.copy() if alpha_theta is None else self._gain("alpha_theta", alpha_theta)

@@ -10,13 +10,13 @@ the event is kept.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
 from ..column.config import Charge, Column, Operation
 from ..column.layout import N_INPUTS, make_inputs, pack_parameters
 from ..column.startup import initial_state
+from ..validation import is_finite
 from .integrators import STOP_REASONS, IntegrationError, Tolerances, make_integrator
 from .result import SimulationResult, algebraic_table, conservation_errors
 
@@ -28,7 +28,7 @@ MAX_TIME = 1e5
 
 
 def _check_time(label: str, t) -> None:
-    if isinstance(t, bool) or not (isinstance(t, (int, float)) and math.isfinite(t) and 0 <= t <= MAX_TIME):
+    if not (is_finite(t) and 0 <= t <= MAX_TIME):
         raise ValueError(f"{label} = {t!r} min is outside the allowed range [0, {MAX_TIME:g}] min")
 
 
@@ -74,8 +74,7 @@ class Plant:
         _check_time("t_next", t_next)
         if not t_next > self.t:
             raise ValueError(f"t_next = {t_next} must be after the current time {self.t}")
-        if isinstance(output_interval, bool) or not (isinstance(output_interval, (int, float))
-                                                     and math.isfinite(output_interval) and output_interval > 0):
+        if not (is_finite(output_interval) and output_interval > 0):
             raise ValueError(f"output_interval = {output_interval!r} min must be a positive number")
         rows = (t_next - self.t) / output_interval
         if rows > MAX_ROWS:

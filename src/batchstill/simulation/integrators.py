@@ -17,6 +17,7 @@ import numpy as np
 
 from ..column.config import Column
 from ..column.layout import pack_parameters
+from ..validation import is_finite, plain_number
 
 STOP_REASONS = ("a tray dried out", "the still ran dry")
 
@@ -30,9 +31,10 @@ class Tolerances:
 
     def __post_init__(self) -> None:
         for name in ("rtol", "atol"):
-            v = getattr(self, name)
-            if not (isinstance(v, float) and 1e-14 <= v <= 1e-2):
+            v = plain_number(getattr(self, name))  # a numpy float is kept as the float it equals
+            if not (is_finite(v) and 1e-14 <= v <= 1e-2):
                 raise ValueError(f"Tolerances.{name} = {v!r} is outside the allowed range [1e-14, 1e-2]")
+            object.__setattr__(self, name, float(v))
 
 
 @dataclass

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ..validation import check_range, check_types
+from ..validation import check_range, check_types, is_finite, is_integer
 
 Steps = tuple[tuple[float, float], ...]
 
@@ -23,11 +23,11 @@ def _check_steps(name: str, steps: Steps, low: float, high: float, *, low_open=F
         if not (isinstance(item, (tuple, list)) and len(item) == 2):
             raise ValueError(f"Schedule.{name}[{i}] = {item!r} must be a (time, value) pair")
         t, v = item
-        if not (isinstance(t, (int, float)) and math.isfinite(t) and t >= 0):
+        if not (is_finite(t) and t >= 0):
             raise ValueError(f"Schedule.{name}[{i}]: time {t!r} must be a non-negative number [min]")
         if t <= last:
             raise ValueError(f"Schedule.{name}[{i}]: times must increase ({t} after {last})")
-        ok = isinstance(v, (int, float)) and math.isfinite(v) and (v > low if low_open else v >= low) and v <= high
+        ok = is_finite(v) and (v > low if low_open else v >= low) and v <= high
         if not ok:
             lb = "(" if low_open else "["
             raise ValueError(f"Schedule.{name}[{i}]: value {v!r} is outside the allowed range {lb}{low}, {high}]")
@@ -68,7 +68,7 @@ class Noise:
         check_types(self)
         for name in SENSORS:
             check_range(f"Noise.{name}", getattr(self, name), 0.0, 10.0, unit="K")
-        if not (isinstance(self.seed, int) and self.seed >= 0):
+        if not (is_integer(self.seed) and self.seed >= 0):
             raise ValueError(f"Noise.seed = {self.seed!r} must be a non-negative integer")
         check_range("Noise.interval", self.interval, 0.01, 10.0, unit="min")
 

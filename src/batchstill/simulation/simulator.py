@@ -33,6 +33,7 @@ import pandas as pd
 
 from ..column.layout import I_V, I_X, I_Y, S_D, S_DRUM_LIMIT, S_KB, S_R, make_inputs
 from ..signals import Estimate, Measurement
+from ..validation import is_finite, is_integer
 from .engine import BatchStopped, Plant, startup_inputs
 from .integrators import IntegrationError, Tolerances
 from .sensors import Sensors
@@ -174,9 +175,9 @@ class Simulator:
         :class:`~batchstill.simulation.integrators.IntegrationError` if the startup does not
         reach t_p.
         """
-        if seed is not None and not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
+        if seed is not None and not (is_integer(seed) and seed >= 0):
             raise ValueError(f"seed = {seed!r} must be a non-negative integer")
-        self._begin(self.startup().clone(), self.schedule.noise.seed if seed is None else seed)
+        self._begin(self.startup().clone(), self.schedule.noise.seed if seed is None else int(seed))
         return self.measurement
 
     def _begin(self, plant: Plant, seed: int) -> None:
@@ -264,12 +265,14 @@ class Simulator:
             raise RuntimeError(f"the batch has ended at t = {self.t:.4f} min"
                                + (f" ({self.message})" if self.message else ""))
         dt = self.settings.dt if dt is None else dt
-        if isinstance(dt, bool) or not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        if not (is_finite(dt) and dt > 0):
             raise ValueError(f"dt = {dt!r} min must be a positive number")
         dt = min(float(dt), self.settings.t_end - self.t)
+        if not self.t + dt > self.t:
+            raise ValueError(f"dt = {dt!r} min is too short to advance the time from t = {self.t!r} min "
+                             "(t + dt rounds to t)")
         for label, v in (("reflux", reflux), ("distillate", distillate)):
-            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float, np.floating))
-                                  or not math.isfinite(v)):
+            if v is not None and not is_finite(v):
                 raise ValueError(f"{label} = {v!r} must be a finite number [mol/min]")
         m = self.measurement
         R = float(reflux)
