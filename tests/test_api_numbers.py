@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
@@ -181,3 +182,21 @@ def test_the_controllers_estimators_and_env_take_numpy_numbers():
     check_tune_pi_request(get_scenario("fig8"), max_evals=np.int32(10))
     with pytest.raises(ValueError, match=r"max_evals = np.int64\(2\) is outside the allowed range \[3, 10000\]"):
         check_tune_request("pi_tuned", max_evals=np.int64(2))
+
+
+def test_a_simulator_not_yet_reset_says_so_and_a_missing_reflux_is_named():
+    from batchstill.simulation.simulator import Simulator
+
+    sim = Simulator(get_scenario("fig8"))
+    for what, call in (("t", lambda: sim.t), ("setpoint", lambda: sim.setpoint), ("data", lambda: sim.data),
+                       ("samples()", sim.samples), ("true_state()", sim.true_state),
+                       ("annotate()", lambda: sim.annotate(None)), ("level_demand()", sim.level_demand),
+                       ("step()", lambda: sim.step(50.0))):
+        with pytest.raises(RuntimeError, match=rf"^call reset\(\) before {re.escape(what)}$"):
+            call()
+    assert sim.done  # a question one may ask at any time: no batch is running
+    sim.reset()
+    with pytest.raises(ValueError, match=r"^reflux = None must be a finite number"):
+        sim.step(None)
+    t0 = sim.t
+    assert sim.step(50.0).t == pytest.approx(t0 + sim.dt)  # and the batch goes on

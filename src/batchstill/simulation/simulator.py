@@ -146,6 +146,10 @@ class Simulator:
         sim._begin(plant, schedule.noise.seed)
         return sim
 
+    def _started(self, what: str) -> None:
+        if self.plant is None:
+            raise RuntimeError(f"call reset() before {what}")
+
     def _init_schedule(self) -> None:
         s, op, col = self.schedule, self.operation, self.column
         if self.settings.actuation not in ACTUATIONS:
@@ -208,6 +212,7 @@ class Simulator:
     @property
     def t(self) -> float:
         """Current time [min]."""
+        self._started("t")
         return self.measurement.t
 
     @property
@@ -227,6 +232,7 @@ class Simulator:
     @property
     def setpoint(self) -> float:
         """The distillate set point x_Dsp in force now [-]."""
+        self._started("setpoint")
         return self._sp.at(self.t)
 
     def disturbances(self, t: float) -> tuple[float, float, float]:
@@ -243,6 +249,7 @@ class Simulator:
         """The distillate [mol/min] the level loop demands for the next interval (computed once
         per sample; what :meth:`step` applies when it is not given a distillate), before the
         material-balance feedforward of a held drum."""
+        self._started("level_demand()")
         dt = self.settings.dt if dt is None else dt
         key = (self.k, dt)
         if self._level_cache is None or self._level_cache[0] != key:
@@ -259,8 +266,7 @@ class Simulator:
         A physical stop event ends the batch (:attr:`done`, :attr:`message`); a solver failure
         ends it and raises :class:`~batchstill.simulation.integrators.IntegrationError`.
         """
-        if self.plant is None:
-            raise RuntimeError("call reset() before step()")
+        self._started("step()")
         if self.done:
             raise RuntimeError(f"the batch has ended at t = {self.t:.4f} min"
                                + (f" ({self.message})" if self.message else ""))
@@ -272,7 +278,7 @@ class Simulator:
             raise ValueError(f"dt = {dt!r} min is too short to advance the time from t = {self.t!r} min "
                              "(t + dt rounds to t)")
         for label, v in (("reflux", reflux), ("distillate", distillate)):
-            if v is not None and not is_finite(v):
+            if not is_finite(v) and (v is not None or label == "reflux"):  # the distillate may be left out
                 raise ValueError(f"{label} = {v!r} must be a finite number [mol/min]")
         m = self.measurement
         R = float(reflux)
@@ -298,6 +304,7 @@ class Simulator:
 
     def annotate(self, estimate: Estimate | None) -> None:
         """Record ``estimate`` with the current (last) reading."""
+        self._started("annotate()")
         self._row[1] = estimate
         self._samples_cache = None
 
@@ -345,6 +352,7 @@ class Simulator:
     def samples(self) -> pd.DataFrame:
         """One row per control sample: the set point, the readings, the estimate recorded with
         it and the demands made from it (the last reading too, without demands)."""
+        self._started("samples()")
         cache = getattr(self, "_samples_cache", None)
         if cache is not None and cache[0] == self.k:  # the compiled lane's table, already built
             return cache[1].copy()
@@ -361,6 +369,7 @@ class Simulator:
         """Everything so far as one table: the plant's rows (startup included) with the sample
         columns joined on time, and named aliases of the drum and still (``x_D``, ``x_B``,
         ``m_D``, ``m_B``, ``T_D``, ``T_B``)."""
+        self._started("data")
         ts = join_samples(self.plant.result().timeseries, self.samples())
         d = self.column.drum
         for alias, col in (("x_D", f"x_{d}"), ("x_B", "x_0"), ("m_D", f"m_{d}"), ("m_B", "m_0"),
@@ -376,6 +385,7 @@ class Simulator:
         ``receiver_mol``, ``receiver_x``, ``drum_limit`` (1 = the outflows are not limited; below 1
         the drum is at its minimum holdup), ``state`` (the raw state vector).
         """
+        self._started("true_state()")
         plant = self.plant
         col = self.column
         ns = col.n_stages
