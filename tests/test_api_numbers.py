@@ -200,3 +200,14 @@ def test_a_simulator_not_yet_reset_says_so_and_a_missing_reflux_is_named():
         sim.step(None)
     t0 = sim.t
     assert sim.step(50.0).t == pytest.approx(t0 + sim.dt)  # and the batch goes on
+
+
+def test_the_environment_renders_only_after_a_reset():
+    from batchstill.envs.distillation import BatchDistillationEnv
+
+    env = BatchDistillationEnv("fig8", render_mode="rgb_array")
+    with pytest.raises(RuntimeError, match=r"^call reset\(\) before render\(\)$"):
+        env.render()  # it said "call reset() before samples()", the simulator's insides
+    env.reset(seed=1)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8

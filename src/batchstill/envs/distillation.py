@@ -134,6 +134,8 @@ class BatchDistillationEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
+        if self._last is None:
+            raise RuntimeError("call reset() before render()")
         # matplotlib's object API: the caller's backend and pyplot's figures are left alone
         # (this switched the whole process to Agg)
         from matplotlib.backends.backend_agg import FigureCanvasAgg
