@@ -709,3 +709,24 @@ def test_an_interrupt_that_python_remembers_does_not_turn_the_status_into_killed
     r = subprocess.run([PY, "-m", "interrupted_entry"], capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert r.returncode == 143, (r.returncode, r.stderr)
     assert r.stderr.strip().endswith("error: terminated"), r.stderr
+
+
+def test_a_solver_failure_prints_nothing_of_sundials_own():
+    # SUNDIALS' logger wrote its warnings to stdout ("[WARNING][rank 0][.../cvode.c:1516][CVode]
+    # Internal t = 140 and h = 2.9e-160 are such that t + h = t on the next step"), into a
+    # command's output; the failure is reported by batchstill, with its time and cause
+    code = textwrap.dedent("""
+        from batchstill.scenarios import get_scenario
+        from batchstill.simulation.simulator import Simulator
+        from batchstill.simulation.integrators import IntegrationError
+        sim = Simulator(get_scenario("fig8"))
+        sim.reset()
+        try:
+            sim.step(1e308)
+        except IntegrationError as e:
+            print("failed:", e)
+    """)
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith("failed: CVODE failed after t = 140.0000 min: "), p.stdout
+    assert p.stdout.count("\n") == 1 and "WARNING" not in p.stdout + p.stderr, (p.stdout, p.stderr)

@@ -398,6 +398,7 @@ _C_SIGNATURES = {
     "CVodeSetMaxStep": (_int, _vp, _dbl), "CVodeSetStabLimDet": (_int, _vp, _int), "CVodeRootInit": (_int, _vp, _int, _vp),
     "CVodeSetRootDirection": (_int, _vp, _vp), "CVodeFree": (None, _vp),
     "SUNLinSolNewEmpty": (_vp, _vp), "SUNLinSolFreeEmpty": (None, _vp),
+    "SUNContext_GetLogger": (_int, _vp, _vp), "SUNLogger_SetWarningFilename": (_int, _vp, ctypes.c_char_p),
 }
 #: CVODE's counters (since the last re-initialisation) that :meth:`Solver.stats` reports
 STATS = {"steps": "CVodeGetNumSteps", "rhs_evals": "CVodeGetNumRhsEvals", "jac_evals": "CVodeGetNumJacEvals",
@@ -476,6 +477,12 @@ def create(h, n, ud, rtol, atol, max_step, max_num_steps, rhs_addr, jac_addr, ev
     flag = _C["SUNContext_Create"](0, base + 8 * H_CTX)
     ctx = int(h[H_CTX])
     flag |= _C["SUNContext_ClearErrHandlers"](ctx)  # report failures by flag, never on stderr
+    # nor warnings on stdout, where SUNDIALS' logger writes them ("t + h = t on the next step":
+    # they broke a command's output; the failure that follows is reported with its time)
+    logger = ctypes.c_void_p()
+    flag |= _C["SUNContext_GetLogger"](ctx, ctypes.addressof(logger))
+    if logger.value:
+        flag |= _C["SUNLogger_SetWarningFilename"](logger.value, os.devnull.encode())
     mem = _C["CVodeCreate"](CV_BDF, ctx)
     y = _C["N_VNew_Serial"](n, ctx)
     flag |= _C["CVodeInit"](mem, rhs_addr, 0.0, y)
