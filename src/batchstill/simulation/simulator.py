@@ -33,7 +33,7 @@ import pandas as pd
 
 from ..column.layout import I_V, I_X, I_Y, S_D, S_DRUM_LIMIT, S_KB, S_R, make_inputs
 from ..signals import Estimate, Measurement
-from ..validation import is_finite, is_integer
+from ..validation import is_finite, is_integer, is_real
 from .engine import BatchStopped, Plant, startup_inputs
 from .integrators import IntegrationError, Tolerances
 from .sensors import Sensors
@@ -473,11 +473,11 @@ def loop_event(t: float, kind: str, who: str, value=None, fallback=None) -> Even
 
 
 def _guard(value, fallback: float, who: str, t: float, events: list) -> float:
-    """A flow demand that is a finite number, else ``fallback`` (noted in ``events``)."""
-    try:
+    """A flow demand that is a finite number (numpy's scalars and 0-d arrays too; not a bool
+    or a string, which ``float()`` would take), else ``fallback`` (noted in ``events``)."""
+    v = math.nan
+    if is_real(value) or (isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf"):
         v = float(value)
-    except (TypeError, ValueError):
-        v = math.nan
     if math.isfinite(v):
         return v
     events.append(loop_event(t, "not_finite", who, value, fallback))
