@@ -463,3 +463,36 @@ def test_files_are_written_atomically(tmp_path, monkeypatch):
         bio.write_json(f, {"new": list(range(100000))})
     assert f.read_text() == '{"old": true}\n'  # never half a file
     assert [p.name for p in tmp_path.iterdir()] == ["metrics.json"]  # no temporary left behind
+
+
+class _Controller:
+    def start(self, *a):
+        pass
+
+    def update(self, *a):
+        return 50.0
+
+
+class _NoUpdate:
+    def start(self, *a):
+        pass
+
+
+@pytest.mark.parametrize("controllers, needle", [
+    ([("u", None)], r"^controllers = \[\('u', None\)\] must be a mapping"),
+    ({"": lambda ctx: (_Controller(), None)}, r"^controllers: the run name '' must be a non-empty string"),
+    ({"u": _Controller()}, r"^controllers\['u'\] = .* must be a function f\(context\)"),
+    ({"u": lambda ctx: None}, r"^controllers\['u'\] returned None; a factory returns \(controller or None, "),
+    ({"u": lambda ctx: _Controller()}, r"^controllers\['u'\] returned <.*; a factory returns"),
+    ({"u": lambda ctx: (_Controller(), None, None)}, r"^controllers\['u'\] returned \(.*; a factory returns"),
+    ({"u": lambda ctx: (_NoUpdate(), None)}, r"^controllers\['u'\]: the controller .* has no method update"),
+    ({"u": lambda ctx: (_Controller(), _Controller)},
+     r"^controllers\['u'\]: the estimator .* is a class; the factory returns an instance"),
+], ids=["not a mapping", "empty name", "not callable", "None", "one object", "three", "no update",
+        "estimator class"])
+def test_a_plugin_that_is_not_one_is_refused_by_name(controllers, needle):
+    # they raised TypeErrors of the runner's insides ("cannot unpack non-iterable NoneType
+    # object"), or failed the run at its first sample with an AttributeError
+    scn = dataclasses.replace(get_scenario("fig8"), t_end=141.0, controllers=("pi",))
+    with pytest.raises(ValueError, match=needle):
+        run_scenario(scn, figures=False, controllers=controllers)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import platform
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -100,9 +101,47 @@ def run_scenario(scenario: Scenario, *, integrator: str = "cvode",
     (column, charge, heat input, t_p, output interval, integrator, tolerances) -- a sweep's runs
     that vary only production parameters share one startup.
     """
+    _check_plugins(controllers)
     if scenario.kind == "startup":
         return _run_startup(scenario, integrator, tolerances, figures)
     return _run_production(scenario, integrator, tolerances, figures, controllers or {}, progress, startup_cache)
+
+
+_FACTORY = "a function f(context) -> (controller or None, estimator or None)"
+
+
+def _check_plugins(controllers) -> None:
+    """``run_scenario``'s ``controllers``: ``ValueError`` naming the entry unless it maps run
+    names to factories (before anything is computed)."""
+    if controllers is None:
+        return
+    if not isinstance(controllers, Mapping):
+        raise ValueError(f"controllers = {controllers!r:.60} must be a mapping from run names to factories "
+                         f"({_FACTORY})")
+    for name, factory in controllers.items():
+        if not (isinstance(name, str) and name):
+            raise ValueError(f"controllers: the run name {name!r:.60} must be a non-empty string")
+        if not callable(factory):
+            raise ValueError(f"controllers[{name!r}] = {factory!r:.60} must be {_FACTORY}")
+
+
+def _plugin_run(name: str, factory, ctx):
+    """The (controller, estimator) a user's factory makes, checked: each None or an object with
+    ``start`` and ``update`` methods (``ValueError`` naming the run otherwise)."""
+    made = factory(ctx)
+    if not (isinstance(made, (tuple, list)) and len(made) == 2):
+        raise ValueError(f"controllers[{name!r}] returned {made!r:.60}; a factory returns "
+                         "(controller or None, estimator or None)")
+    for role, obj in zip(("controller", "estimator"), made):
+        if isinstance(obj, type):
+            raise ValueError(f"controllers[{name!r}]: the {role} {obj!r:.60} is a class; the factory returns "
+                             "an instance of it")
+        missing = [m for m in ("start", "update") if not callable(getattr(obj, m, None))]
+        if obj is not None and missing:
+            raise ValueError(f"controllers[{name!r}]: the {role} {obj!r:.60} has no method "
+                             f"{' or '.join(missing)} (see batchstill.control.base.Controller and "
+                             "batchstill.estimation.base.Estimator)")
+    return made
 
 
 def _last_row(plant) -> dict:
@@ -298,7 +337,7 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
     names = list(scn.controllers) + [n for n in extra if n not in scn.controllers]
     series, messages = {}, []
     for i, name in enumerate(names):
-        controller, estimator = extra[name](ctx) if name in extra else builtin_run(name, ctx)
+        controller, estimator = _plugin_run(name, extra[name], ctx) if name in extra else builtin_run(name, ctx)
         tick = None if progress is None else (
             lambda f, i=i, name=name: progress(name, (i + f) / len(names)))
         sim.reset()
