@@ -368,13 +368,9 @@ def test_gmc_does_not_follow_a_diverged_estimate():
     assert late.nunique() == 1 and late.iloc[0] < 225.0  # held, not driven to the bound by 1e300
 
 
-@pytest.mark.parametrize("output", [float("nan"), float("inf"), None, "50", True, np.array([50.0]), 50 + 0j],
-                         ids=["nan", "inf", "None", "str", "bool", "1-element array", "complex"])
-def test_a_controller_returning_nan_is_held_and_reported(output):
-    # a string and a bool were taken as numbers (float("50"), float(True)), unreported
-    class Broken:
-        name = "broken"
-
+def _run_returning(output, name: str):
+    """Two minutes of fig8 with a controller of the user's whose every output is ``output``."""
+    class Returning:
         def start(self, *a):
             pass
 
@@ -382,8 +378,15 @@ def test_a_controller_returning_nan_is_held_and_reported(output):
             return output
 
     scn = dataclasses.replace(get_scenario("fig8"), t_end=142.0, controllers=("pi",))
-    oc = run_scenario(scn, figures=False, controllers={"broken": lambda ctx: (Broken(), None)})
-    r = oc.metrics["runs"]["broken"]
+    oc = run_scenario(scn, figures=False, controllers={name: lambda ctx: (Returning(), None)})
+    return oc, oc.metrics["runs"][name]
+
+
+@pytest.mark.parametrize("output", [float("nan"), float("inf"), None, "50", True, np.array([50.0]), 50 + 0j],
+                         ids=["nan", "inf", "None", "str", "bool", "1-element array", "complex"])
+def test_a_controller_returning_nan_is_held_and_reported(output):
+    # a string and a bool were taken as numbers (float("50"), float(True)), unreported
+    oc, r = _run_returning(output, "broken")
     assert r["completed"]
     assert r["controller_fallbacks"] == 40  # every sample of the two minutes
     assert any("not a finite number" in e for e in r["events"])
@@ -393,18 +396,7 @@ def test_a_controller_returning_nan_is_held_and_reported(output):
 @pytest.mark.parametrize("output", [50, np.float32(50.0), np.int64(50), np.array(50.0)],
                          ids=["int", "float32", "int64", "0-d array"])
 def test_a_controllers_number_of_any_kind_is_its_reflux(output):
-    class Constant:
-        name = "constant"
-
-        def start(self, *a):
-            pass
-
-        def update(self, *a):
-            return output
-
-    scn = dataclasses.replace(get_scenario("fig8"), t_end=142.0, controllers=("pi",))
-    oc = run_scenario(scn, figures=False, controllers={"constant": lambda ctx: (Constant(), None)})
-    r = oc.metrics["runs"]["constant"]
+    _, r = _run_returning(output, "constant")
     assert r["completed"] and r["controller_fallbacks"] == 0 and r["reflux_min"] == r["reflux_max"] == 50.0
 
 
