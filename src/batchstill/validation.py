@@ -146,10 +146,16 @@ def check_types(obj) -> None:
             object.__setattr__(obj, f.name, plain)
 
 
+#: The types :func:`_plain` leaves as they are.
+_PLAIN = frozenset((int, float, bool, str, type(None)))
+
+
 def _plain(value, hint):
     """``value`` (of type ``hint``: :func:`_type_ok`) with the numbers it holds where ``hint``
     declares numbers as Python numbers (:func:`plain_number`) and numpy's bools as ``bool``;
     ``value`` itself when there is nothing to change."""
+    if type(value) in _PLAIN or (type(value) is tuple and all(type(v) in _PLAIN for v in value)):
+        return value  # nothing of numpy's: the common case, kept fast (a scenario has ~150 fields)
     import types
     import typing
 
