@@ -100,6 +100,15 @@ def test_a_numpy_number_is_the_python_number_it_equals(path, obj, name):
             assert theirs[2] in ("int", "float")  # stored as a Python number
 
 
+@pytest.mark.parametrize("value", [10**400, -10**400, np.float64("nan"), float("-inf")],
+                         ids=["1e400", "-1e400", "nan", "-inf"])
+def test_a_number_beyond_a_float_is_refused_by_name_or_taken(value):
+    # math.isfinite(10**400) raises OverflowError: the range checks passed it on
+    for path, obj, name in FIELDS:
+        outcome = _outcome(obj, name, value)
+        assert outcome[0] == "ok" or (outcome[1] == "ValueError" and name in outcome[2]), (path, outcome)
+
+
 def test_numpy_bools_and_numbers_inside_tuples_are_stored_as_pythons():
     from batchstill.simulation.schedule import Noise, Schedule
 

@@ -25,8 +25,12 @@ def is_integer(value) -> bool:
 
 
 def is_finite(value) -> bool:
-    """Whether ``value`` is a finite real number (:func:`is_real`)."""
-    return is_real(value) and math.isfinite(value)
+    """Whether ``value`` is a finite real number (:func:`is_real`; an integer too large for a
+    float is not)."""
+    try:
+        return is_real(value) and math.isfinite(value)
+    except OverflowError:  # math.isfinite(10**400)
+        return False
 
 
 def plain_number(value):

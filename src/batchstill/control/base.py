@@ -12,12 +12,11 @@ call); the returned flow [mol/min] is applied until the next call (zero-order ho
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 from ..signals import Estimate, Measurement
-from ..validation import check_types
+from ..validation import check_types, is_finite
 
 
 @runtime_checkable
@@ -42,7 +41,7 @@ class OutputLimits:
 
     def __post_init__(self) -> None:
         check_types(self)  # numbers only (numpy's kept as Python floats)
-        if not (math.isfinite(self.low) and math.isfinite(self.high) and 0.0 <= self.low < self.high):
+        if not (is_finite(self.low) and is_finite(self.high) and 0.0 <= self.low < self.high):
             raise ValueError(f"OutputLimits = ({self.low!r}, {self.high!r}) must satisfy 0 <= low < high")
 
     def clamp(self, value: float) -> float:

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from ..signals import Estimate, Measurement
-from ..validation import is_real
+from ..validation import is_finite, is_real
 from . import kernels as K
 from .base import ConditionalIntegrator, OutputLimits
 
@@ -53,9 +53,9 @@ class PIController:
         for label, v in (("gain", gain), ("integral_time", integral_time)):
             if not is_real(v):
                 raise ValueError(f"PI {label} = {v!r} must be a number")
-        if not (math.isfinite(gain) and gain >= 0.0):
+        if not (is_finite(gain) and gain >= 0.0):
             raise ValueError(f"PI gain = {gain!r} must be a non-negative number (its magnitude)")
-        if not (math.isfinite(integral_time) and integral_time > 0.0):
+        if not (is_finite(integral_time) and integral_time > 0.0):
             raise ValueError(f"PI integral_time = {integral_time!r} min must be positive")
         if direction not in (1, -1) or isinstance(direction, bool):
             raise ValueError(f"PI direction = {direction!r} must be +1 or -1")

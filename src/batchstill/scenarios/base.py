@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass, field
 from typing import Literal
@@ -13,7 +12,7 @@ from ..estimation.ase import ASETuning
 from ..simulation.closed_loop import ACTUATIONS
 from ..simulation.schedule import Schedule
 from ..thermo.sensor import SensorModel
-from ..validation import check_range, check_types
+from ..validation import check_range, check_types, is_finite
 
 ScenarioKind = Literal["startup", "estimator", "control"]
 KINDS = ("startup", "estimator", "control")
@@ -80,9 +79,9 @@ class ControlSettings:
 
     def __post_init__(self) -> None:
         check_types(self)
-        if not (math.isfinite(self.gmc_K1) and self.gmc_K1 >= 0):
+        if not (is_finite(self.gmc_K1) and self.gmc_K1 >= 0):
             raise ValueError(f"ControlSettings.gmc_K1 = {self.gmc_K1!r} must be non-negative [1/min]")
-        if not (math.isfinite(self.gmc_K2) and self.gmc_K2 >= 0):
+        if not (is_finite(self.gmc_K2) and self.gmc_K2 >= 0):
             raise ValueError(f"ControlSettings.gmc_K2 = {self.gmc_K2!r} must be non-negative [1/min^2]")
         _positive("ControlSettings.pi_gain", self.pi_gain, 1e8)
         _positive("ControlSettings.pi_integral_time", self.pi_integral_time, 1e6)
@@ -195,7 +194,7 @@ class Scenario:
         t_p = self.operation.production_start
         if not (isinstance(self.control_interval, (int, float)) and 0.001 <= self.control_interval <= 1.0):
             raise ValueError(f"Scenario.control_interval = {self.control_interval!r} min is outside [0.001, 1]")
-        if not (isinstance(self.t_end, (int, float)) and math.isfinite(self.t_end) and t_p < self.t_end <= t_p + 5000):
+        if not (is_finite(self.t_end) and t_p < self.t_end <= t_p + 5000):
             raise ValueError(f"Scenario.t_end = {self.t_end!r} min must lie in (production_start, production_start "
                              f"+ 5000] = ({t_p}, {t_p + 5000}] min")
         n = (self.t_end - t_p) / self.control_interval
