@@ -72,7 +72,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .validation import is_integer
+from .validation import is_finite, is_integer
 
 DISTRIBUTIONS = ("uniform", "normal", "lognormal", "grid")
 #: Metrics of each (run, controller) row, in order (see batchstill.metrics.run_metrics).
@@ -208,10 +208,6 @@ def set_path(doc: dict, path: str, value) -> None:
     node[keys[-1]] = value
 
 
-def _number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
 def load_sweep(path) -> Sweep:
     """Read and check a sweep file; raises :class:`SweepError` listing every problem."""
     from .configfile import ConfigError, load_scenario, scenario_from_dict, scenario_to_toml
@@ -297,7 +293,7 @@ def load_sweep(path) -> Sweep:
                                 f"(such as {path_}[0]{'[1]' if current and isinstance(current[0], list) else ''})"
                                 if current else f"{where}: {path_} is an empty array in the base; nothing to vary")
                 continue
-            if not _number(current):
+            if not is_finite(current):
                 problems.append(f"{where}: the base value {current!r} is not a number; only numbers can vary")
                 continue
         # an integer parameter (column.n_trays, measurement.noise.seed) takes a grid of integers
@@ -322,7 +318,7 @@ def load_sweep(path) -> Sweep:
         for k in need + tuple(k for k in ("low", "high") if k in spec and k not in need):
             v = spec.get(k)
             if k == "values":
-                if not (isinstance(v, list) and v and all(_number(x) for x in v)):
+                if not (isinstance(v, list) and v and all(is_finite(x) for x in v)):
                     problems.append(f"{where}: values = {v!r} must be a non-empty array of numbers")
                     ok = False
                 elif integer and not all(isinstance(x, int) for x in v):
@@ -331,7 +327,7 @@ def load_sweep(path) -> Sweep:
                 else:
                     args[k] = list(v) if integer else [float(x) for x in v]
                 continue
-            if not _number(v):
+            if not is_finite(v):
                 problems.append(f"{where}: {k} = {v!r} must be a finite number")
                 ok = False
                 continue

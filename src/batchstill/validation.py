@@ -64,7 +64,6 @@ _HINTS: dict[type, dict] = {}
 
 
 def _type_ok(value, hint) -> bool:
-    import numbers
     import types
     import typing
 
@@ -78,9 +77,9 @@ def _type_ok(value, hint) -> bool:
     if origin is typing.Literal:
         return isinstance(value, str) and value in args
     if hint is float:
-        return isinstance(value, numbers.Real) and not isinstance(value, bool)
+        return is_real(value)
     if hint is int:
-        return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+        return is_integer(value)
     if hint is bool:
         import numpy as np
 

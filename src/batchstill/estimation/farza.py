@@ -131,12 +131,13 @@ class FarzaObserver:
         self._S_inv_CT = self._lyapunov_gain()
 
     def _gain(self, name, value):
-        try:
-            if np.asarray(value).dtype.kind == "b":
-                raise TypeError("a bool is not a gain")
-            a = np.broadcast_to(np.asarray(value, dtype=float), (self.n,)).copy()
-        except (TypeError, ValueError, OverflowError):  # not numbers, or not one or n of them
-            a = np.full(self.n, np.nan)
+        a = np.full(self.n, np.nan)  # refused below unless one or n positive numbers (not bools)
+        given = np.asarray(value)
+        if given.dtype.kind != "b":
+            try:
+                a = np.broadcast_to(given.astype(float), (self.n,)).copy()
+            except (TypeError, ValueError, OverflowError):
+                pass
         if not np.all(np.isfinite(a) & (a > 0)):
             raise ValueError(f"{name} = {value!r:.60} must be positive [1/min]: one number or {self.n}")
         return a

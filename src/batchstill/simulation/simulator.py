@@ -278,7 +278,7 @@ class Simulator:
             raise ValueError(f"dt = {dt!r} min is too short to advance the time from t = {self.t!r} min "
                              "(t + dt rounds to t)")
         for label, v in (("reflux", reflux), ("distillate", distillate)):
-            if not is_finite(v) and (v is not None or label == "reflux"):  # the distillate may be left out
+            if (v is not None or label == "reflux") and not is_finite(v):  # the distillate may be left out
                 raise ValueError(f"{label} = {v!r} must be a finite number [mol/min]")
         m = self.measurement
         R = float(reflux)
