@@ -258,6 +258,53 @@ def test_user_controller_and_estimator_run_on_fig8():
     assert r["ratio_pi"]["estimator"]["kB_rmse"] < 0.01
 
 
+def _same(a, b, where="metrics"):
+    """``a`` and ``b`` equal to the last bit (NaN equal to NaN), naming the first difference."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), where
+        for k in a:
+            _same(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, (list, tuple)):
+        assert isinstance(b, (list, tuple)) and len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same(x, y, f"{where}[{i}]")
+    elif isinstance(a, float) and np.isnan(a):
+        assert isinstance(b, float) and np.isnan(b), where
+    else:
+        assert a == b, (where, a, b)
+
+
+def _off_grid_faulty():
+    scn = get_scenario("noisy-servo")
+    from batchstill.simulation.schedule import SensorFault
+
+    sched = dataclasses.replace(scn.schedule, heat_input=((150.013, 4500.0), (152.0, 5000.0)),
+                                faults=(SensorFault("T_D", "stuck", 145.0, 147.5),
+                                        SensorFault("T_NT", "missing", 150.0, 151.0)))
+    return dataclasses.replace(scn, schedule=sched, t_end=160.0)
+
+
+@pytest.mark.parametrize("make", [lambda: get_scenario("fig8"), lambda: get_scenario("fig5"), _off_grid_faulty,
+                                  lambda: dataclasses.replace(get_scenario("fig8"), column=dataclasses.replace(
+                                      get_scenario("fig8").column, still_dry_holdup=7800.0))],
+                         ids=["fig8", "fig5", "off-grid-faults-noise", "stopped"])
+def test_metrics_without_the_time_series_are_the_same_numbers(make):
+    # run_scenario(series=False) (a sweep's and the tuner's runs) computes every metric from the
+    # runs' arrays instead of their tables: the same numbers, to the last bit, also for rows off
+    # the sample grid (a disturbance between samples), a missing reading and a batch that stops
+    scn = make()
+    full, lean = run_scenario(scn, figures=False), run_scenario(scn, figures=False, series=False)
+    assert lean.timeseries == {} and lean.figures == {} and full.timeseries
+    assert full.message == lean.message
+    _same(full.metrics["runs"], lean.metrics["runs"])
+    # and a user's plug-in, which runs in the Python lane
+    ratio = {"ratio": lambda ctx: (type("R", (), {"start": lambda self, *a: None,
+                                                   "update": lambda self, *a: ctx.reflux_bias * 1.1})(), None)}
+    fig8 = get_scenario("fig8")
+    _same(run_scenario(fig8, figures=False, controllers=ratio).metrics["runs"]["ratio"],
+          run_scenario(fig8, figures=False, series=False, controllers=ratio).metrics["runs"]["ratio"])
+
+
 # --- the report ----------------------------------------------------------------------------
 
 @pytest.mark.slow

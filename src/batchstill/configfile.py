@@ -308,6 +308,11 @@ def _type_hints(cls) -> dict:
     return typing.get_type_hints(cls)
 
 
+def _same_value(old, new) -> bool:
+    """Whether ``new`` is ``old`` to the letter (the same type and text: 5 is not 5.0)."""
+    return type(old) is type(new) and repr(old) == repr(new)
+
+
 def _build(cls, table, path: str, base, problems: list[str], *, skip=(), extra=None):
     """An instance of dataclass ``cls`` from TOML ``table`` over defaults ``base``.
 
@@ -344,8 +349,14 @@ def _build(cls, table, path: str, base, problems: list[str], *, skip=(), extra=N
             scalars[f.name] = v
     if len(problems) > n_before:
         return base
+    # only what differs from the defaults is replaced (a full file, e.g. a sweep's base, repeats
+    # most of them; the object is checked whole either way)
+    changed = {k: v for k, v in values.items() if getattr(base, k) is not v}
+    changed.update((k, v) for k, v in scalars.items() if not _same_value(getattr(base, k), v))
+    if not changed:
+        return base
     try:
-        return replace(base, **values, **scalars)
+        return replace(base, **changed)
     except (ValueError, TypeError) as whole:
         # find the culprits: each value alone over the defaults (reports every bad value, not
         # only the first); if none fails alone, the combination is inconsistent

@@ -184,24 +184,31 @@ def run_metrics(ts, *, drum: int, t_p: float, dt: float, reflux_bounds: tuple[fl
                 m_D_ref: float, t_assess: float | None = None) -> dict:
     """Control metrics of one production run from its time series (rows with t >= t_p).
 
-    Errors use the *true* distillate composition ``x_<drum>`` against ``x_D_sp``; the error
-    metrics (``ise``, ``iae``, ``max_abs_error``, ``setpoint_settling``) are integrated from
-    ``t_assess`` (default ``t_p``), everything else over the whole production.
+    ``ts``: the run's time series, a table or a mapping from column name to values (what
+    :meth:`~batchstill.simulation.simulator.ProductionOutcome.columns` gives).  Errors use the
+    *true* distillate composition ``x_<drum>`` against ``x_D_sp``; the error metrics (``ise``,
+    ``iae``, ``max_abs_error``, ``setpoint_settling``) are integrated from ``t_assess`` (default
+    ``t_p``), everything else over the whole production.
     """
-    pr = ts[ts["t_min"] >= t_p - 1e-9]
-    t = pr["t_min"].to_numpy()
-    x = pr[f"x_{drum}"].to_numpy()
-    sp = pr["x_D_sp"].to_numpy()
+    keep = np.asarray(ts["t_min"], dtype=float) >= t_p - 1e-9
+
+    def col(name):
+        return np.asarray(ts[name], dtype=float)[keep]
+
+    t = col("t_min")
+    x = col(f"x_{drum}")
+    sp = col("x_D_sp")
     t_assess = t_p if t_assess is None else t_assess
     w = t >= t_assess - 1e-9
     tw, xw, spw = t[w], x[w], sp[w]
-    m_D = pr[f"m_{drum}"].to_numpy()
+    m_D = col(f"m_{drum}")
     # per-sample sums (time at a bound, total variation) over the sample grid only: a disturbance
     # off the grid adds a plant row between two samples
     grid = np.abs((t - t_p) / dt - np.round((t - t_p) / dt)) < 1e-6
-    cmd = pr["R_cmd"].to_numpy()[grid]
-    condensate = pr["V_NT"].to_numpy()[grid]
-    heat = pr["Q_R"].to_numpy()
+    cmd = col("R_cmd")[grid]
+    condensate = col("V_NT")[grid]
+    heat = col("Q_R")
+    received = col("receiver_mol")
     return {
         "assessment_start_min": float(t_assess),
         "ise": ise(tw, xw, spw),
@@ -213,10 +220,10 @@ def run_metrics(ts, *, drum: int, t_p: float, dt: float, reflux_bounds: tuple[fl
         "time_at_total_reflux_min": float(np.sum(cmd[:-1] >= condensate[:-1] - 1e-6) * dt),
         "reflux_min": _nan_or(np.nanmin, cmd), "reflux_max": _nan_or(np.nanmax, cmd),
         "drum_holdup_range_pct": float((m_D.max() - m_D.min()) / m_D_ref * 100.0),
-        "drum_at_minimum_min": float(np.sum(pr["drum_limit"].to_numpy()[grid][1:] < 1.0) * dt),
-        "distillate_mol": float(pr["receiver_mol"].iloc[-1] - pr["receiver_mol"].iloc[0]),
-        "distillate_purity": float(pr["receiver_x"].iloc[-1]),
-        "distillate_on_spec_mol": distillate_on_spec(t, pr["D"].to_numpy(), x, sp),
+        "drum_at_minimum_min": float(np.sum(col("drum_limit")[grid][1:] < 1.0) * dt),
+        "distillate_mol": float(received[-1] - received[0]),
+        "distillate_purity": float(col("receiver_x")[-1]),
+        "distillate_on_spec_mol": distillate_on_spec(t, col("D"), x, sp),
         "energy_used_kJ": float(np.sum(0.5 * (heat[:-1] + heat[1:]) * np.diff(t))),
         "x_D_end": float(x[-1]),
     }

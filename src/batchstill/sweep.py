@@ -431,7 +431,7 @@ def run_one(sweep_dict: dict, base_toml: dict, run: int) -> list[dict]:
         import dataclasses
 
         scn = dataclasses.replace(scn, controllers=sweep.controllers)
-        outcome = run_scenario(scn, figures=False, startup_cache=_STARTUPS)
+        outcome = run_scenario(scn, figures=False, startup_cache=_STARTUPS, series=False)
         with _STARTUPS_LOCK:  # a sweep over startup parameters: keep the 8 newest startups
             for key in list(_STARTUPS)[:-8]:  # (one copy: the threads of a Dask worker share the cache)
                 _STARTUPS.pop(key, None)

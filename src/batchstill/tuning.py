@@ -85,7 +85,7 @@ def run_metrics(scenario: Scenario, run: str, control=None) -> tuple[float, floa
     from .scenarios.runner import run_scenario
 
     scn = replace(scenario, controllers=(run,), control=control or scenario.control)
-    r = run_scenario(scn, figures=False).metrics["runs"][run]
+    r = run_scenario(scn, figures=False, series=False).metrics["runs"][run]
     if not (r["completed"] and math.isfinite(r["ise"])):
         return math.inf, math.inf
     return r["ise"], r["reflux_total_variation"]

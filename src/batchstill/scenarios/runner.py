@@ -90,7 +90,8 @@ class ScenarioOutcome:
 
 def run_scenario(scenario: Scenario, *, integrator: str = "cvode",
                  tolerances: Tolerances = Tolerances(), figures: bool = True,
-                 controllers: dict | None = None, progress=None, startup_cache: dict | None = None) -> ScenarioOutcome:
+                 controllers: dict | None = None, progress=None, startup_cache: dict | None = None,
+                 series: bool = True) -> ScenarioOutcome:
     """Run ``scenario`` and return its outcome (nothing is written).
 
     ``controllers`` adds or replaces runs of a production scenario: a mapping from run name to
@@ -99,12 +100,16 @@ def run_scenario(scenario: Scenario, *, integrator: str = "cvode",
     fraction)``, if given, is told how far the production runs are.  ``startup_cache``: a dict
     in which finished startups are kept and reused by later calls whose startup is the same
     (column, charge, heat input, t_p, output interval, integrator, tolerances) -- a sweep's runs
-    that vary only production parameters share one startup.
+    that vary only production parameters share one startup.  ``series=False``: a production
+    scenario's outcome keeps no time series (its ``timeseries`` holds none, and ``figures`` is
+    ignored); the metrics are the same numbers, computed from the runs' arrays without building
+    the tables -- what a sweep or a tuner needs, at less cost.
     """
     _check_plugins(controllers)
     if scenario.kind == "startup":
         return _run_startup(scenario, integrator, tolerances, figures)
-    return _run_production(scenario, integrator, tolerances, figures, controllers or {}, progress, startup_cache)
+    return _run_production(scenario, integrator, tolerances, figures and series, controllers or {}, progress,
+                           startup_cache, series)
 
 
 _FACTORY = "a function f(context) -> (controller or None, estimator or None)"
@@ -293,7 +298,8 @@ def builtin_run(name: str, ctx: RunContext):
 
 
 def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bool,
-                    extra: dict, progress=None, startup_cache: dict | None = None) -> ScenarioOutcome:
+                    extra: dict, progress=None, startup_cache: dict | None = None,
+                    keep_series: bool = True) -> ScenarioOutcome:
     from ..metrics import estimator_metrics, run_metrics
     from ..simulation.simulator import Simulator, run_closed_loop
 
@@ -343,8 +349,9 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
         sim.reset()
         out = run_closed_loop(sim, controller=controller, estimator=estimator, open_loop_reflux=R_s, progress=tick)
         plant = out.plant
-        ts = out.timeseries()
-        series[name] = ts
+        ts = out.timeseries() if keep_series else out.columns()
+        if keep_series:
+            series[name] = ts
         run = {"completed": out.message is None, "message": out.message,
                "controller_fallbacks": out.controller_fallbacks, "events": [str(e) for e in out.events[:200]]}
         run.update(run_metrics(ts, drum=col.drum, t_p=t_p, dt=scn.control_interval,
@@ -354,9 +361,9 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
         run["conservation_total_rel_error"] = c["total_rel_error"]
         run["conservation_ethanol_rel_error"] = c["ethanol_rel_error"]
         if estimator is not None:
-            pr = ts[ts["t_min"] >= t_p - 1e-9]
+            pr = np.asarray(ts["t_min"], dtype=float) >= t_p - 1e-9
             run["estimator"] = estimator_metrics(
-                pr["t_min"], pr["Vy_hat"], pr["Vy"], pr["kB_hat"], pr["k_B"], t_p=t_p,
+                *(np.asarray(ts[c], dtype=float)[pr] for c in ("t_min", "Vy_hat", "Vy", "kB_hat", "k_B")), t_p=t_p,
                 change_times=[t for t, _ in scn.schedule.heat_input + scn.schedule.efficiency
                               + scn.schedule.pressure + scn.schedule.setpoint[1:]])
         metrics["runs"][name] = run
@@ -364,8 +371,8 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
             messages.append(f"{name}: {out.message}")
     metrics["completed"] = not messages
     metrics["message"] = "; ".join(messages) or None
-    files = ({"timeseries.csv": series[names[0]]} if scn.kind == "estimator" and len(names) == 1
-             else {f"timeseries_{n}.csv": series[n] for n in names})
+    files = ({} if not keep_series else {"timeseries.csv": series[names[0]]} if scn.kind == "estimator"
+             and len(names) == 1 else {f"timeseries_{n}.csv": series[n] for n in names})
     figs = {}
     if figures:
         from ..plots import comparison_figure, estimator_figure

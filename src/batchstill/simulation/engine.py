@@ -18,7 +18,7 @@ from ..column.layout import N_INPUTS, make_inputs, pack_parameters
 from ..column.startup import initial_state
 from ..validation import is_finite
 from .integrators import STOP_REASONS, IntegrationError, Tolerances, make_integrator
-from .result import SimulationResult, algebraic_table, conservation_errors
+from .result import SimulationResult, algebraic_block, conservation_errors, table_names
 
 
 #: Most output rows one call may record (a guard against asking for terabytes).
@@ -139,8 +139,10 @@ class Plant:
         """Relative drift of total and ethanol moles over everything recorded (no table built)."""
         return conservation_errors(self.column, self.charge, np.vstack(self._y))
 
-    def result(self, meta: dict | None = None) -> SimulationResult:
-        """Everything recorded so far as a :class:`SimulationResult`."""
+    def table(self) -> tuple[np.ndarray, np.ndarray]:
+        """Everything recorded so far as ``(block, states)``: the values of the time series
+        (rows x :func:`~batchstill.simulation.result.table_names`) and the states, without a
+        table (:meth:`result` wraps them)."""
         t = np.concatenate(self._t)
         y = np.vstack(self._y)
         u = np.vstack(self._u) if self._u else np.zeros((len(t), N_INPUTS))
@@ -159,7 +161,14 @@ class Plant:
                     out[r:r + k], scal[r:r + k] = done
                 r += k
             internals = (out, scal)
-        table = algebraic_table(self.column, t, y, u, internals)
+        return algebraic_block(self.column, t, y, u, internals), y
+
+    def result(self, meta: dict | None = None) -> SimulationResult:
+        """Everything recorded so far as a :class:`SimulationResult`."""
+        import pandas as pd
+
+        block, y = self.table()
+        table = pd.DataFrame(block, columns=table_names(self.column))
         return SimulationResult(self.column, self.charge, table, y, self.stop_time,
                                 self.stop_reason, dict(meta or {}))
 

@@ -13,15 +13,17 @@ from ..column.layout import (I_L, I_T, I_V, I_X, I_Y, N_INTERNAL_ROWS, S_D, S_DR
                              S_R, U_EFF, U_P, U_QR, pack_parameters)
 
 
-def algebraic_table(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray, internals=None) -> pd.DataFrame:
-    """The output columns for states ``y`` (rows) at times ``t`` with inputs ``u`` (rows).
+def table_names(column: Column) -> list[str]:
+    """The column names of :func:`algebraic_table` for ``column``, in order."""
+    ns = column.n_stages
+    return (["t_min"] + [f"m_{k}" for k in range(ns)] + [f"x_{k}" for k in range(ns)] + [f"T_{k}" for k in range(ns)]
+            + ["R", "D", "Q_R", "P_Pa", "efficiency", "V_NT", "y_NT", "Vy", "V_B", "L_1", "k_B", "drum_limit",
+               "receiver_mol", "receiver_x", "ethanol_mol"])
 
-    Columns: ``t_min``; per stage k = 0..NT+1 ``m_k`` [mol], ``x_k``, ``T_k`` [K]; ``R``, ``D``
-    [mol/min], ``Q_R`` [kJ/min], ``P_Pa``, ``efficiency``, ``V_NT`` [mol/min], ``y_NT``,
-    ``Vy`` [mol/min], ``V_B`` [mol/min], ``L_1`` [mol/min], ``k_B``, ``drum_limit``,
-    ``receiver_mol``, ``receiver_x``.  ``internals``: ``(out, scal)`` of
-    :func:`batchstill.column.kernel.internals_rows` for these rows if already computed.
-    """
+
+def algebraic_block(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray, internals=None) -> np.ndarray:
+    """The values of :func:`algebraic_table` as one float array (rows x :func:`table_names`),
+    without the table: what a caller that only reads a few columns needs."""
     ns, nt = column.n_stages, column.n_trays
     n = len(t)
     u = np.asarray(u, dtype=float)
@@ -32,10 +34,7 @@ def algebraic_table(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray,
     else:  # kernel.internals of every row, already made (by the compiled loop)
         out, scal = internals
     # one float block (faster to build and to read than a column-by-column frame)
-    names = (["t_min"] + [f"m_{k}" for k in range(ns)] + [f"x_{k}" for k in range(ns)] + [f"T_{k}" for k in range(ns)]
-             + ["R", "D", "Q_R", "P_Pa", "efficiency", "V_NT", "y_NT", "Vy", "V_B", "L_1", "k_B", "drum_limit",
-                "receiver_mol", "receiver_x", "ethanol_mol"])
-    block = np.empty((n, len(names)))
+    block = np.empty((n, 1 + 3 * ns + 15))
     block[:, 0] = t
     block[:, 1:1 + ns] = y[:, :ns]
     block[:, 1 + ns:1 + 2 * ns] = out[:, I_X, :]
@@ -48,7 +47,19 @@ def algebraic_table(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray,
                              np.divide(y[:, 2 * ns + 1], rec, out=np.zeros(n), where=rec > 0),
                              y[:, ns:2 * ns].sum(axis=1) + y[:, 2 * ns + 1])):
         block[:, c + j] = col
-    return pd.DataFrame(block, columns=names)
+    return block
+
+
+def algebraic_table(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray, internals=None) -> pd.DataFrame:
+    """The output columns for states ``y`` (rows) at times ``t`` with inputs ``u`` (rows).
+
+    Columns: ``t_min``; per stage k = 0..NT+1 ``m_k`` [mol], ``x_k``, ``T_k`` [K]; ``R``, ``D``
+    [mol/min], ``Q_R`` [kJ/min], ``P_Pa``, ``efficiency``, ``V_NT`` [mol/min], ``y_NT``,
+    ``Vy`` [mol/min], ``V_B`` [mol/min], ``L_1`` [mol/min], ``k_B``, ``drum_limit``,
+    ``receiver_mol``, ``receiver_x``, ``ethanol_mol``.  ``internals``: ``(out, scal)`` of
+    :func:`batchstill.column.kernel.internals_rows` for these rows if already computed.
+    """
+    return pd.DataFrame(algebraic_block(column, t, y, u, internals), columns=table_names(column))
 
 
 def conservation_errors(column: Column, charge: Charge, y: np.ndarray) -> dict:

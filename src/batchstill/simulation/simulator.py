@@ -43,6 +43,8 @@ SAMPLE_COLUMNS = ("x_D_sp", "x_D_meas", "x_B_meas", "x_1_meas", "x_NT_meas", "T_
                   "T_1_meas_K", "T_NT_meas_K", "Vy_hat", "kB_hat", "x_D_hat", "x_B_hat", "estimate_valid",
                   "R_cmd", "D_cmd")
 ACTUATIONS = ("ramp", "hold")
+#: the columns of :meth:`Simulator.samples`
+_SAMPLES_FRAME = ("t_min",) + SAMPLE_COLUMNS
 
 
 @dataclass(frozen=True)
@@ -405,25 +407,30 @@ def _num(v) -> float:
     return np.nan if v is None else float(v)
 
 
-def join_samples(ts: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
-    """Plant rows with the sample columns joined on time (NaN where there is no sample)."""
+def sample_block(t_rows: np.ndarray, samples: pd.DataFrame) -> np.ndarray:
+    """The sample columns (:data:`SAMPLE_COLUMNS`) for plant rows at times ``t_rows``: each row
+    takes the sample at its time (NaN where there is none; rows between samples take the set
+    point and demands in force).  One float array, rows x :data:`SAMPLE_COLUMNS`."""
+    key = np.round(np.asarray(t_rows, dtype=float), 9)
+    block = np.full((len(key), len(SAMPLE_COLUMNS)), np.nan)
     if len(samples) == 0:
-        for c in SAMPLE_COLUMNS:
-            ts[c] = np.nan
-        return ts
+        return block
     # each plant row takes the sample at its time (rounded to 1e-9 min; the last sample of a
     # time wins), vectorised: a sorted search instead of a per-column map
-    st = np.round(samples["t_min"].to_numpy(dtype=float), 9)
+    if tuple(samples.columns) == _SAMPLES_FRAME:  # the simulator's own records: one block, read once
+        whole = samples.to_numpy(dtype=float)
+        st, values = whole[:, 0], whole[:, 1:]
+    else:
+        st, values = samples["t_min"].to_numpy(dtype=float), samples[list(SAMPLE_COLUMNS)].to_numpy(dtype=float)
+    st = np.round(st, 9)
     keep = np.r_[st[1:] != st[:-1], True] if len(st) > 1 else np.ones(len(st), dtype=bool)
     st = st[keep]
     order = np.argsort(st, kind="stable")
     st_sorted = st[order]
-    key = np.round(ts["t_min"].to_numpy(dtype=float), 9)
     pos = np.clip(np.searchsorted(st_sorted, key), 0, len(st_sorted) - 1)
     hit = st_sorted[pos] == key
     rows = order[pos]
-    values = samples[list(SAMPLE_COLUMNS)].to_numpy(dtype=float)[keep]
-    block = np.full((len(key), len(SAMPLE_COLUMNS)), np.nan)
+    values = values[keep]
     block[hit] = values[rows[hit]]
     # rows between samples (a disturbance off the sample grid splits an interval): the set point
     # and the demands in force are the last sample's; readings and estimates were not taken
@@ -435,7 +442,17 @@ def join_samples(ts: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
             last = np.maximum.accumulate(np.where(np.isfinite(src), np.arange(len(src)), -1))  # a forward fill
             filled = np.where(last >= 0, src[np.maximum(last, 0)], np.nan)
             src[between] = filled[between]
-    new = pd.DataFrame(block, columns=list(SAMPLE_COLUMNS), index=ts.index)
+    return block
+
+
+def join_samples(ts: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
+    """Plant rows with the sample columns joined on time (NaN where there is no sample)."""
+    if len(samples) == 0:
+        for c in SAMPLE_COLUMNS:
+            ts[c] = np.nan
+        return ts
+    new = pd.DataFrame(sample_block(ts["t_min"].to_numpy(dtype=float), samples), columns=list(SAMPLE_COLUMNS),
+                       index=ts.index)
     return pd.concat([ts.drop(columns=[c for c in SAMPLE_COLUMNS if c in ts.columns]), new], axis=1)
 
 
@@ -456,6 +473,17 @@ class ProductionOutcome:
     def timeseries(self) -> pd.DataFrame:
         """Plant rows with the sample columns joined on time (NaN before production)."""
         return join_samples(self.plant.result().timeseries, self.samples)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The columns of :meth:`timeseries` as arrays (name -> values, the same numbers),
+        without building the table: for a caller that only computes metrics (a sweep's runs)."""
+        from .result import table_names
+
+        block, _ = self.plant.table()
+        out = {name: block[:, j] for j, name in enumerate(table_names(self.plant.column))}
+        sb = sample_block(block[:, 0], self.samples)
+        out.update((name, sb[:, j]) for j, name in enumerate(SAMPLE_COLUMNS))
+        return out
 
 
 _EVENT_TEXT = {

@@ -10,6 +10,7 @@ Temperatures in K, pressures in Pa, ``x`` and ``y`` mole fractions of the light 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -170,7 +171,15 @@ def bubble_point(mixture: Mixture, x, P, *, T_guess=None, tol: float = 1e-11,
 def check_mixture(mixture: Mixture, P: float) -> None:
     """Raise ``ValueError`` unless the mixture's bubble point is physical at ``P`` [Pa]: finite,
     in (150, 1000) K and below both critical temperatures (where the Watson latent heats vanish)
-    for x = 0, 0.5 and 1."""
+    for x = 0, 0.5 and 1.  A pair that passed is remembered (a configuration is checked where it
+    is read, where its column is made and where its scenario is: three times a sweep's run)."""
+    try:
+        _passed(mixture, float(P))
+    except TypeError:  # a mixture that cannot be hashed (not made by batchstill): check it afresh
+        _check_mixture(mixture, P)
+
+
+def _check_mixture(mixture: Mixture, P: float) -> bool:
     t_max = min(mixture.light.t_crit, mixture.heavy.t_crit)
     for x in (0.0, 0.5, 1.0):
         try:
@@ -183,6 +192,11 @@ def check_mixture(mixture: Mixture, P: float) -> None:
                 f"mixture: the bubble point of x = {x} at {P:.0f} Pa is T = {T:.1f} K, outside "
                 f"(150 K, {t_max:.1f} K) (the lower critical temperature): check the Antoine, "
                 "Wilson and critical constants, or the pressure")
+    return True
+
+
+#: the (mixture, pressure) pairs that passed :func:`check_mixture` (a failure raises, so is not kept)
+_passed = functools.lru_cache(maxsize=256)(_check_mixture)
 
 
 def azeotrope(mixture: Mixture, P: float = 101325.0, bracket=(0.3, 0.9999)):
