@@ -33,7 +33,15 @@ def short_fig3():
 def test_config_round_trips_every_builtin_scenario_exactly(sid):
     scn = SCENARIOS[sid]
     text = scenario_to_toml(scn)
-    assert scenario_from_dict(tomllib.loads(text)) == scn
+    back = scenario_from_dict(tomllib.loads(text))
+    assert back == scn and repr(back) == repr(scn)  # the same numbers, written the same (5.0, not 5)
+    # a value restated as an integer is read as the float its field holds, as any other value
+    doc = tomllib.loads(text)
+    doc["column"]["pressure"] = int(scn.column.pressure) + 1
+    assert repr(scenario_from_dict(doc).column.pressure) == repr(float(int(scn.column.pressure) + 1))
+    doc["column"]["pressure"] = int(scn.column.pressure)
+    if scn.column.pressure == int(scn.column.pressure):
+        assert repr(scenario_from_dict(doc)) == repr(scn)
     # every written key carries its unit or meaning as a comment
     for line in text.splitlines():
         if "=" in line and not line.startswith("#") and not line.startswith("["):
