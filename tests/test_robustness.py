@@ -478,6 +478,20 @@ class _NoUpdate:
         pass
 
 
+@pytest.mark.parametrize("kwargs", [{"figures": "no"}, {"series": "no"}, {"series": None}, {"figures": 0},
+                                    {"series": [False]}])
+def test_run_scenarios_switches_that_are_not_booleans_are_refused_by_name(kwargs):
+    # "no" and [False] are truthy: run_scenario(series="no") kept the time series, silently
+    name, value = next(iter(kwargs.items()))
+    with pytest.raises(ValueError, match=rf"{name} = .* must be True or False"):
+        run_scenario(get_scenario("fig8"), **kwargs)
+
+
+def test_run_scenarios_switches_take_numpys_booleans():
+    out = run_scenario(short_fig3(), figures=np.bool_(False), series=np.bool_(False))
+    assert out.timeseries == {} and out.figures == {} and out.metrics["completed"]
+
+
 @pytest.mark.parametrize("controllers, needle", [
     ([("u", None)], r"^controllers = \[\('u', None\)\] must be a mapping"),
     ({"": lambda ctx: (_Controller(), None)}, r"^controllers: the run name '' must be a non-empty string"),

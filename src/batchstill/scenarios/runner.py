@@ -105,6 +105,10 @@ def run_scenario(scenario: Scenario, *, integrator: str = "cvode",
     ignored); the metrics are the same numbers, computed from the runs' arrays without building
     the tables -- what a sweep or a tuner needs, at less cost.
     """
+    for name, flag in (("figures", figures), ("series", series)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise ValueError(f"{name} = {flag!r:.60} must be True or False")
+    figures, series = bool(figures), bool(series)
     _check_plugins(controllers)
     if scenario.kind == "startup":
         return _run_startup(scenario, integrator, tolerances, figures)
