@@ -258,20 +258,9 @@ def test_user_controller_and_estimator_run_on_fig8():
     assert r["ratio_pi"]["estimator"]["kB_rmse"] < 0.01
 
 
-def _same(a, b, where="metrics"):
-    """``a`` and ``b`` equal to the last bit (NaN equal to NaN), naming the first difference."""
-    if isinstance(a, dict):
-        assert isinstance(b, dict) and a.keys() == b.keys(), where
-        for k in a:
-            _same(a[k], b[k], f"{where}.{k}")
-    elif isinstance(a, (list, tuple)):
-        assert isinstance(b, (list, tuple)) and len(a) == len(b), where
-        for i, (x, y) in enumerate(zip(a, b)):
-            _same(x, y, f"{where}[{i}]")
-    elif isinstance(a, float) and np.isnan(a):
-        assert isinstance(b, float) and np.isnan(b), where
-    else:
-        assert a == b, (where, a, b)
+def _same(a, b):
+    """Two metrics dicts equal to the last bit (JSON writes a float's every digit, NaN as NaN)."""
+    assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
 
 
 def _off_grid_faulty():

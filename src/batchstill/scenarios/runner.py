@@ -365,9 +365,9 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
         run["conservation_total_rel_error"] = c["total_rel_error"]
         run["conservation_ethanol_rel_error"] = c["ethanol_rel_error"]
         if estimator is not None:
-            pr = np.asarray(ts["t_min"], dtype=float) >= t_p - 1e-9
+            production = np.asarray(ts["t_min"], dtype=float) >= t_p - 1e-9
             run["estimator"] = estimator_metrics(
-                *(np.asarray(ts[c], dtype=float)[pr] for c in ("t_min", "Vy_hat", "Vy", "kB_hat", "k_B")), t_p=t_p,
+                *(np.asarray(ts[c], dtype=float)[production] for c in ("t_min", "Vy_hat", "Vy", "kB_hat", "k_B")), t_p=t_p,
                 change_times=[t for t, _ in scn.schedule.heat_input + scn.schedule.efficiency
                               + scn.schedule.pressure + scn.schedule.setpoint[1:]])
         metrics["runs"][name] = run
@@ -375,8 +375,12 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
             messages.append(f"{name}: {out.message}")
     metrics["completed"] = not messages
     metrics["message"] = "; ".join(messages) or None
-    files = ({} if not keep_series else {"timeseries.csv": series[names[0]]} if scn.kind == "estimator"
-             and len(names) == 1 else {f"timeseries_{n}.csv": series[n] for n in names})
+    if not keep_series:
+        files = {}
+    elif scn.kind == "estimator" and len(names) == 1:
+        files = {"timeseries.csv": series[names[0]]}
+    else:
+        files = {f"timeseries_{n}.csv": series[n] for n in names}
     figs = {}
     if figures:
         from ..plots import comparison_figure, estimator_figure

@@ -447,10 +447,6 @@ def sample_block(t_rows: np.ndarray, samples: pd.DataFrame) -> np.ndarray:
 
 def join_samples(ts: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
     """Plant rows with the sample columns joined on time (NaN where there is no sample)."""
-    if len(samples) == 0:
-        for c in SAMPLE_COLUMNS:
-            ts[c] = np.nan
-        return ts
     new = pd.DataFrame(sample_block(ts["t_min"].to_numpy(dtype=float), samples), columns=list(SAMPLE_COLUMNS),
                        index=ts.index)
     return pd.concat([ts.drop(columns=[c for c in SAMPLE_COLUMNS if c in ts.columns]), new], axis=1)

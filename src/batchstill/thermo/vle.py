@@ -173,10 +173,7 @@ def check_mixture(mixture: Mixture, P: float) -> None:
     in (150, 1000) K and below both critical temperatures (where the Watson latent heats vanish)
     for x = 0, 0.5 and 1.  A pair that passed is remembered (a configuration is checked where it
     is read, where its column is made and where its scenario is: three times a sweep's run)."""
-    try:
-        _passed(mixture, float(P))
-    except TypeError:  # a mixture that cannot be hashed (not made by batchstill): check it afresh
-        _check_mixture(mixture, P)
+    _passed(mixture, float(P))
 
 
 def _check_mixture(mixture: Mixture, P: float) -> bool:
