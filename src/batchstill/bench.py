@@ -177,16 +177,17 @@ def first_run_s() -> float:
         return time.perf_counter() - t0
 
 
-def reproduce_s(repeat: int = 1) -> float:
+def reproduce_s(repeat: int = 1, workers: int | None = None) -> float:
     """``reproduce_all`` (every scenario and the sensitivity runs, figures, files, report) [s],
-    warm, into a temporary directory."""
+    warm, into a temporary directory, on ``workers`` processes (default: every core, as
+    ``batchstill reproduce``)."""
     import tempfile
 
     from .report import reproduce_all
 
     def once():
         with tempfile.TemporaryDirectory() as d:
-            reproduce_all(d)
+            reproduce_all(d, workers=workers)
 
     return _best_of(once, repeat)
 
@@ -200,7 +201,8 @@ def run_benchmarks(repeat: int = 5, *, full: bool = True) -> dict:
     (``us_per_step``, ``us_per_step_112_trays``) and the ratio of their steps
     (``steps_112_over_14``); with ``full`` ``closed_loop_ms`` (fig8, GMC-ASE),
     ``closed_loop_pi_ms``, ``per_sample_us`` (production per control sample, PI),
-    ``closed_loop_cgmc_ms`` (fig8, cgmc_ase) and its ratio to GMC-ASE, ``reproduce_s``,
+    ``closed_loop_cgmc_ms`` (fig8, cgmc_ase) and its ratio to GMC-ASE, ``reproduce_s`` (every
+    core), ``reproduce_serial_s`` (one process) and their ratio ``reproduce_speedup``,
     ``sweep_runs_per_s`` and ``sweep_parallel_speedup`` (a 200-batch fig8 sweep, local),
     ``sweep_parallel_ceiling`` (the serial time over the parallel sweep's CPU time per core) and
     ``first_run_s`` (a new process with an empty kernel cache to the first fig2 result)."""
@@ -239,6 +241,8 @@ def run_benchmarks(repeat: int = 5, *, full: bool = True) -> dict:
         out["cgmc_over_gmc"] = round(out["closed_loop_cgmc_ms"] / out["closed_loop_ms"], 3)
         reproduce_s(1)  # warm-up: first figures and file writes
         out["reproduce_s"] = round(reproduce_s(1), 3)
+        out["reproduce_serial_s"] = round(reproduce_s(1, workers=1), 3)
+        out["reproduce_speedup"] = round(out["reproduce_serial_s"] / out["reproduce_s"], 3)
         out.update(sweep_figures())
         out["first_run_s"] = round(first_run_s(), 2)
     return out

@@ -496,14 +496,18 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
 def reproduce(out: str = typer.Option("reproduction", "--out", metavar="DIR", help="output folder"),
               integrator: IntegratorName = typer.Option(IntegratorName.cvode, "--integrator", metavar="NAME", help="cvode (fast) or scipy (reference)"),
               figure_format: FigureFormat = typer.Option(FigureFormat.png, "--figure-format", metavar="FORMAT",
-                                                         help="png, svg or pdf (a PDF also as PNG for the report)")):
+                                                         help="png, svg or pdf (a PDF also as PNG for the report)"),
+              # max: report.MAX_WORKERS (not imported here: the report module is a slow import)
+              workers: Optional[int] = typer.Option(None, "--workers", metavar="N", min=1, max=1024,
+                                                    help="local processes running the scenarios side by side "
+                                                         "(default: every core; 1: one process)")):
     """Run every scenario into OUT/<id>/ and write OUT/report.md and OUT/report.html."""
     from .report import reproduce_all
 
     out = _check_out_dir(out)
     with _locked(out), running():
         report = reproduce_all(out, integrator=integrator.value, progress=not _STATE["quiet"], lock=False,
-                               figure_format=figure_format.value)
+                               figure_format=figure_format.value, workers=workers)
     typer.echo(f"wrote {report['markdown']} and {report['html']}")
     if report["failed"]:
         typer.echo(f"error: {len(report['failed'])} scenario(s) ended early: {', '.join(report['failed'])} "

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import base64
 import html
+import os
 import re
 import time
 from dataclasses import dataclass, replace
@@ -400,7 +401,7 @@ def markdown_to_html(md: str, base_dir: Path | None = None, *, title: str = "bat
 
 def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
                   scenario_ids: list[str] | None = None, supplements: bool = True, lock: bool = True,
-                  figure_format: str = "png") -> dict:
+                  figure_format: str = "png", workers: int | None = None) -> dict:
     """Run the scenarios (all by default) into ``out_dir/<id>/`` and write the report.
 
     With ``supplements`` the report's further sections run too: the paper's drum
@@ -411,7 +412,15 @@ def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
     The folder appears whole or not at all (:func:`batchstill.io.output_folder`); ``lock=False``
     when the caller holds its lock already.  ``figure_format`` ``"svg"`` or ``"pdf"`` writes the
     figures in that format (a PDF also as PNG, which the report shows).
+
+    ``workers``: local processes that run the scenarios side by side (default: every core; 1:
+    all in this process).  The report and every file are the same whatever the number (each
+    scenario is computed alone, from its own configuration); see :func:`_run_plan`.
     """
+    from .validation import is_integer
+
+    if workers is not None and not (is_integer(workers) and 1 <= workers <= MAX_WORKERS):
+        raise ValueError(f"workers = {workers!r:.60} must be an integer in [1, {MAX_WORKERS}] (None: every core)")
     out = check_output_folder(out_dir)
     ids = list(scenario_ids or PAPER_SCENARIOS)
     for sid in ids:
@@ -431,7 +440,8 @@ def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
     if not plan:
         raise ValueError("nothing to run: give at least one scenario")
     with output_folder(out, lock=lock, extra={"report": "report.html"}) as staging:
-        results = _run_plan(plan, staging, integrator, progress, figure_format)
+        results = _run_plan(plan, staging, integrator, progress, figure_format,
+                            workers=int(workers) if workers is not None else (os.cpu_count() or 1))
         md = build_markdown(results)
         write_text(staging / "report.md", md)
         write_text(staging / "report.html", markdown_to_html(md, staging))
@@ -441,30 +451,117 @@ def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
             "claims": [v for e in entries for v in evaluate(e.outcome)]}
 
 
-def _run_plan(plan, staging: Path, integrator: str, progress: bool, figure_format: str = "png") -> dict[str, list[Entry]]:
-    results: dict[str, list[Entry]] = {}
+#: Most local worker processes of :func:`reproduce_all` (as a sweep's ``--workers``).
+MAX_WORKERS = 1024
+
+#: The plan that forked workers run (set in the command's process before they are forked; a
+#: worker receives only indices into it: the run factories of a plan need not be picklable).
+_PLAN: list = []
+
+
+def _run_entry(i: int, staging: Path, integrator: str, figure_format: str):
+    """Run entry ``i`` of the plan and write its folder; ``(outcome, seconds, files)``."""
+    _key, scn, extra = _PLAN[i]
+    t0 = time.perf_counter()
+    oc = run_scenario(scn, integrator=integrator, controllers=extra)
+    seconds = time.perf_counter() - t0
+    folder = staging / scn.id
+    files = oc.write_into(folder, figure_format=figure_format, png_too=figure_format == "pdf")
+    write_manifest(folder, {"scenario": scn.id})
+    return oc, seconds, files
+
+
+def _run_entry_in_worker(i: int, staging: Path, integrator: str, figure_format: str):
+    """:func:`_run_entry` in a forked worker: the outcome goes back without its time series and
+    figures (written already; the report reads the metrics only)."""
+    oc, seconds, files = _run_entry(i, staging, integrator, figure_format)
+    return oc.metrics, oc.message, seconds, files
+
+
+def _run_plan(plan, staging: Path, integrator: str, progress: bool, figure_format: str = "png", *,
+              workers: int = 1) -> dict[str, list[Entry]]:
+    """Run the plan's scenarios into ``staging/<id>/``: the entries by section, in plan order.
+
+    With ``workers`` > 1 (and workers that can be forked: Linux, no other thread in this
+    process), the entries run here up to the first with production runs, which loads the
+    compiled kernels (the startup's and the closed loop's; on a first run after an install it
+    compiles them, with the compile helper), then the others on ``workers`` forked processes,
+    which inherit the kernels instead of each loading or compiling them (the
+    sweep's pool: :func:`batchstill.sweep._local_pool`; Ctrl-C reaches this process, which lets
+    the scenarios being computed finish and stops).  The folder being staged, an interrupted or
+    failed reproduction leaves nothing."""
+    done: dict[int, Entry] = {}
     prog = None
     if progress:
         from rich.console import Console
         from rich.progress import Progress
 
-        prog = Progress(console=Console(stderr=True), transient=False)
+        # no refresh thread: a process with a thread is not forked (the bar is refreshed here)
+        prog = Progress(console=Console(stderr=True), transient=False, auto_refresh=False)
         prog.start()
         task = prog.add_task("reproducing", total=len(plan))
+
+    def show(text: str | None = None, advance: int = 0) -> None:
+        if prog is not None:
+            prog.update(task, description=text or prog.tasks[0].description, advance=advance, refresh=True)
+
     try:
-        for key, scn, extra in plan:
-            if prog is not None:
-                prog.update(task, description=f"running {scn.id}")
-            t0 = time.perf_counter()
-            oc = run_scenario(scn, integrator=integrator, controllers=extra)
-            seconds = time.perf_counter() - t0
-            folder = staging / scn.id
-            files = oc.write_into(folder, figure_format=figure_format, png_too=figure_format == "pdf")
-            write_manifest(folder, {"scenario": scn.id})
-            results.setdefault(key, []).append(Entry(oc, seconds, files))
-            if prog is not None:
-                prog.advance(task)
+        _PLAN[:] = plan
+        left = list(range(len(plan)))
+        warm = False  # a scenario with production runs has run here
+        while left and not (warm and workers > 1 and len(left) > 1 and _can_fork()):
+            i = left.pop(0)
+            show(f"running {plan[i][1].id}")
+            done[i] = Entry(*_run_entry(i, staging, integrator, figure_format))
+            warm = warm or "runs" in done[i].outcome.metrics
+            show(advance=1)
+        if left:
+            _run_in_pool(left, min(workers, len(left)), staging, integrator, figure_format, done, show)
     finally:
+        _PLAN.clear()
         if prog is not None:
             prog.stop()
+    results: dict[str, list[Entry]] = {}
+    for i, (key, _scn, _extra) in enumerate(plan):
+        results.setdefault(key, []).append(done[i])
     return results
+
+
+def _can_fork() -> bool:
+    from .sweep import _pool_context
+
+    return _pool_context().get_start_method() == "fork"
+
+
+def _run_in_pool(left, workers, staging, integrator, figure_format, done, show) -> None:
+    """The entries ``left`` on ``workers`` forked processes, into ``done``."""
+    from concurrent.futures import FIRST_COMPLETED, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    from .sweep import _how_workers_ended, _local_pool
+
+    with _local_pool(workers, ignore_interrupts=True) as pool:
+        futures = {pool.submit(_run_entry_in_worker, i, staging, integrator, figure_format): i for i in left}
+        pending = set(futures)
+        show(f"running on {workers} processes")
+        try:
+            while pending:
+                ready, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                for fut in ready:
+                    i = futures[fut]
+                    try:
+                        metrics, message, seconds, files = fut.result()
+                    except BrokenProcessPool:
+                        procs = list((getattr(pool, "_processes", None) or {}).values())
+                        pool.shutdown(wait=True, cancel_futures=True)
+                        raise RuntimeError(f"a worker process died ({_how_workers_ended(procs)}); the "
+                                           "reproduction stops and nothing was written") from None
+                    _key, scn, _extra = _PLAN[i]
+                    done[i] = Entry(ScenarioOutcome(scn, {}, metrics, {}, message), seconds, files)
+                    show(f"finished {scn.id} (on {workers} processes)", advance=1)
+                show()
+        except BaseException:
+            # the scenarios being computed finish (their files are in the staging folder, which
+            # the caller removes); the others are not started
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise

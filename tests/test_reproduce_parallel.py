@@ -1,0 +1,79 @@
+"""``batchstill reproduce`` on several processes: the same files as on one, and the folder
+contract kept when a worker fails or dies."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+
+import pytest
+
+from batchstill import report
+from batchstill.io import verify_folder
+
+# fig2 runs here (startup only), fig3 too (the first with production runs: it loads the closed
+# loop), then fig4 and fig8 on the forked workers
+IDS = ["fig2", "fig3", "fig4", "fig8"]
+
+
+def _files(folder):
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _without_times(md: str) -> str:
+    return re.sub(r"Run time [0-9.]+ s", "Run time", md)
+
+
+def test_reproduce_on_two_processes_writes_the_same_files_as_on_one(tmp_path, monkeypatch):
+    pooled = []
+    real = report._run_in_pool
+    monkeypatch.setattr(report, "_run_in_pool", lambda left, *a, **k: (pooled.append(list(left)), real(left, *a, **k)))
+    one, two = tmp_path / "one", tmp_path / "two"
+    report.reproduce_all(one, scenario_ids=IDS, supplements=False, workers=1)
+    assert pooled == []
+    report.reproduce_all(two, scenario_ids=IDS, supplements=False, workers=2)
+    assert pooled == [[2, 3]], pooled  # fig4 and fig8 ran on the workers
+    a, b = _files(one), _files(two)
+    assert set(a) == set(b)
+    for name in a:
+        if name.endswith((".csv", "metrics.json")):  # every number, to the last digit
+            assert a[name] == b[name], name
+    assert _without_times((one / "report.md").read_text()) == _without_times((two / "report.md").read_text())
+    assert verify_folder(two) == []
+
+
+@pytest.mark.parametrize("workers", [0, -1, 1.5, True, "2", 1025])
+def test_reproduces_workers_must_be_a_count_of_processes(tmp_path, workers):
+    out = tmp_path / "o"
+    with pytest.raises(ValueError, match=r"workers = .* must be an integer in \[1, 1024\]"):
+        report.reproduce_all(out, scenario_ids=["fig2"], workers=workers)
+    assert not out.exists()
+
+
+def _fail_in_worker(kind):
+    real = report._run_entry
+
+    def run(i, *a):
+        if report._PLAN[i][1].id == "fig8":
+            if kind == "dies":
+                os.kill(os.getpid(), signal.SIGKILL)
+            raise ArithmeticError("fig8 could not be computed")
+        return real(i, *a)
+
+    return run
+
+
+@pytest.mark.parametrize("kind", ["raises", "dies"])
+def test_a_worker_that_fails_or_dies_leaves_nothing(tmp_path, monkeypatch, kind):
+    monkeypatch.setattr(report, "_run_entry", _fail_in_worker(kind))  # the forked workers inherit it
+    out = tmp_path / "o"
+    if kind == "raises":  # the worker's error, as one process would raise it
+        with pytest.raises(ArithmeticError, match="fig8 could not be computed"):
+            report.reproduce_all(out, scenario_ids=IDS, supplements=False, workers=2)
+    else:
+        with pytest.raises(RuntimeError, match=r"a worker process died \(killed by SIGKILL\); the reproduction "
+                                               r"stops and nothing was written"):
+            report.reproduce_all(out, scenario_ids=IDS, supplements=False, workers=2)
+    assert not out.exists()
+    assert [p.name for p in tmp_path.iterdir()] == []  # no staging folder, no lock
