@@ -54,12 +54,12 @@ def test_reproduces_workers_must_be_a_count_of_processes(tmp_path, workers):
 def _fail_in_worker(kind):
     real = report._run_entry
 
-    def run(i, *a):
-        if report._PLAN[i][1].id == "fig8":
+    def run(entry, *a):
+        if entry[1].id == "fig8":
             if kind == "dies":
                 os.kill(os.getpid(), signal.SIGKILL)
             raise ArithmeticError("fig8 could not be computed")
-        return real(i, *a)
+        return real(entry, *a)
 
     return run
 
@@ -77,3 +77,23 @@ def test_a_worker_that_fails_or_dies_leaves_nothing(tmp_path, monkeypatch, kind)
             report.reproduce_all(out, scenario_ids=IDS, supplements=False, workers=2)
     assert not out.exists()
     assert [p.name for p in tmp_path.iterdir()] == []  # no staging folder, no lock
+
+
+def test_a_reproduction_beside_another_thread_runs_on_one_process(tmp_path, monkeypatch):
+    import threading
+
+    pooled = []
+    monkeypatch.setattr(report, "_run_in_pool", lambda *a, **k: pooled.append(a))
+    out, errors = tmp_path / "o", []
+
+    def work():
+        try:
+            report.reproduce_all(out, scenario_ids=["fig2", "fig3", "fig4"], supplements=False, workers=2)
+        except BaseException as err:  # noqa: BLE001 - reported below
+            errors.append(err)
+
+    t = threading.Thread(target=work)  # this thread and the main one: a process that is not forked
+    t.start()
+    t.join()
+    assert errors == [] and pooled == []
+    assert verify_folder(out) == [] and (out / "fig4" / "metrics.json").exists()

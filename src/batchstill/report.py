@@ -459,9 +459,10 @@ MAX_WORKERS = 1024
 _PLAN: list = []
 
 
-def _run_entry(i: int, staging: Path, integrator: str, figure_format: str):
-    """Run entry ``i`` of the plan and write its folder; ``(outcome, seconds, files)``."""
-    _key, scn, extra = _PLAN[i]
+def _run_entry(entry: tuple, staging: Path, integrator: str, figure_format: str):
+    """Run a plan's entry ``(section, scenario, extra runs)`` and write its folder;
+    ``(outcome, seconds, files)``."""
+    _key, scn, extra = entry
     t0 = time.perf_counter()
     oc = run_scenario(scn, integrator=integrator, controllers=extra)
     seconds = time.perf_counter() - t0
@@ -472,9 +473,10 @@ def _run_entry(i: int, staging: Path, integrator: str, figure_format: str):
 
 
 def _run_entry_in_worker(i: int, staging: Path, integrator: str, figure_format: str):
-    """:func:`_run_entry` in a forked worker: the outcome goes back without its time series and
-    figures (written already; the report reads the metrics only)."""
-    oc, seconds, files = _run_entry(i, staging, integrator, figure_format)
+    """:func:`_run_entry` of entry ``i`` of :data:`_PLAN` in a forked worker: the outcome goes
+    back without its time series and figures (written already; the report reads the metrics
+    only)."""
+    oc, seconds, files = _run_entry(_PLAN[i], staging, integrator, figure_format)
     return oc.metrics, oc.message, seconds, files
 
 
@@ -506,19 +508,21 @@ def _run_plan(plan, staging: Path, integrator: str, progress: bool, figure_forma
             prog.update(task, description=text or prog.tasks[0].description, advance=advance, refresh=True)
 
     try:
-        _PLAN[:] = plan
         left = list(range(len(plan)))
         warm = False  # a scenario with production runs has run here
         while left and not (warm and workers > 1 and len(left) > 1 and _can_fork()):
             i = left.pop(0)
             show(f"running {plan[i][1].id}")
-            done[i] = Entry(*_run_entry(i, staging, integrator, figure_format))
+            done[i] = Entry(*_run_entry(plan[i], staging, integrator, figure_format))
             warm = warm or "runs" in done[i].outcome.metrics
             show(advance=1)
-        if left:
-            _run_in_pool(left, min(workers, len(left)), staging, integrator, figure_format, done, show)
+        if left:  # (no other thread runs here: forking needs that, so _PLAN is this call's alone)
+            _PLAN[:] = plan
+            try:
+                _run_in_pool(left, min(workers, len(left)), staging, integrator, figure_format, done, show)
+            finally:
+                _PLAN.clear()
     finally:
-        _PLAN.clear()
         if prog is not None:
             prog.stop()
     results: dict[str, list[Entry]] = {}
