@@ -398,7 +398,11 @@ def tune_cmd(controller: str = typer.Argument(..., metavar="CONTROLLER", help="p
                                            help="comma-separated control scenarios (built-in ids or TOML files) the objective sums over"),
              max_evals: int = typer.Option(400, "--max-evals", metavar="N", min=3, max=10000, help="simulations of the set at most"),
              as_json: bool = typer.Option(False, "--json", help="print JSON"),
-             write: Optional[Path] = typer.Option(None, "--write", metavar="FILE", help="also write the constants as a TOML file")):
+             write: Optional[Path] = typer.Option(None, "--write", metavar="FILE", help="also write the constants as a TOML file"),
+             # max: tuning.MAX_WORKERS (not imported here: the tuning module pulls in scipy)
+             workers: Optional[int] = typer.Option(None, "--workers", metavar="N", min=1, max=1024,
+                                                   help="local processes simulating an evaluation's scenarios side by "
+                                                        "side (default: every core; 1: one process)")):
     """Tune CONTROLLER's constants on the benchmark (same optimiser, budget and objective for every
     controller; docs/cgmc.md) and print them as a [controller] TOML block."""
     from rich.progress import Progress
@@ -412,10 +416,12 @@ def tune_cmd(controller: str = typer.Argument(..., metavar="CONTROLLER", help="p
         check_tune_request(controller, tuple(names), max_evals)
     except ValueError as err:
         raise UserError(str(err)) from None
-    with running(), Progress(transient=True, disable=as_json or _STATE["quiet"]) as prog:
+    # no refresh thread (the bar is refreshed at each evaluation), so that the workers can be
+    # forked from this process
+    with running(), Progress(transient=True, disable=as_json or _STATE["quiet"], auto_refresh=False) as prog:
         task = prog.add_task(f"tuning {controller}", total=max_evals)
-        res = tune(controller, scenarios=tuple(names), max_evals=max_evals,
-                   progress=lambda n, total: prog.update(task, completed=n))
+        res = tune(controller, scenarios=tuple(names), max_evals=max_evals, workers=workers,
+                   progress=lambda n, total: prog.update(task, completed=n, refresh=True))
     if write is not None:
         from .io import write_text
 

@@ -19,6 +19,7 @@ controller, so that a comparison of tuned controllers is fair (docs/cgmc.md).
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -79,13 +80,22 @@ def with_constants(control, keys, values):
     return replace(control, **top)
 
 
+#: Startups kept for the evaluations (a controller's constants leave the startup unchanged: a
+#: tuning's evaluations of one scenario share one; the newest few are kept).
+_STARTUPS: dict = {}
+_STARTUPS_KEPT = 8
+
+
 def run_metrics(scenario: Scenario, run: str, control=None) -> tuple[float, float]:
     """(ISE, reflux total variation) of the run ``run`` of ``scenario`` (with ``control`` if
-    given); (inf, inf) if it fails."""
+    given); (inf, inf) if it fails.  The startup is computed once per scenario and reused (the
+    same numbers: ``run_scenario``'s ``startup_cache``)."""
     from .scenarios.runner import run_scenario
 
     scn = replace(scenario, controllers=(run,), control=control or scenario.control)
-    r = run_scenario(scn, figures=False, series=False).metrics["runs"][run]
+    r = run_scenario(scn, figures=False, series=False, startup_cache=_STARTUPS).metrics["runs"][run]
+    for key in list(_STARTUPS)[:-_STARTUPS_KEPT]:
+        _STARTUPS.pop(key, None)
     if not (r["completed"] and math.isfinite(r["ise"])):
         return math.inf, math.inf
     return r["ise"], r["reflux_total_variation"]
@@ -165,8 +175,20 @@ def check_tune_request(controller: str, scenarios=TUNING_SCENARIOS, max_evals: i
     return scns
 
 
+#: Most local worker processes of :func:`tune` (as a sweep's ``--workers``).
+MAX_WORKERS = 1024
+#: The scenarios and the tuned run that forked workers evaluate (set before they are forked;
+#: a task is a scenario's index and the constants' values).
+_TUNING: dict = {}
+
+
+def _evaluate_in_worker(i: int, values: tuple) -> tuple[float, float]:
+    scn = _TUNING["scenarios"][i]
+    return run_metrics(scn, _TUNING["run"], with_constants(scn.control, _TUNING["keys"], values))
+
+
 def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
-         progress=None) -> TuneResult:
+         progress=None, workers: int | None = None) -> TuneResult:
     """Tune ``controller`` (``pi_tuned`` or ``cgmc_ase``) on ``scenarios`` (built-in ids,
     TOML files or :class:`~batchstill.scenarios.Scenario` objects).
 
@@ -174,13 +196,50 @@ def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
     e^0.5) from the design point and :data:`STARTS` - 1 seeded points about it, at most
     ``max_evals`` evaluations of the whole set in all; the objective is the module's ``J``.
     ``progress(done, total)`` is told after each evaluation.  Deterministic: the same call
-    gives the same result.
-    """
-    from scipy.optimize import minimize
+    gives the same result, whatever ``workers``.
 
+    ``workers``: local processes that simulate an evaluation's scenarios side by side (default:
+    every core, at most one a scenario; 1: all in this process).  They are forked from this
+    process (the sweep's pool); where that is not possible (not Linux, another thread in this
+    process) the scenarios run here.
+    """
+    if workers is not None and not (is_integer(workers) and 1 <= workers <= MAX_WORKERS):
+        raise ValueError(f"workers = {workers!r:.60} must be an integer in [1, {MAX_WORKERS}] (None: every core)")
     scns = check_tune_request(controller, scenarios, max_evals)
     max_evals = int(max_evals)
     tn = _tunables()[controller]
+    n_workers = min(int(workers) if workers is not None else (os.cpu_count() or 1), len(scns))
+    if n_workers > 1:
+        from .sweep import _pool_context
+
+        if _pool_context().get_start_method() != "fork":
+            n_workers = 1
+    if n_workers == 1:
+        return _tune(scns, controller, tn, max_evals, progress, None)
+    from concurrent.futures.process import BrokenProcessPool
+
+    from .sweep import _how_workers_ended, _local_pool
+
+    _TUNING.update(scenarios=scns, run=tn.run, keys=tn.keys)
+    try:
+        with _local_pool(n_workers, ignore_interrupts=True) as pool:
+            try:
+                return _tune(scns, controller, tn, max_evals, progress, pool)
+            except BrokenProcessPool:
+                procs = list((getattr(pool, "_processes", None) or {}).values())
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise RuntimeError(f"a worker process died ({_how_workers_ended(procs)}); the tuning stops") from None
+            except BaseException:  # the evaluations under way finish, the others are not started
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
+    finally:
+        _TUNING.clear()
+
+
+def _tune(scns, controller, tn, max_evals, progress, pool) -> TuneResult:
+    """:func:`tune`'s search, each evaluation's scenarios simulated on ``pool`` (or here)."""
+    from scipy.optimize import minimize
+
     refs = {s.id: run_metrics(s, "pi") for s in scns}
     ref = {k: v[0] for k, v in refs.items()}
     ref_tv = {k: max(v[1], 1e-9) for k, v in refs.items()}
@@ -192,14 +251,19 @@ def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
     def evaluate(z):
         values = tuple(float(v) for v in np.exp(z))
         parts, tvs = {}, {}
-        for s in scns:
-            try:
-                control = with_constants(s.control, tn.keys, values)
-            except ValueError:  # outside the constants' ranges
-                parts = {s.id: math.inf for s in scns}
-                tvs = dict(parts)
-                break
-            parts[s.id], tvs[s.id] = run_metrics(s, tn.run, control)
+        try:
+            controls = [with_constants(s.control, tn.keys, values) for s in scns]
+        except ValueError:  # outside the constants' ranges
+            parts = {s.id: math.inf for s in scns}
+            tvs = dict(parts)
+        else:
+            if pool is None:
+                results = [run_metrics(s, tn.run, c) for s, c in zip(scns, controls)]
+            else:
+                results = [f.result() for f in [pool.submit(_evaluate_in_worker, i, values)
+                                                for i in range(len(scns))]]
+            for s, (ise, tv) in zip(scns, results):
+                parts[s.id], tvs[s.id] = ise, tv
         obj = sum(parts[s.id] / ref[s.id] + TV_WEIGHT * tvs[s.id] / ref_tv[s.id] for s in scns)
         history.append({"constants": dict(zip(tn.keys, values)), "objective": obj, "ise": parts, "tv": tvs})
         if progress is not None:
