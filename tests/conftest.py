@@ -65,3 +65,23 @@ def random_state():
 def random_inputs():
     """``random_inputs(production, rng)``: random inputs over their ranges."""
     return _random_inputs
+
+
+@pytest.fixture
+def in_new_process(tmp_path):
+    """``run(code, *args)``: ``code`` in a new interpreter (``sys.argv[1:]`` = ``args``), its
+    standard output returned; it must exit 0.  For what needs a process that can fork its
+    workers: one with no other thread (the suite's own process may hold threads of earlier
+    tests, a Dask client's, and then runs everything in one process), and that a worker killed
+    on purpose cannot take down if the work ran in it after all."""
+    import subprocess
+    import sys
+    import textwrap
+
+    def run(code: str, *args) -> str:
+        r = subprocess.run([sys.executable, "-c", textwrap.dedent(code), *map(str, args)], capture_output=True,
+                           text=True, cwd=tmp_path, timeout=600)
+        assert r.returncode == 0, (r.returncode, r.stderr[-3000:])
+        return r.stdout
+
+    return run

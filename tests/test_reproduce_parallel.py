@@ -1,19 +1,19 @@
 """``batchstill reproduce`` on several processes: the same files as on one, and the folder
-contract kept when a worker fails or dies."""
+contract kept when a worker fails or dies.  What forks runs in a new interpreter
+(``in_new_process``): a process with another thread runs everything itself."""
 
 from __future__ import annotations
 
-import os
+import json
 import re
-import signal
 
 import pytest
 
 from batchstill import report
 from batchstill.io import verify_folder
 
-# fig2 runs here (startup only), fig3 too (the first with production runs: it loads the closed
-# loop), then fig4 and fig8 on the forked workers
+# fig2 runs in the command's process (startup only), fig3 too (the first with production runs:
+# it loads the closed loop), then fig4 and fig8 on the forked workers
 IDS = ["fig2", "fig3", "fig4", "fig8"]
 
 
@@ -25,15 +25,19 @@ def _without_times(md: str) -> str:
     return re.sub(r"Run time [0-9.]+ s", "Run time", md)
 
 
-def test_reproduce_on_two_processes_writes_the_same_files_as_on_one(tmp_path, monkeypatch):
-    pooled = []
-    real = report._run_in_pool
-    monkeypatch.setattr(report, "_run_in_pool", lambda left, *a, **k: (pooled.append(list(left)), real(left, *a, **k)))
-    one, two = tmp_path / "one", tmp_path / "two"
-    report.reproduce_all(one, scenario_ids=IDS, supplements=False, workers=1)
-    assert pooled == []
-    report.reproduce_all(two, scenario_ids=IDS, supplements=False, workers=2)
+def test_reproduce_on_two_processes_writes_the_same_files_as_on_one(tmp_path, in_new_process):
+    pooled = json.loads(in_new_process(f"""
+        import json, sys
+        from batchstill import report
+        pooled, real = [], report._run_in_pool
+        report._run_in_pool = lambda left, *a, **k: (pooled.append(list(left)), real(left, *a, **k))
+        report.reproduce_all(sys.argv[1] + "/one", scenario_ids={IDS!r}, supplements=False, workers=1)
+        assert pooled == []
+        report.reproduce_all(sys.argv[1] + "/two", scenario_ids={IDS!r}, supplements=False, workers=2)
+        print(json.dumps(pooled))
+        """, tmp_path))
     assert pooled == [[2, 3]], pooled  # fig4 and fig8 ran on the workers
+    one, two = tmp_path / "one", tmp_path / "two"
     a, b = _files(one), _files(two)
     assert set(a) == set(b)
     for name in a:
@@ -51,32 +55,33 @@ def test_reproduces_workers_must_be_a_count_of_processes(tmp_path, workers):
     assert not out.exists()
 
 
-def _fail_in_worker(kind):
-    real = report._run_entry
-
-    def run(entry, *a):
-        if entry[1].id == "fig8":
-            if kind == "dies":
-                os.kill(os.getpid(), signal.SIGKILL)
-            raise ArithmeticError("fig8 could not be computed")
-        return real(entry, *a)
-
-    return run
-
-
 @pytest.mark.parametrize("kind", ["raises", "dies"])
-def test_a_worker_that_fails_or_dies_leaves_nothing(tmp_path, monkeypatch, kind):
-    monkeypatch.setattr(report, "_run_entry", _fail_in_worker(kind))  # the forked workers inherit it
-    out = tmp_path / "o"
+def test_a_worker_that_fails_or_dies_leaves_nothing(tmp_path, in_new_process, kind):
+    said = in_new_process(f"""
+        import os, signal, sys
+        from batchstill import report
+        real, command = report._run_entry, os.getpid()
+
+        def run(entry, *a):  # the forked workers inherit it
+            if entry[1].id == "fig8":
+                assert os.getpid() != command, "fig8 ran in the command's process"
+                if {kind!r} == "dies":
+                    os.kill(os.getpid(), signal.SIGKILL)
+                raise ArithmeticError("fig8 could not be computed")
+            return real(entry, *a)
+
+        report._run_entry = run
+        try:
+            report.reproduce_all(sys.argv[1] + "/o", scenario_ids={IDS!r}, supplements=False, workers=2)
+        except Exception as err:
+            print(type(err).__name__ + ": " + str(err))
+        """, tmp_path)
     if kind == "raises":  # the worker's error, as one process would raise it
-        with pytest.raises(ArithmeticError, match="fig8 could not be computed"):
-            report.reproduce_all(out, scenario_ids=IDS, supplements=False, workers=2)
+        assert said.strip() == "ArithmeticError: fig8 could not be computed"
     else:
-        with pytest.raises(RuntimeError, match=r"a worker process died \(killed by SIGKILL\); the reproduction "
-                                               r"stops and nothing was written"):
-            report.reproduce_all(out, scenario_ids=IDS, supplements=False, workers=2)
-    assert not out.exists()
-    assert [p.name for p in tmp_path.iterdir()] == []  # no staging folder, no lock
+        assert said.strip() == ("RuntimeError: a worker process died (killed by SIGKILL); the reproduction stops "
+                                "and nothing was written")
+    assert [p.name for p in tmp_path.iterdir()] == []  # no output, no staging folder, no lock
 
 
 def test_a_reproduction_beside_another_thread_runs_on_one_process(tmp_path, monkeypatch):

@@ -1,10 +1,10 @@
 """``tune`` on several processes: the same search, evaluation for evaluation, as on one; and a
-worker that fails or dies is an error, not a wrong result."""
+worker that fails or dies is an error, not a wrong result.  What forks runs in a new
+interpreter (``in_new_process``): a process with another thread runs everything itself."""
 
 from __future__ import annotations
 
-import os
-import signal
+import json
 
 import pytest
 
@@ -13,25 +13,27 @@ from batchstill import tuning
 SCENARIOS = ("servo", "heat-step", "noisy-servo")
 
 
-def test_tuning_on_two_processes_is_the_same_search_as_on_one(monkeypatch):
-    import concurrent.futures.process as cfp
+def test_tuning_on_two_processes_is_the_same_search_as_on_one(in_new_process):
+    said = json.loads(in_new_process(f"""
+        import json
+        import concurrent.futures.process as cfp
+        from batchstill import tuning
 
-    one = tuning.tune("cgmc_ase", scenarios=SCENARIOS, max_evals=8, workers=1)
-    two = tuning.tune("cgmc_ase", scenarios=SCENARIOS, max_evals=8, workers=2)
-    assert two.history == one.history  # every evaluation's constants, ISEs, TVs and objective, exactly
-    assert two.as_dict() == one.as_dict()
-    # and a two-process search runs its evaluations on the workers (the submissions, counted)
-    submitted = []
+        one = tuning.tune("cgmc_ase", scenarios={SCENARIOS!r}, max_evals=8, workers=1)
+        submitted, submit = [], cfp.ProcessPoolExecutor.submit
 
-    submit = cfp.ProcessPoolExecutor.submit
+        def spy(self, fn, *a, **k):
+            submitted.append(fn.__name__)
+            return submit(self, fn, *a, **k)
 
-    def spy(self, fn, *a, **k):
-        submitted.append(fn.__name__)
-        return submit(self, fn, *a, **k)
-
-    monkeypatch.setattr(cfp.ProcessPoolExecutor, "submit", spy)
-    tuning.tune("cgmc_ase", scenarios=SCENARIOS, max_evals=3, workers=2)
-    assert submitted == ["_evaluate_in_worker"] * 3 * len(SCENARIOS)
+        cfp.ProcessPoolExecutor.submit = spy
+        two = tuning.tune("cgmc_ase", scenarios={SCENARIOS!r}, max_evals=8, workers=2)
+        # every evaluation's constants, ISEs, TVs and objective, exactly (repr: every digit)
+        print(json.dumps({{"same": repr(two.history) == repr(one.history) and two.as_dict() == one.as_dict(),
+                           "evaluations": len(one.history), "submitted": submitted}}))
+        """))
+    assert said["same"] and said["evaluations"] == 8
+    assert said["submitted"] == ["_evaluate_in_worker"] * 8 * len(SCENARIOS)  # all on the workers
 
 
 @pytest.mark.parametrize("workers", [0, -2, 2.5, True, "2", 1025])
@@ -40,25 +42,28 @@ def test_tunings_workers_must_be_a_count_of_processes(workers):
         tuning.tune("cgmc_ase", scenarios=SCENARIOS, max_evals=3, workers=workers)
 
 
-def _breaking(kind):
-    real = tuning.run_metrics
-
-    def run(scn, run_name, control=None):
-        if scn.id == "noisy-servo" and run_name == "cgmc_ase":  # an evaluation, in a worker
-            if kind == "dies":
-                os.kill(os.getpid(), signal.SIGKILL)
-            raise ArithmeticError("noisy-servo could not be computed")
-        return real(scn, run_name, control)
-
-    return run
-
-
 @pytest.mark.parametrize("kind", ["raises", "dies"])
-def test_a_tuning_worker_that_fails_or_dies_is_an_error(monkeypatch, kind):
-    monkeypatch.setattr(tuning, "run_metrics", _breaking(kind))  # the forked workers inherit it
+def test_a_tuning_worker_that_fails_or_dies_is_an_error(in_new_process, kind):
+    said = in_new_process(f"""
+        import os, signal
+        from batchstill import tuning
+        real, command = tuning.run_metrics, os.getpid()
+
+        def run(scn, run_name, control=None):  # the forked workers inherit it
+            if scn.id == "noisy-servo" and run_name == "cgmc_ase":  # an evaluation
+                assert os.getpid() != command, "an evaluation ran in the command's process"
+                if {kind!r} == "dies":
+                    os.kill(os.getpid(), signal.SIGKILL)
+                raise ArithmeticError("noisy-servo could not be computed")
+            return real(scn, run_name, control)
+
+        tuning.run_metrics = run
+        try:
+            tuning.tune("cgmc_ase", scenarios={SCENARIOS!r}, max_evals=3, workers=2)
+        except Exception as err:
+            print(type(err).__name__ + ": " + str(err))
+        """)
     if kind == "raises":  # the worker's error, as one process would raise it
-        with pytest.raises(ArithmeticError, match="noisy-servo could not be computed"):
-            tuning.tune("cgmc_ase", scenarios=SCENARIOS, max_evals=3, workers=2)
+        assert said.strip() == "ArithmeticError: noisy-servo could not be computed"
     else:
-        with pytest.raises(RuntimeError, match=r"a worker process died \(killed by SIGKILL\); the tuning stops"):
-            tuning.tune("cgmc_ase", scenarios=SCENARIOS, max_evals=3, workers=2)
+        assert said.strip() == "RuntimeError: a worker process died (killed by SIGKILL); the tuning stops"
