@@ -399,7 +399,7 @@ def tune_cmd(controller: str = typer.Argument(..., metavar="CONTROLLER", help="p
              max_evals: int = typer.Option(400, "--max-evals", metavar="N", min=3, max=10000, help="simulations of the set at most"),
              as_json: bool = typer.Option(False, "--json", help="print JSON"),
              write: Optional[Path] = typer.Option(None, "--write", metavar="FILE", help="also write the constants as a TOML file"),
-             # max: tuning.MAX_WORKERS (not imported here: the tuning module pulls in scipy)
+             # max: sweep.MAX_WORKERS (not imported here: the sweep module is a slow import)
              workers: Optional[int] = typer.Option(None, "--workers", metavar="N", min=1, max=1024,
                                                    help="local processes simulating an evaluation's scenarios side by "
                                                         "side (default: every core; 1: one process)")):
@@ -503,7 +503,7 @@ def reproduce(out: str = typer.Option("reproduction", "--out", metavar="DIR", he
               integrator: IntegratorName = typer.Option(IntegratorName.cvode, "--integrator", metavar="NAME", help="cvode (fast) or scipy (reference)"),
               figure_format: FigureFormat = typer.Option(FigureFormat.png, "--figure-format", metavar="FORMAT",
                                                          help="png, svg or pdf (a PDF also as PNG for the report)"),
-              # max: report.MAX_WORKERS (not imported here: the report module is a slow import)
+              # max: sweep.MAX_WORKERS (not imported here: the sweep module is a slow import)
               workers: Optional[int] = typer.Option(None, "--workers", metavar="N", min=1, max=1024,
                                                     help="local processes running the scenarios side by side "
                                                          "(default: every core; 1: one process)")):

@@ -417,6 +417,7 @@ def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
     all in this process).  The report and every file are the same whatever the number (each
     scenario is computed alone, from its own configuration); see :func:`_run_plan`.
     """
+    from .sweep import MAX_WORKERS  # one limit for every command's local processes
     from .validation import is_integer
 
     if workers is not None and not (is_integer(workers) and 1 <= workers <= MAX_WORKERS):
@@ -450,9 +451,6 @@ def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
     return {"markdown": out / "report.md", "html": out / "report.html", "failed": failed,
             "claims": [v for e in entries for v in evaluate(e.outcome)]}
 
-
-#: Most local worker processes of :func:`reproduce_all` (as a sweep's ``--workers``).
-MAX_WORKERS = 1024
 
 #: The plan that forked workers run (set in the command's process before they are forked; a
 #: worker receives only indices into it: the run factories of a plan need not be picklable).

@@ -175,8 +175,6 @@ def check_tune_request(controller: str, scenarios=TUNING_SCENARIOS, max_evals: i
     return scns
 
 
-#: Most local worker processes of :func:`tune` (as a sweep's ``--workers``).
-MAX_WORKERS = 1024
 #: The scenarios and the tuned run that forked workers evaluate (set before they are forked;
 #: a task is a scenario's index and the constants' values).
 _TUNING: dict = {}
@@ -203,6 +201,8 @@ def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
     process (the sweep's pool); where that is not possible (not Linux, another thread in this
     process) the scenarios run here.
     """
+    from .sweep import MAX_WORKERS  # one limit for every command's local processes
+
     if workers is not None and not (is_integer(workers) and 1 <= workers <= MAX_WORKERS):
         raise ValueError(f"workers = {workers!r:.60} must be an integer in [1, {MAX_WORKERS}] (None: every core)")
     scns = check_tune_request(controller, scenarios, max_evals)
@@ -251,7 +251,7 @@ def _tune(scns, controller, tn, max_evals, progress, pool) -> TuneResult:
     def evaluate(z):
         values = tuple(float(v) for v in np.exp(z))
         parts, tvs = {}, {}
-        try:
+        try:  # (checked here; on the pool each worker makes its scenario's own)
             controls = [with_constants(s.control, tn.keys, values) for s in scns]
         except ValueError:  # outside the constants' ranges
             parts = {s.id: math.inf for s in scns}
