@@ -355,8 +355,8 @@ def test_a_signal_at_a_random_moment_of_a_run(tmp_path, k):
 
 
 def test_a_signal_at_a_random_moment_of_reproduce(tmp_path):
-    # 3.8 s: inside the scenarios on every machine (a warm reproduce on two processes takes
-    # 7-16 s; 8 s here drew 5.9 s, which a quiet machine may outrun)
+    # 3.8 s: inside the scenarios on every machine (a warm reproduce on two processes took
+    # 10.6-21 s here, and a quiet machine is two to three times faster; 8 s drew 5.9 s)
     code = _signal_case(tmp_path, random.Random(5), ["reproduce"], max_delay=5.0)
     assert code != 0
 

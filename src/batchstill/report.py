@@ -417,11 +417,9 @@ def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
     all in this process).  The report and every file are the same whatever the number (each
     scenario is computed alone, from its own configuration); see :func:`_run_plan`.
     """
-    from .sweep import MAX_WORKERS  # one limit for every command's local processes
-    from .validation import is_integer
+    from .sweep import check_worker_count
 
-    if workers is not None and not (is_integer(workers) and 1 <= workers <= MAX_WORKERS):
-        raise ValueError(f"workers = {workers!r:.60} must be an integer in [1, {MAX_WORKERS}] (None: every core)")
+    check_worker_count(workers)
     out = check_output_folder(out_dir)
     ids = list(scenario_ids or PAPER_SCENARIOS)
     for sid in ids:
@@ -487,9 +485,11 @@ def _run_plan(plan, staging: Path, integrator: str, progress: bool, figure_forma
     compiled kernels (the startup's and the closed loop's; on a first run after an install it
     compiles them, with the compile helper), then the others on ``workers`` forked processes,
     which inherit the kernels instead of each loading or compiling them (the
-    sweep's pool: :func:`batchstill.sweep._local_pool`; Ctrl-C reaches this process, which lets
+    sweep's pool: :func:`batchstill.sweep.forked_pool`; Ctrl-C reaches this process, which lets
     the scenarios being computed finish and stops).  The folder being staged, an interrupted or
     failed reproduction leaves nothing."""
+    from .sweep import can_fork
+
     done: dict[int, Entry] = {}
     prog = None
     if progress:
@@ -508,7 +508,7 @@ def _run_plan(plan, staging: Path, integrator: str, progress: bool, figure_forma
     try:
         left = list(range(len(plan)))
         warm = False  # a scenario with production runs has run here
-        while left and not (warm and workers > 1 and len(left) > 1 and _can_fork()):
+        while left and not (warm and workers > 1 and len(left) > 1 and can_fork()):
             i = left.pop(0)
             show(f"running {plan[i][1].id}")
             done[i] = Entry(*_run_entry(plan[i], staging, integrator, figure_format))
@@ -529,41 +529,23 @@ def _run_plan(plan, staging: Path, integrator: str, progress: bool, figure_forma
     return results
 
 
-def _can_fork() -> bool:
-    from .sweep import _pool_context
-
-    return _pool_context().get_start_method() == "fork"
-
-
 def _run_in_pool(left, workers, staging, integrator, figure_format, done, show) -> None:
-    """The entries ``left`` on ``workers`` forked processes, into ``done``."""
+    """The entries ``left`` on ``workers`` forked processes, into ``done``.  On an error or an
+    interrupt the scenarios being computed finish (their files are in the staging folder, which
+    the caller removes) and the others are not started."""
     from concurrent.futures import FIRST_COMPLETED, wait
-    from concurrent.futures.process import BrokenProcessPool
 
-    from .sweep import _how_workers_ended, _local_pool
+    from .sweep import forked_pool
 
-    with _local_pool(workers, ignore_interrupts=True) as pool:
+    with forked_pool(workers, "the reproduction stops and nothing was written") as pool:
         futures = {pool.submit(_run_entry_in_worker, i, staging, integrator, figure_format): i for i in left}
         pending = set(futures)
         show(f"running on {workers} processes")
-        try:
-            while pending:
-                ready, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-                for fut in ready:
-                    i = futures[fut]
-                    try:
-                        metrics, message, seconds, files = fut.result()
-                    except BrokenProcessPool:
-                        procs = list((getattr(pool, "_processes", None) or {}).values())
-                        pool.shutdown(wait=True, cancel_futures=True)
-                        raise RuntimeError(f"a worker process died ({_how_workers_ended(procs)}); the "
-                                           "reproduction stops and nothing was written") from None
-                    _key, scn, _extra = _PLAN[i]
-                    done[i] = Entry(ScenarioOutcome(scn, {}, metrics, {}, message), seconds, files)
-                    show(f"finished {scn.id} (on {workers} processes)", advance=1)
-                show()
-        except BaseException:
-            # the scenarios being computed finish (their files are in the staging folder, which
-            # the caller removes); the others are not started
-            pool.shutdown(wait=True, cancel_futures=True)
-            raise
+        while pending:
+            ready, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            for fut in ready:
+                metrics, message, seconds, files = fut.result()
+                _key, scn, _extra = _PLAN[futures[fut]]
+                done[futures[fut]] = Entry(ScenarioOutcome(scn, {}, metrics, {}, message), seconds, files)
+                show(f"finished {scn.id} (on {workers} processes)", advance=1)
+            show()

@@ -690,14 +690,20 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
 MAX_WORKERS = 1024
 
 
+def check_worker_count(workers) -> None:
+    """``workers`` (of a sweep, a reproduction, a tuning) is None (every core) or a count of
+    local processes in [1, :data:`MAX_WORKERS`]; else ``ValueError`` naming it."""
+    if workers is not None and not (is_integer(workers) and 1 <= workers <= MAX_WORKERS):
+        raise ValueError(f"workers = {workers!r:.60} must be an integer in [1, {MAX_WORKERS}] (None: every core)")
+
+
 def _check_run_arguments(sweep, out_dir, scheduler, workers, progress) -> None:
     """:func:`run_sweep`'s arguments, checked before anything is written."""
     if not isinstance(sweep, Sweep):
         raise ValueError(f"sweep = {sweep!r:.60} must be a Sweep (from load_sweep)")
     if not isinstance(out_dir, (str, os.PathLike)) or str(out_dir) == "":
         raise ValueError(f"out_dir = {out_dir!r:.60} must name a folder (a non-empty str or path)")
-    if workers is not None and not (is_integer(workers) and 1 <= workers <= MAX_WORKERS):
-        raise ValueError(f"workers = {workers!r:.60} must be an integer in [1, {MAX_WORKERS}] (None: every core)")
+    check_worker_count(workers)
     if scheduler is not None and not isinstance(scheduler, str):
         raise ValueError(f"scheduler = {scheduler!r:.60} must be {SCHEDULER_HINT} (a str), or None for local processes")
     if scheduler is not None and workers is not None:
@@ -855,6 +861,31 @@ def _local_pool(workers: int, *, ignore_interrupts: bool = False):
     finally:
         if frozen:
             gc.unfreeze()
+
+
+def can_fork() -> bool:
+    """Whether local workers would be forked here (see :func:`_pool_context`)."""
+    return _pool_context().get_start_method() == "fork"
+
+
+@contextmanager
+def forked_pool(workers: int, stops: str):
+    """A pool of ``workers`` local workers that ignore Ctrl-C (see :func:`_local_pool`), for a
+    command that waits on each result (``reproduce``, ``tune``): on an error or an interrupt in
+    the ``with`` block the tasks under way finish and the others are not started; a worker that
+    dies is ``RuntimeError("a worker process died (killed by SIGKILL); <stops>")``."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    with _local_pool(workers, ignore_interrupts=True) as pool:
+        try:
+            yield pool
+        except BrokenProcessPool:
+            procs = list((getattr(pool, "_processes", None) or {}).values())
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise RuntimeError(f"a worker process died ({_how_workers_ended(procs)}); {stops}") from None
+        except BaseException:
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
 
 
 def run_and_keep(sweep_dict: dict, base_toml: dict, runs: list[int], path: str, code: dict | None = None) -> list[dict]:

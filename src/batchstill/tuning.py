@@ -176,13 +176,12 @@ def check_tune_request(controller: str, scenarios=TUNING_SCENARIOS, max_evals: i
 
 
 #: The scenarios and the tuned run that forked workers evaluate (set before they are forked;
-#: a task is a scenario's index and the constants' values).
+#: a task is a scenario's index and its controller settings).
 _TUNING: dict = {}
 
 
-def _evaluate_in_worker(i: int, values: tuple) -> tuple[float, float]:
-    scn = _TUNING["scenarios"][i]
-    return run_metrics(scn, _TUNING["run"], with_constants(scn.control, _TUNING["keys"], values))
+def _evaluate_in_worker(i: int, control) -> tuple[float, float]:
+    return run_metrics(_TUNING["scenarios"][i], _TUNING["run"], control)
 
 
 def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
@@ -201,37 +200,19 @@ def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
     process (the sweep's pool); where that is not possible (not Linux, another thread in this
     process) the scenarios run here.
     """
-    from .sweep import MAX_WORKERS  # one limit for every command's local processes
+    from .sweep import can_fork, check_worker_count, forked_pool
 
-    if workers is not None and not (is_integer(workers) and 1 <= workers <= MAX_WORKERS):
-        raise ValueError(f"workers = {workers!r:.60} must be an integer in [1, {MAX_WORKERS}] (None: every core)")
+    check_worker_count(workers)
     scns = check_tune_request(controller, scenarios, max_evals)
     max_evals = int(max_evals)
     tn = _tunables()[controller]
     n_workers = min(int(workers) if workers is not None else (os.cpu_count() or 1), len(scns))
-    if n_workers > 1:
-        from .sweep import _pool_context
-
-        if _pool_context().get_start_method() != "fork":
-            n_workers = 1
-    if n_workers == 1:
+    if n_workers == 1 or not can_fork():
         return _tune(scns, controller, tn, max_evals, progress, None)
-    from concurrent.futures.process import BrokenProcessPool
-
-    from .sweep import _how_workers_ended, _local_pool
-
-    _TUNING.update(scenarios=scns, run=tn.run, keys=tn.keys)
+    _TUNING.update(scenarios=scns, run=tn.run)
     try:
-        with _local_pool(n_workers, ignore_interrupts=True) as pool:
-            try:
-                return _tune(scns, controller, tn, max_evals, progress, pool)
-            except BrokenProcessPool:
-                procs = list((getattr(pool, "_processes", None) or {}).values())
-                pool.shutdown(wait=True, cancel_futures=True)
-                raise RuntimeError(f"a worker process died ({_how_workers_ended(procs)}); the tuning stops") from None
-            except BaseException:  # the evaluations under way finish, the others are not started
-                pool.shutdown(wait=True, cancel_futures=True)
-                raise
+        with forked_pool(n_workers, "the tuning stops") as pool:
+            return _tune(scns, controller, tn, max_evals, progress, pool)
     finally:
         _TUNING.clear()
 
@@ -251,7 +232,7 @@ def _tune(scns, controller, tn, max_evals, progress, pool) -> TuneResult:
     def evaluate(z):
         values = tuple(float(v) for v in np.exp(z))
         parts, tvs = {}, {}
-        try:  # (checked here; on the pool each worker makes its scenario's own)
+        try:
             controls = [with_constants(s.control, tn.keys, values) for s in scns]
         except ValueError:  # outside the constants' ranges
             parts = {s.id: math.inf for s in scns}
@@ -260,8 +241,8 @@ def _tune(scns, controller, tn, max_evals, progress, pool) -> TuneResult:
             if pool is None:
                 results = [run_metrics(s, tn.run, c) for s, c in zip(scns, controls)]
             else:
-                results = [f.result() for f in [pool.submit(_evaluate_in_worker, i, values)
-                                                for i in range(len(scns))]]
+                results = [f.result() for f in [pool.submit(_evaluate_in_worker, i, c)
+                                                for i, c in enumerate(controls)]]
             for s, (ise, tv) in zip(scns, results):
                 parts[s.id], tvs[s.id] = ise, tv
         obj = sum(parts[s.id] / ref[s.id] + TV_WEIGHT * tvs[s.id] / ref_tv[s.id] for s in scns)
