@@ -120,6 +120,29 @@ def test_bench_json_keys(capsys):
     # the 112-tray ratio is the steps' ratio times the ratio of a step's cost
     per_step = res["us_per_step_112_trays"] / res["us_per_step"]
     assert res["trays_112_over_14"] == pytest.approx(res["steps_112_over_14"] * per_step, rel=0.02)
+    # trays charged over their weirs: no liquid front, and the front's steps are what it saves
+    for k in ("startup_ms_over_weir", "startup_ms_112_trays_over_weir", "startup_steps_over_weir",
+              "startup_steps_112_trays_over_weir", "trays_112_over_14_over_weir"):
+        assert res[k] > 0
+    assert res["startup_steps_112_trays_over_weir"] < res["startup_steps_112_trays"] / 2
+    assert res["front_steps_per_tray"] == pytest.approx(
+        (res["startup_steps_112_trays"] - res["startup_steps_112_trays_over_weir"]) / 112, abs=0.051)
+
+
+@pytest.mark.parametrize("n_trays", [14, 112])
+def test_the_benchmarks_over_weir_charge_makes_every_weir_flow_from_the_start(n_trays):
+    from batchstill.bench import _startup_case, over_weir_holdup
+    from batchstill.column.model import ReferenceModel
+    from batchstill.column.startup import initial_state
+    from batchstill.simulation.engine import startup_inputs
+    from batchstill.column.config import Operation
+
+    for hold, flowing in ((None, False), (over_weir_holdup(), True)):
+        col, ch = _startup_case(n_trays, hold)
+        assert ch.still_holdup(col) == pytest.approx(8680.0)  # the still keeps its charge
+        y0 = initial_state(col, ch)
+        L = ReferenceModel(col).flows(0.0, y0, startup_inputs(col, Operation()))["L"][1:col.n_trays + 1]
+        assert (np.all(L > 0) if flowing else np.all(L == 0)), (hold, L)
 
 
 def test_run_fig8_writes_one_timeseries_per_controller(tmp_path):

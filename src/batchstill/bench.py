@@ -48,14 +48,34 @@ def closed_loop_ms(repeat: int = 5, run: str = "gmc_ase") -> float:
     return _best_of(lambda: run_scenario(scn, figures=False), repeat) * 1e3
 
 
-def startup_ms_trays(n_trays: int, repeat: int = 3) -> float:
-    """The fig2 startup (0 -> t_p) of a column with ``n_trays`` trays [ms], best of ``repeat``
-    after warm-up (``replace(Column(), n_trays=N)``; the charge's total grows with the trays so
-    that the still keeps its 8 680 mol)."""
+def over_weir_holdup(column: Column | None = None, charge: Charge | None = None) -> float:
+    """A tray holdup [mol] 20 % above the one that fills a tray of ``column`` to its weir lip
+    with liquid of the charge's composition (41.4 mol for the defaults, where a tray is charged
+    with 30 mol): trays charged with it flow over their weirs from the start, so the startup has
+    no liquid front filling them one after the other."""
+    from .thermo import vle
+
+    column, charge = column or Column(), charge or Charge()
+    v = float(vle.liquid_molar_volume(column.mixture, np.array([charge.composition]))[0])
+    return 1.2 * column.trays.weir_height * column.trays.active_area / v
+
+
+def _startup_case(n_trays: int, tray_holdup: float | None = None) -> tuple[Column, Charge]:
+    """``replace(Column(), n_trays=N)`` and the charge whose total grows with the trays' holdup,
+    so that the still keeps its 8 680 mol (``tray_holdup`` default: the charge's 30 mol)."""
     from dataclasses import replace
 
-    col = replace(Column(), n_trays=n_trays)
-    ch = replace(Charge(), total=Charge().total + (n_trays - Column().n_trays) * Charge().tray_holdup)
+    base, col = Charge(), replace(Column(), n_trays=n_trays)
+    hold = base.tray_holdup if tray_holdup is None else tray_holdup
+    total = base.total + n_trays * hold - Column().n_trays * base.tray_holdup
+    return col, replace(base, tray_holdup=hold, total=total)
+
+
+def startup_ms_trays(n_trays: int, repeat: int = 3, tray_holdup: float | None = None) -> float:
+    """The fig2 startup (0 -> t_p) of a column with ``n_trays`` trays [ms], best of ``repeat``
+    after warm-up (:func:`_startup_case`: the still keeps its 8 680 mol; ``tray_holdup``: the
+    trays' charge, default the charge's)."""
+    col, ch = _startup_case(n_trays, tray_holdup)
 
     def once():
         simulate_startup(col, ch, Operation())
@@ -64,16 +84,13 @@ def startup_ms_trays(n_trays: int, repeat: int = 3) -> float:
     return _best_of(once, repeat) * 1e3
 
 
-def startup_stats(n_trays: int = Column().n_trays) -> dict[str, int]:
+def startup_stats(n_trays: int = Column().n_trays, tray_holdup: float | None = None) -> dict[str, int]:
     """CVODE's counters (:meth:`batchstill.simulation.sundials.Solver.stats`) over the startup
     that :func:`startup_ms_trays` times: steps, right-hand sides, Jacobians, factorisations,
     Newton iterations and failures."""
-    from dataclasses import replace
-
     from .simulation.engine import Plant, startup_inputs
 
-    col = replace(Column(), n_trays=n_trays)
-    ch = replace(Charge(), total=Charge().total + (n_trays - Column().n_trays) * Charge().tray_holdup)
+    col, ch = _startup_case(n_trays, tray_holdup)
     op = Operation()
     plant = Plant(col, ch)
     plant.advance(op.production_start, startup_inputs(col, op), 1.0)
@@ -199,7 +216,11 @@ def run_benchmarks(repeat: int = 5, *, full: bool = True) -> dict:
     and its ratio to ``startup_ms``, both startups' CVODE steps and right-hand sides
     (``startup_steps``, ``startup_rhs_evals``, with ``_112_trays``), their cost per step
     (``us_per_step``, ``us_per_step_112_trays``) and the ratio of their steps
-    (``steps_112_over_14``); with ``full`` ``closed_loop_ms`` (fig8, GMC-ASE),
+    (``steps_112_over_14``), the same two startups from trays charged over their weirs
+    (:func:`over_weir_holdup`: no liquid front; ``startup_ms_over_weir``,
+    ``startup_ms_112_trays_over_weir``, their ratio ``trays_112_over_14_over_weir``, their steps
+    ``startup_steps_over_weir``, ``startup_steps_112_trays_over_weir``) and the steps the front
+    costs a tray at 112 trays (``front_steps_per_tray``); with ``full`` ``closed_loop_ms`` (fig8, GMC-ASE),
     ``closed_loop_pi_ms``, ``per_sample_us`` (production per control sample, PI),
     ``closed_loop_cgmc_ms`` (fig8, cgmc_ase) and its ratio to GMC-ASE, ``reproduce_s`` (every
     core), ``reproduce_serial_s`` (one process) and their ratio ``reproduce_speedup``,
@@ -233,6 +254,15 @@ def run_benchmarks(repeat: int = 5, *, full: bool = True) -> dict:
         out[f"startup_rhs_evals{key}"] = stats["rhs_evals"]
         out[f"us_per_step{key}"] = round(out[f"startup_ms{key}"] * 1e3 / stats["steps"], 2)
     out["steps_112_over_14"] = round(out["startup_steps_112_trays"] / out["startup_steps"], 2)
+    # the same two startups from trays charged over their weirs: no liquid front (a diagnostic)
+    hold = over_weir_holdup()
+    for key, n in (("", Column().n_trays), ("_112_trays", 112)):
+        out[f"startup_ms{key}_over_weir"] = round(startup_ms_trays(n, max(1, repeat // 2), hold), 3)
+        out[f"startup_steps{key}_over_weir"] = startup_stats(n, hold)["steps"]
+    out["trays_112_over_14_over_weir"] = round(out["startup_ms_112_trays_over_weir"]
+                                               / out["startup_ms_over_weir"], 2)
+    out["front_steps_per_tray"] = round((out["startup_steps_112_trays"] - out["startup_steps_112_trays_over_weir"])
+                                        / 112, 1)
     if full:
         out["closed_loop_ms"] = round(closed_loop_ms(repeat), 3)
         out["closed_loop_pi_ms"] = round(closed_loop_ms(repeat, "pi"), 3)
