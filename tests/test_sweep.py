@@ -324,6 +324,27 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_local_pool_never_starts_more_processes_than_chunks(tmp_path, in_new_process):
+    # a forked pool starts all its processes at once: 64 asked for, 2 chunks, 2 processes
+    f = spec(tmp_path, runs=4, chunk=2)
+    out = json.loads(in_new_process("""
+        import json, sys, concurrent.futures as cf
+        sizes = []
+        class Counted(cf.ProcessPoolExecutor):
+            def __init__(self, max_workers=None, **kw):
+                sizes.append(max_workers)
+                super().__init__(max_workers=max_workers, **kw)
+        cf.ProcessPoolExecutor = Counted
+        from batchstill.sweep import load_sweep, run_sweep
+        run_sweep(load_sweep(sys.argv[1]), sys.argv[2], workers=64)
+        print(json.dumps(sizes))
+    """, f, tmp_path / "o"))
+    assert out[0] == 2  # the runs' pool; then the figures' (at most one process a figure)
+    assert all(n <= 4 for n in out[1:]), out
+    df = results(tmp_path / "o")
+    assert len(df) == 8 and (df.status == "ok").all()
+
+
 def test_a_command_killed_alone_leaves_no_worker_behind_and_its_folder_free(reference, tmp_path):
     # SIGKILL to the command only (not its process group): its workers must not live on waiting
     # for work, nor keep the folder's lock

@@ -915,9 +915,11 @@ class WorkerLost(UserWarning):
 
 
 def _run_local(workers, sd, bt, plan, todo, chunk_file, save, code, tick=None):
-    """Run the chunks ``todo`` on ``workers`` local processes (in this process for one).  A
-    worker that dies breaks the pool (``concurrent.futures`` cannot tell which chunk it held):
-    the chunks not yet finished go to a new pool, at most :data:`LOCAL_RESTARTS` times."""
+    """Run the chunks ``todo`` on ``workers`` local processes (in this process for one; never
+    more processes than chunks left: a forked pool starts all its processes at once, and 512 of
+    them took 31 s to start for a 4-run sweep that takes 5 s on two).  A worker that dies breaks
+    the pool (``concurrent.futures`` cannot tell which chunk it held): the chunks not yet
+    finished go to a new pool, at most :data:`LOCAL_RESTARTS` times."""
     import warnings
     from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
@@ -928,7 +930,7 @@ def _run_local(workers, sd, bt, plan, todo, chunk_file, save, code, tick=None):
         return
     left, losses = list(todo), 0
     while True:
-        with _local_pool(workers) as pool:
+        with _local_pool(min(workers, len(left))) as pool:
             futures = {pool.submit(run_and_keep, sd, bt, plan[i], str(chunk_file(i)), code): i for i in left}
             pending, broken = set(futures), False
             try:
