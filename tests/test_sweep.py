@@ -323,7 +323,6 @@ def _alive(pid: int) -> bool:
         return False
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_a_local_pool_never_starts_more_processes_than_chunks(tmp_path, in_new_process):
     # a forked pool starts all its processes at once: 64 asked for, 2 chunks, 2 processes
     f = spec(tmp_path, runs=4, chunk=2)
@@ -345,6 +344,7 @@ def test_a_local_pool_never_starts_more_processes_than_chunks(tmp_path, in_new_p
     assert len(df) == 8 and (df.status == "ok").all()
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_a_command_killed_alone_leaves_no_worker_behind_and_its_folder_free(reference, tmp_path):
     # SIGKILL to the command only (not its process group): its workers must not live on waiting
     # for work, nor keep the folder's lock
