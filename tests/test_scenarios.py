@@ -4,7 +4,9 @@ our plant (including the ones that do not reproduce), and discretisation converg
 import dataclasses
 import functools
 import json
+import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -331,6 +333,42 @@ def test_reproduce_writes_every_file(tmp_path):
     for i in range(2, 12):
         assert f"fig{i}/fig{i}.png" in md
     assert "data:image/png;base64," in html and "<img src='fig" not in html  # figures embedded
+    _same_numbers_as_stored(tmp_path)
+
+
+REFERENCE = Path(__file__).parent / "data" / "reproduce_metrics"
+
+
+def _numbers_differ(ours, ref, path=""):
+    """The first place where ``ours`` and the stored ``ref`` differ: a number by more than 1e-9
+    relative (1e-12 absolute near zero), any other value, a key or a length at all."""
+    if isinstance(ref, dict):
+        if not isinstance(ours, dict) or set(ours) != set(ref):
+            return f"{path}: keys {sorted(ours) if isinstance(ours, dict) else ours!r} != {sorted(ref)}"
+        return next((d for k in ref if (d := _numbers_differ(ours[k], ref[k], f"{path}.{k}"))), None)
+    if isinstance(ref, list):
+        if not isinstance(ours, list) or len(ours) != len(ref):
+            return f"{path}: {ours!r} != {ref!r}"
+        return next((d for i, (a, b) in enumerate(zip(ours, ref)) if (d := _numbers_differ(a, b, f"{path}[{i}]"))), None)
+    if isinstance(ref, float) and not isinstance(ours, bool) and isinstance(ours, (int, float)):
+        if not math.isclose(ours, ref, rel_tol=1e-9, abs_tol=1e-12) and not (math.isnan(ours) and math.isnan(ref)):
+            return f"{path}: {ours!r} != {ref!r}"
+        return None
+    return None if ours == ref else f"{path}: {ours!r} != {ref!r}"
+
+
+def _same_numbers_as_stored(out):
+    """Every ``metrics.json`` of a reproduction equals the stored copy of main's outputs
+    (``tests/data/reproduce_metrics``, written by ``batchstill reproduce`` at 808a9fc): a
+    restructuring of the code changes no number."""
+    stored = sorted(p.stem for p in REFERENCE.glob("*.json"))
+    written = sorted(p.parent.name for p in out.glob("*/metrics.json"))
+    assert written == stored
+    for sid in stored:
+        ours = json.loads((out / sid / "metrics.json").read_text())
+        ours["meta"].pop("versions")
+        diff = _numbers_differ(ours, json.loads((REFERENCE / f"{sid}.json").read_text()))
+        assert diff is None, f"{sid}{diff}"
 
 
 def test_the_integrator_restarts_at_each_input_jump_and_only_there():
