@@ -99,7 +99,7 @@ def test_spawned_workers_give_the_forked_workers_results(reference, tmp_path):
     # drawn in this process): the same rows either way
     import threading
 
-    from batchstill.sweep import _pool_context
+    from batchstill.parallel import pool_context as _pool_context
 
     stop = threading.Event()
     t = threading.Thread(target=stop.wait, daemon=True)
@@ -210,7 +210,7 @@ def test_a_chunk_file_cut_short_by_a_kill_is_removed_and_recomputed(reference, t
 @contextmanager
 def counting_runs():
     """The runs a serial sweep computes in this process, in order (run_one counted)."""
-    import batchstill.sweep as S
+    import batchstill.sweep.run as S
 
     computed: list[int] = []
     real = S.run_one
@@ -276,7 +276,7 @@ def test_the_bench_sweep_figures_and_their_ceiling():
 _DYING = """
 import os, signal, sys
 from pathlib import Path
-import batchstill.sweep as S
+import batchstill.sweep.run as S
 from batchstill.cli import main
 marker, always = Path(sys.argv[1]), sys.argv[2] == "always"
 run_one = S.run_one
@@ -770,7 +770,7 @@ def test_the_share_inside_the_bounds_is_the_distributions():
     """load_sweep's check of truncated distributions (MIN_MASS) against scipy.stats."""
     from scipy import stats
 
-    from batchstill.sweep import _mass_within
+    from batchstill.sweep.spec import _mass_within
 
     cases = [("normal", dict(mean=5000.0, std=200.0, low=4500.0, high=5500.0), stats.norm(5000.0, 200.0)),
              ("normal", dict(mean=0.8, std=0.1, high=0.75), stats.norm(0.8, 0.1)),
@@ -790,7 +790,7 @@ def test_a_worker_whose_environment_pinned_the_mmap_threshold_gets_the_heap_back
     alone."""
     code = """
 import ctypes
-from batchstill.sweep import _restore_mmap_threshold as f
+from batchstill.parallel import restore_mmap_threshold as f
 class Info(ctypes.Structure):  # glibc's struct mallinfo2
     _fields_ = [(n, ctypes.c_size_t) for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks",
                                                 "fsmblks", "uordblks", "fordblks", "keepcost")]
@@ -814,7 +814,9 @@ def _a_local_worker(parent, q, inbox, task, ignore_interrupts, idle_first):
     """A process started as the pool starts its workers, then idle (waiting for work, as a
     pool's worker does between tasks) or inside a task (a chunk of the sweep ``task``); with
     ``idle_first``, idle and then given the task."""
-    from batchstill.sweep import _worker_start, load_sweep, run_and_keep
+    from batchstill.parallel import worker_start as _worker_start
+    from batchstill.sweep import load_sweep
+    from batchstill.sweep.execute import run_and_keep
 
     _worker_start(parent, ignore_interrupts)
     if task is None:
@@ -884,6 +886,7 @@ def test_an_interrupt_as_the_workers_die_leaves_no_traceback_in_the_pools_thread
     from concurrent.futures import process
 
     import batchstill.sweep as S
+    from batchstill.sweep.execute import _run_local
 
     errors, entered = [], threading.Event()
     monkeypatch.setattr(threading, "excepthook", lambda args: errors.append(args.exc_value))
@@ -905,7 +908,7 @@ def test_an_interrupt_as_the_workers_die_leaves_no_traceback_in_the_pools_thread
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        S._run_local(2, sw.as_dict(), sw.base_toml, plan, list(range(len(plan))),
+        _run_local(2, sw.as_dict(), sw.base_toml, plan, list(range(len(plan))),
                      lambda i: tmp_path / f"c{i}.parquet", lambda *a, **k: None, None, tick)
     assert errors == []
 

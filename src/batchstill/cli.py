@@ -22,6 +22,7 @@ from typing import Optional
 import typer
 
 from . import __version__
+from .parallel import MAX_WORKERS
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Simulate, estimate and control batch distillation columns "
@@ -399,8 +400,7 @@ def tune_cmd(controller: str = typer.Argument(..., metavar="CONTROLLER", help="p
              max_evals: int = typer.Option(400, "--max-evals", metavar="N", min=3, max=10000, help="simulations of the set at most"),
              as_json: bool = typer.Option(False, "--json", help="print JSON"),
              write: Optional[Path] = typer.Option(None, "--write", metavar="FILE", help="also write the constants as a TOML file"),
-             # max: sweep.MAX_WORKERS (not imported here: the sweep module is a slow import)
-             workers: Optional[int] = typer.Option(None, "--workers", metavar="N", min=1, max=1024,
+             workers: Optional[int] = typer.Option(None, "--workers", metavar="N", min=1, max=MAX_WORKERS,
                                                    help="local processes simulating an evaluation's scenarios side by "
                                                         "side (default: every core; 1: one process)")):
     """Tune CONTROLLER's constants on the benchmark (same optimiser, budget and objective for every
@@ -442,8 +442,7 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
           out: str = typer.Option(..., "--out", metavar="DIR", help="output folder (resumable: finished runs are kept)"),
           scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS",
                                                   help="a Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: local processes)"),
-          # max: sweep.MAX_WORKERS (not imported here: the sweep module is a slow import)
-          workers: Optional[int] = typer.Option(None, "--workers", metavar="N", min=1, max=1024,
+          workers: Optional[int] = typer.Option(None, "--workers", metavar="N", min=1, max=MAX_WORKERS,
                                                 help="local processes (default: every core; not with --scheduler)")):
     """Run many batches of a scenario with varied parameters (Monte Carlo or grids) and write
     DIR/runs.parquet, DIR/summary.json and figures; the same command resumes an interrupted sweep."""
@@ -503,8 +502,7 @@ def reproduce(out: str = typer.Option("reproduction", "--out", metavar="DIR", he
               integrator: IntegratorName = typer.Option(IntegratorName.cvode, "--integrator", metavar="NAME", help="cvode (fast) or scipy (reference)"),
               figure_format: FigureFormat = typer.Option(FigureFormat.png, "--figure-format", metavar="FORMAT",
                                                          help="png, svg or pdf (a PDF also as PNG for the report)"),
-              # max: sweep.MAX_WORKERS (not imported here: the sweep module is a slow import)
-              workers: Optional[int] = typer.Option(None, "--workers", metavar="N", min=1, max=1024,
+              workers: Optional[int] = typer.Option(None, "--workers", metavar="N", min=1, max=MAX_WORKERS,
                                                     help="local processes running the scenarios side by side "
                                                          "(default: every core; 1: one process)")):
     """Run every scenario into OUT/<id>/ and write OUT/report.md and OUT/report.html."""

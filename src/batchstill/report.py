@@ -417,7 +417,7 @@ def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
     all in this process).  The report and every file are the same whatever the number (each
     scenario is computed alone, from its own configuration); see :func:`_run_plan`.
     """
-    from .sweep import check_worker_count
+    from .parallel import check_worker_count
 
     check_worker_count(workers)
     out = check_output_folder(out_dir)
@@ -488,7 +488,7 @@ def _run_plan(plan, staging: Path, integrator: str, progress: bool, figure_forma
     sweep's pool: :func:`batchstill.sweep.forked_pool`; Ctrl-C reaches this process, which lets
     the scenarios being computed finish and stops).  The folder being staged, an interrupted or
     failed reproduction leaves nothing."""
-    from .sweep import can_fork
+    from .parallel import can_fork
 
     done: dict[int, Entry] = {}
     prog = None
@@ -535,7 +535,7 @@ def _run_in_pool(left, workers, staging, integrator, figure_format, done, show) 
     the caller removes) and the others are not started."""
     from concurrent.futures import FIRST_COMPLETED, wait
 
-    from .sweep import forked_pool
+    from .parallel import forked_pool
 
     with forked_pool(workers, "the reproduction stops and nothing was written") as pool:
         futures = {pool.submit(_run_entry_in_worker, i, staging, integrator, figure_format): i for i in left}

@@ -200,7 +200,7 @@ def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
     process (the sweep's pool); where that is not possible (not Linux, another thread in this
     process) the scenarios run here.
     """
-    from .sweep import can_fork, check_worker_count, forked_pool
+    from .parallel import can_fork, check_worker_count, forked_pool
 
     check_worker_count(workers)
     scns = check_tune_request(controller, scenarios, max_evals)
