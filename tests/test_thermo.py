@@ -222,14 +222,16 @@ def test_fitted_set_agrees_with_an_independent_unifac_prediction(mixture):
 
 @pytest.mark.parametrize("wilson", ["fitted", "chemsep"])
 def test_the_bubble_point_table_agrees_with_the_root(wilson):
-    # Mixture.packed(P) carries a table of bubble points: the right-hand side reads them from
+    # packed_with_table(mixture, P) carries a table of bubble points: the right-hand side reads them from
     # it, Newton elsewhere starts from it; both must give the root of the numpy reference (to
     # machine precision), at every x, and the same as the cold start within its tolerance
     from batchstill.thermo.mixture import GUESS_SIZE, N_MIX_PARAMS, ethanol_water
 
     mix = ethanol_water(wilson)
     P = 101325.0
-    cold, table = mix.packed(), mix.packed(P)
+    from batchstill.thermo.tables import packed_with_table
+
+    cold, table = mix.packed(), packed_with_table(mix, P)
     assert len(table) == N_MIX_PARAMS + GUESS_SIZE and table[N_MIX_PARAMS] == P
     assert np.array_equal(table[:N_MIX_PARAMS], cold)
     x = np.concatenate([np.linspace(0.0, 1.0, 401), np.random.default_rng(3).uniform(0, 0.02, 200)])
@@ -285,9 +287,10 @@ def test_a_missing_reading_has_no_composition_and_reads_no_table_out_of_bounds()
     import numba
 
     from batchstill.column import Column
+    from batchstill.thermo.tables import packed_with_table
 
     col = Column()
-    p = col.mixture.packed(col.pressure)
+    p = packed_with_table(col.mixture, col.pressure)
     P = col.pressure
     x_top = 0.894
     T_lo, T_hi = kernels.bubble_point_1(0.0, P, p)[0], kernels.bubble_point_1(x_top, P, p)[0]

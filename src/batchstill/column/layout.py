@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..thermo.mixture import N_MIX_TABLE
+from ..thermo.tables import packed_with_table
 from .config import Column
 
 U_QR, U_P, U_EFF, U_R, U_D, U_MODE, U_R_END, U_D_END, U_T0, U_T1 = range(10)
@@ -62,7 +63,7 @@ S_R, S_D, S_KB, S_DRUM_LIMIT = range(4)
 def pack_parameters(column: Column) -> np.ndarray:
     """Mixture and column constants in one float vector for the kernels."""
     p = np.zeros(N_PARAMS)
-    p[:N_MIX_TABLE] = column.mixture.packed(column.pressure)  # with its bubble-point table
+    p[:N_MIX_TABLE] = packed_with_table(column.mixture, column.pressure)
     p[P_NT] = column.n_trays
     p[P_AREA] = column.trays.active_area
     p[P_LW] = column.trays.weir_length

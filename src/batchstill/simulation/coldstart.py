@@ -130,10 +130,9 @@ def _worth_a_helper(items: list[Item]) -> bool:
 
 
 def _start_helper(plan_name: str):
-    import batchstill
-
-    # the helper imports this very batchstill (not another one on its path) to fill the same cache
-    root = os.path.dirname(os.path.dirname(os.path.abspath(batchstill.__file__)))
+    # the helper imports this very batchstill (not another one on its path) to fill the same cache:
+    # the folder that holds the package (this file is batchstill/simulation/coldstart.py)
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     path = os.environ.get("PYTHONPATH")
     env = dict(os.environ, **{ENV: "helper", "PYTHONPATH": root + (os.pathsep + path if path else "")})
     code = ("import sys; from batchstill.simulation.coldstart import helper_main; "

@@ -357,7 +357,7 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
     from ..column.layout import N_INPUTS as NI
     from ..signals import Measurement, estimate_array, estimate_from_array, measurement_array
     from .integrators import IntegrationError, STOP_REASONS
-    from .simulator import Event, loop_event
+    from .events import Event, loop_event
 
     plant, st, sched = sim.plant, sim.settings, sim.schedule
     col, op = sim.column, sim.operation
@@ -479,7 +479,7 @@ def _samples_frame(S, have_estimate: bool, sp_t, sp_v):
     import pandas as pd
 
     from ..signals import E_KB, E_VY, E_XB, E_XD, M_T, M_T1, M_TB, M_TD, M_TNT, M_X1, M_XB, M_XNT
-    from .simulator import SAMPLE_COLUMNS
+    from .events import SAMPLE_COLUMNS
 
     t = S[:, M_T]
     i = np.searchsorted(sp_t, t + 1e-9, side="right")

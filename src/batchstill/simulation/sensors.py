@@ -10,6 +10,7 @@ from ..column.config import Column
 from ..signals import Measurement
 from ..thermo.kernels import bubble_T_y, composition_from_temperature_ends
 from ..thermo.sensor import SensorModel
+from ..thermo.tables import packed_with_table
 from .schedule import SENSORS, Noise, SensorFault
 
 
@@ -30,7 +31,7 @@ class Sensors:
         self.faults = tuple(faults)
         self._stuck: dict[int, float] = {}
         self.model = SensorModel(column.mixture, column.pressure)
-        self._packed = column.mixture.packed(column.pressure)
+        self._packed = packed_with_table(column.mixture, column.pressure)
         self._rng = np.random.default_rng(noise.seed)
         self._rng_top = np.random.default_rng([noise.seed, 1])  # the top-tray sensor's own stream
         self._sd = np.array([noise.T_D, noise.T_B, noise.T_1])

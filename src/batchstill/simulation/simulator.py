@@ -35,35 +35,13 @@ from ..column.layout import I_V, I_X, I_Y, S_D, S_DRUM_LIMIT, S_KB, S_R, make_in
 from ..signals import Estimate, Measurement
 from ..validation import is_finite, is_integer, is_real
 from .engine import BatchStopped, Plant, startup_inputs
+from .events import SAMPLE_COLUMNS, Event, loop_event
 from .integrators import IntegrationError, Tolerances
 from .sensors import Sensors
 
-#: The per-sample columns of the time series (besides the plant's).
-SAMPLE_COLUMNS = ("x_D_sp", "x_D_meas", "x_B_meas", "x_1_meas", "x_NT_meas", "T_D_meas_K", "T_B_meas_K",
-                  "T_1_meas_K", "T_NT_meas_K", "Vy_hat", "kB_hat", "x_D_hat", "x_B_hat", "estimate_valid",
-                  "R_cmd", "D_cmd")
 ACTUATIONS = ("ramp", "hold")
 #: the columns of :meth:`Simulator.samples`
 _SAMPLES_FRAME = ("t_min",) + SAMPLE_COLUMNS
-
-
-@dataclass(frozen=True)
-class Event:
-    """Something that happened during production, at time ``t`` [min].
-
-    ``kind``: ``"estimate_invalid"``, ``"estimate_valid"``, ``"fallback"`` (a controller holds a
-    safe output), ``"recovered"`` (it is back on its law), ``"not_finite"`` (a demand that is
-    not a number was held), ``"stopped"`` (a physical stop event ended the batch) or
-    ``"failed"`` (the solver failed).
-    """
-
-    t: float
-    kind: str
-    source: str
-    message: str
-
-    def __str__(self) -> str:
-        return f"t = {self.t:.2f} min: {self.message}"
 
 
 class Steps:
@@ -480,20 +458,6 @@ class ProductionOutcome:
         sb = sample_block(block[:, 0], self.samples)
         out.update((name, sb[:, j]) for j, name in enumerate(SAMPLE_COLUMNS))
         return out
-
-
-_EVENT_TEXT = {
-    "estimate_invalid": "estimate invalid (missing reading or diverged)",
-    "estimate_valid": "estimate valid again",
-    "fallback": "{who} fell back to a safe reflux of {value:.2f} mol/min (estimate or reading not usable)",
-    "recovered": "{who} back on its law",
-    "not_finite": "{who} output {value!r} is not a finite number; held {fallback:.2f} mol/min",
-}
-
-
-def loop_event(t: float, kind: str, who: str, value=None, fallback=None) -> Event:
-    """An event of the built-in loop, worded the same by both lanes (Python and compiled)."""
-    return Event(t, kind, who, _EVENT_TEXT[kind].format(who=who, value=value, fallback=fallback))
 
 
 def _guard(value, fallback: float, who: str, t: float, events: list) -> float:

@@ -12,7 +12,6 @@ are always mole fractions of component 1.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -129,7 +128,8 @@ ICP1, ICP2 = 12, 13  # Cp_L [kJ/(mol K)]
 IH1, IH2, ITB1, ITB2, ITC1, ITC2 = 14, 15, 16, 17, 18, 19  # dHvap [kJ/mol], Tb, Tc [K]
 ITREF = 20  # enthalpy reference temperature [K]
 N_MIX_PARAMS = 21
-#: Points of the bubble-point table packed after the constants by ``packed(pressure)``.
+#: Points of the bubble-point table packed after the constants
+#: (:func:`batchstill.thermo.tables.packed_with_table`).
 GUESS_N = 2049
 #: Length of the table block ``[pressure, T, dT/ds, K1, dK1/ds, H1, dH1/ds, H2, dH2/ds]`` (each
 #: at the grid points ``s_i = sqrt(x_i) = i / 2048``, dense near x = 0 where T(x) is steepest):
@@ -171,14 +171,10 @@ class Mixture:
         """The same components with other Wilson parameters."""
         return Mixture(self.light, self.heavy, wilson)
 
-    def packed(self, pressure: float | None = None) -> np.ndarray:
-        """Constants packed in one float array for the compiled kernels (indices ``I*``).
-
-        With ``pressure`` [Pa] a table of bubble points at that pressure follows (see
-        :func:`_bubble_table`): at that pressure only, the kernels read bubble points from it
-        instead of iterating, and start their inversions from it."""
-        if pressure is not None:
-            return np.concatenate([self.packed(), _bubble_table(self, float(pressure))])
+    def packed(self) -> np.ndarray:
+        """Constants packed in one float array for the compiled kernels (indices ``I*``); with a
+        table of bubble points at one pressure after them:
+        :func:`batchstill.thermo.tables.packed_with_table`."""
         p = np.zeros(N_MIX_PARAMS)
         c1, c2 = self.light, self.heavy
         p[IA1], p[IB1], p[IC1] = c1.antoine_a, c1.antoine_b, c1.antoine_c
@@ -193,38 +189,6 @@ class Mixture:
         p[ITC1], p[ITC2] = c1.t_crit, c2.t_crit
         p[ITREF] = T_REF
         return p
-
-
-@functools.lru_cache(maxsize=64)
-def _bubble_table(mixture: Mixture, P: float) -> np.ndarray:
-    """The table block of ``mixture`` at ``P`` [Pa] (see :data:`GUESS_SIZE`; ``x = s^2``,
-    ``s_i = i / (GUESS_N - 1)``): the bubble temperature, K1 and the pure components' vapour
-    enthalpies with their exact slopes in ``s``, from the numpy bubble point converged to
-    machine precision; all NaN (no table: the kernels iterate from a cold start) if a bubble
-    point cannot be computed there."""
-    from .vle import bubble_point, heat_of_vaporization, vapor_enthalpy
-
-    table = np.full(GUESS_SIZE, np.nan)
-    s = np.linspace(0.0, 1.0, GUESS_N)
-    x = s * s
-    blocks = None
-    try:
-        with np.errstate(all="ignore"):
-            bp = bubble_point(mixture, x, P, tol=1e-14)
-            T, dT_ds = bp.T, bp.dT_dx * 2.0 * s
-            # K1 = y / x: dK1/dx = (dy/dx - K1) / x, and dK1/ds = 2 s dK1/dx vanishes at s = 0
-            blocks = [T, dT_ds, bp.K1, np.where(x > 0.0, (bp.dy_dx - bp.K1) / np.where(x > 0.0, x, 1.0), 0.0) * 2.0 * s]
-            for y, c in ((1.0, mixture.light), (0.0, mixture.heavy)):  # H_i(T(s)) and its slope
-                tr = (c.t_crit - T) / (c.t_crit - c.t_boil)
-                dwatson_dT = -0.38 * heat_of_vaporization(c, T) / (tr * (c.t_crit - c.t_boil))
-                blocks += [vapor_enthalpy(mixture, y, T, T_REF), (c.cp_liquid * 1e-3 + dwatson_dT) * dT_ds]
-    except (ValueError, RuntimeError, ArithmeticError):
-        blocks = None
-    if blocks is not None and all(np.all(np.isfinite(b)) for b in blocks):
-        table[0] = P
-        table[1:] = np.concatenate(blocks)
-    table.flags.writeable = False
-    return table
 
 
 # --------------------------------------------------------------------------------------------

@@ -22,6 +22,7 @@ import numpy as np
 
 from .kernels import bubble_point_1, composition_from_temperature_1
 from .mixture import P_ATM, Mixture
+from .tables import packed_with_table
 from .vle import azeotrope
 
 
@@ -46,7 +47,7 @@ class SensorModel:
         if not (self.pressure > 0.0 and np.isfinite(self.pressure)):
             raise ValueError(f"pressure = {self.pressure!r} Pa must be positive")
         object.__setattr__(self, "x_top", _x_top(self.mixture, float(self.pressure)))
-        object.__setattr__(self, "_packed", self.mixture.packed(float(self.pressure)))
+        object.__setattr__(self, "_packed", packed_with_table(self.mixture, float(self.pressure)))
 
     @property
     def temperature_range(self) -> tuple[float, float]:

@@ -1,0 +1,44 @@
+"""What the closed loop records at each sample and reports as it happens, the same in the
+Python lane and the compiled one."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+#: The per-sample columns of the time series (besides the plant's).
+SAMPLE_COLUMNS = ("x_D_sp", "x_D_meas", "x_B_meas", "x_1_meas", "x_NT_meas", "T_D_meas_K", "T_B_meas_K",
+                  "T_1_meas_K", "T_NT_meas_K", "Vy_hat", "kB_hat", "x_D_hat", "x_B_hat", "estimate_valid",
+                  "R_cmd", "D_cmd")
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happened during production, at time ``t`` [min].
+
+    ``kind``: ``"estimate_invalid"``, ``"estimate_valid"``, ``"fallback"`` (a controller holds a
+    safe output), ``"recovered"`` (it is back on its law), ``"not_finite"`` (a demand that is
+    not a number was held), ``"stopped"`` (a physical stop event ended the batch) or
+    ``"failed"`` (the solver failed).
+    """
+
+    t: float
+    kind: str
+    source: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"t = {self.t:.2f} min: {self.message}"
+
+
+_EVENT_TEXT = {
+    "estimate_invalid": "estimate invalid (missing reading or diverged)",
+    "estimate_valid": "estimate valid again",
+    "fallback": "{who} fell back to a safe reflux of {value:.2f} mol/min (estimate or reading not usable)",
+    "recovered": "{who} back on its law",
+    "not_finite": "{who} output {value!r} is not a finite number; held {fallback:.2f} mol/min",
+}
+
+
+def loop_event(t: float, kind: str, who: str, value=None, fallback=None) -> Event:
+    """An event of the built-in loop, worded the same by both lanes (Python and compiled)."""
+    return Event(t, kind, who, _EVENT_TEXT[kind].format(who=who, value=value, fallback=fallback))
