@@ -9,6 +9,45 @@ from batchstill.column import Charge, Column, Operation
 from batchstill.thermo.mixture import ethanol_water
 
 
+def pytest_collection_modifyitems(config, items):
+    """The fuzz runs take an hour: they run only when the marker expression names them
+    (``-m fuzz``), whatever else ``-m`` selects (``-m "not system"`` leaves them out too)."""
+    if "fuzz" in (config.getoption("markexpr") or ""):
+        return
+    fuzz = [item for item in items if item.get_closest_marker("fuzz")]
+    if fuzz:
+        config.hook.pytest_deselected(items=fuzz)
+        items[:] = [item for item in items if not item.get_closest_marker("fuzz")]
+
+
+@pytest.fixture(scope="session")
+def shared_path(tmp_path_factory):
+    """``shared_path(name, make)``: a folder that ``make(folder)`` fills once for the whole test
+    session: the test processes of ``pytest -n`` share it (the first to ask makes it while the
+    others wait on a lock; a folder whose making failed is made again)."""
+    import fcntl
+    from pathlib import Path
+
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # the session's folder, above each test process's own
+
+    def get(name: str, make) -> Path:
+        folder, done = root / name, root / f"{name}.done"
+        with open(root / f"{name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not done.exists():
+                import shutil
+
+                shutil.rmtree(folder, ignore_errors=True)
+                folder.mkdir()
+                make(folder)
+                done.touch()
+        return folder
+
+    return get
+
+
 @pytest.fixture(scope="session")
 def mixture():
     return ethanol_water()

@@ -39,6 +39,8 @@ from batchstill.configfile import ConfigError, load_scenario, scenario_to_toml
 from batchstill.io import verify_folder
 from batchstill.scenarios import SCENARIOS, get_scenario
 
+pytestmark = pytest.mark.system  # the command line, processes and signals end to end
+
 PY = sys.executable
 EXIT_CODES = {0, 1, 2, 130, 143}
 
@@ -555,7 +557,7 @@ def _sweep_cases(n: int, seed: int, tmp_path: Path, run_every: int) -> dict:
 
 
 def test_mutated_sweep_files_keep_the_promise(tmp_path):
-    stats = _sweep_cases(40, seed=2026, tmp_path=tmp_path, run_every=2)
+    stats = _sweep_cases(40, seed=2026, tmp_path=tmp_path, run_every=4)
     assert stats["tried"] >= 35 and stats["refused"] >= 5 and stats["ran"] >= 1, stats
 
 

@@ -9,6 +9,8 @@ import textwrap
 
 import pytest
 
+pytestmark = pytest.mark.system  # new interpreters with other backends
+
 
 def _run(code: str, **env):
     e = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}

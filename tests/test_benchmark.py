@@ -15,7 +15,8 @@ BENCH = [s.id for s in BENCHMARK]
 
 
 @functools.lru_cache(maxsize=None)
-def bench(sid):
+def physical(sid):
+    """The runs of scenario ``sid`` on the physical plant (each simulated once for the module)."""
     return run_scenario(get_scenario(sid), figures=False).metrics["runs"]
 
 
@@ -23,11 +24,6 @@ def bench(sid):
 def on_paper_drum(sid):
     return run_scenario(paper_drum(get_scenario(sid)), figures=False,
                         controllers={"pi_physical_sign": _physical_sign_pi}).metrics["runs"]
-
-
-@functools.lru_cache(maxsize=None)
-def physical(sid):
-    return run_scenario(get_scenario(sid), figures=False).metrics["runs"]
 
 
 # --- the paper's own drum ---------------------------------------------------------------------
@@ -68,7 +64,7 @@ def test_holdup_corrected_ase_recovers_the_component_vapour_flow_on_the_physical
 
 @pytest.mark.parametrize("sid", BENCH)
 def test_cgmc_beats_the_papers_pi_and_the_tuned_pi_in_ise(sid):
-    r = bench(sid)
+    r = physical(sid)
     assert r["cgmc_ase"]["completed"]
     assert r["cgmc_ase"]["ise"] < r["pi"]["ise"]
     assert r["cgmc_ase"]["ise"] < r["pi_tuned"]["ise"]
@@ -76,7 +72,7 @@ def test_cgmc_beats_the_papers_pi_and_the_tuned_pi_in_ise(sid):
 
 @pytest.mark.parametrize("sid", BENCH)
 def test_cgmc_does_not_park_at_a_reflux_bound_and_the_drum_is_held(sid):
-    r = bench(sid)
+    r = physical(sid)
     assert r["cgmc_ase"]["time_at_reflux_bound_min"] < 0.25 * 45.0
     for name, run in r.items():
         assert run["drum_at_minimum_min"] == 0.0, name  # the limiter stays out of play
@@ -84,24 +80,24 @@ def test_cgmc_does_not_park_at_a_reflux_bound_and_the_drum_is_held(sid):
 
 
 def test_cgmc_reflux_is_smoother_than_the_tuned_pi_under_noise():
-    r = bench("noisy-servo")
+    r = physical("noisy-servo")
     assert r["cgmc_ase"]["reflux_total_variation"] < r["pi_tuned"]["reflux_total_variation"]
 
 
 def test_the_papers_gmc_still_fails_on_the_physical_plant_with_the_drum_held():
-    r = bench("servo")
+    r = physical("servo")
     assert r["gmc_ase"]["ise"] > 100 * r["pi"]["ise"]
 
 
 def test_cgmc_observer_estimates_the_component_vapour_flow():
-    est = bench("servo")["cgmc_ase"]["estimator"]
+    est = physical("servo")["cgmc_ase"]["estimator"]
     assert est["Vy_rmse"] < 2.0  # mol/min, of about 100
 
 
-@pytest.mark.slow
+@pytest.mark.system
 @pytest.mark.parametrize("sid", BENCH)
 def test_halving_the_sample_time_changes_the_cascade_ise_by_less_than_2_percent(sid):
     # the PIs' heat-step ISE moves by 4-6 % (they cycle at this operating point; docs/cgmc.md)
     scn = dataclasses.replace(get_scenario(sid), controllers=("cgmc_ase",))
     half = run_scenario(dataclasses.replace(scn, control_interval=scn.control_interval / 2), figures=False)
-    assert half.metrics["runs"]["cgmc_ase"]["ise"] == pytest.approx(bench(sid)["cgmc_ase"]["ise"], rel=0.02)
+    assert half.metrics["runs"]["cgmc_ase"]["ise"] == pytest.approx(physical(sid)["cgmc_ase"]["ise"], rel=0.02)

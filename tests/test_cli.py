@@ -67,6 +67,7 @@ def test_fit_wilson_on_the_shipped_table(capsys):
     (["run", "fig2", "--rtol", "5"], "Tolerances.rtol"),
     (["frobnicate"], "frobnicate"),
 ])
+@pytest.mark.system
 def test_bad_input_gives_one_line_error_and_exit_2(args, needle):
     r = run_cli(*args)
     assert r.returncode == 2, r.stderr
@@ -77,6 +78,7 @@ def test_bad_input_gives_one_line_error_and_exit_2(args, needle):
     assert needle in lines[0]
 
 
+@pytest.mark.system
 def test_malformed_data_file_is_rejected(tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_text("this is not,a vle file\n1,2\n")
@@ -169,11 +171,14 @@ def test_tune_pi_improves_on_the_papers_ise(capsys):
     assert res["evaluations"] <= 7
 
 
+@pytest.mark.system
 def test_tune_pi_rejects_an_open_loop_scenario():
     r = run_cli("tune-pi", "fig3")
     assert r.returncode == 2 and "needs a control scenario" in r.stderr and "Traceback" not in r.stderr
 
 
+@pytest.mark.system
+@pytest.mark.system
 @pytest.mark.parametrize("args", [["run", "fig2", "--out", "{f}"], ["reproduce", "--out", "{f}/sub"],
                                   ["vle", "--plot", "{f}/x.png"]])
 def test_an_output_path_that_cannot_be_a_directory_is_refused_first(tmp_path, args):
@@ -240,6 +245,7 @@ def test_quiet_silences_notes_but_not_warnings(tmp_path, capsys):
     assert "warning: batch stopped" in err and "note:" not in err
 
 
+@pytest.mark.system
 def test_the_first_run_says_it_compiles_the_kernels(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "empty-cache"))
     run = [sys.executable, "-m", "batchstill", "run", "fig2", "--out"]
@@ -249,6 +255,7 @@ def test_the_first_run_says_it_compiles_the_kernels(tmp_path):
     assert r.returncode == 0 and "compiling" not in r.stderr  # cached now
 
 
+@pytest.mark.system
 def test_python_dash_m_and_version():
     r = subprocess.run([sys.executable, "-m", "batchstill", "--version"], capture_output=True, text=True, timeout=60)
     from batchstill import __version__

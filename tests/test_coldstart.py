@@ -63,6 +63,7 @@ def test_the_plan_is_in_call_order_and_split_between_the_two_processes():
         assert {it.owner for it in items} == {coldstart.MAIN, coldstart.HELPER}
 
 
+@pytest.mark.system
 @pytest.mark.skipif(not TWO_CORES, reason="the helper starts only with a second core")
 def test_a_cold_first_run_shares_its_compilation_and_gives_the_same_bits_as_one_process(tmp_path):
     shared = _first_run(tmp_path, "shared")
@@ -150,6 +151,7 @@ def _gone(pid: int, seconds: float = 10.0) -> bool:
     return not _alive(pid)
 
 
+@pytest.mark.system
 @pytest.mark.skipif(not sys.platform.startswith("linux") or not TWO_CORES, reason="Linux, two cores")
 def test_the_helper_dies_with_a_killed_first_run(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
@@ -166,6 +168,7 @@ def test_the_helper_dies_with_a_killed_first_run(tmp_path):
             main.wait()
 
 
+@pytest.mark.system
 @pytest.mark.skipif(not sys.platform.startswith("linux") or not TWO_CORES, reason="Linux, two cores")
 def test_an_interrupt_while_compiling_stops_the_helper_and_exits_130(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))

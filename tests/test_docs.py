@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.system  # a Sphinx build
+
 ROOT = Path(__file__).resolve().parents[1]
 
 pytest.importorskip("sphinx_gallery")

@@ -224,6 +224,7 @@ def test_a_commands_return_code_is_the_exit_status(monkeypatch):
 
 # --- 4. signals --------------------------------------------------------------------------
 
+@pytest.mark.system
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 @pytest.mark.parametrize("delay", [0.8, 2.5])
 def test_an_interrupted_run_says_so_and_leaves_nothing_half_written(tmp_path, sig, code, delay):
@@ -265,6 +266,7 @@ def test_a_folder_with_foreign_files_is_refused_before_computing(tmp_path, capsy
     assert (out / "thesis.tex").read_text() == "precious"
 
 
+@pytest.mark.system
 def test_a_killed_run_leaves_the_earlier_outputs_intact_and_the_next_run_tidies_up(tmp_path):
     out = tmp_path / "o"
     assert main(["run", "fig2", "--out", str(out)]) == 0
@@ -281,6 +283,7 @@ def test_a_killed_run_leaves_the_earlier_outputs_intact_and_the_next_run_tidies_
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]  # no staging folder or lock left
 
 
+@pytest.mark.system
 def test_two_runs_into_one_folder_at_once_never_mix(tmp_path):
     out = tmp_path / "o"
     procs = [subprocess.Popen([PY, "-m", "batchstill", "run", sid, "--out", str(out)], stdout=subprocess.PIPE,
@@ -519,6 +522,7 @@ def test_a_controller_listed_twice_is_refused(tmp_path, capsys):
     assert "more than once" in one_message(capsys.readouterr().err)
 
 
+@pytest.mark.system
 def test_a_closed_stdout_pipe_is_reported_on_stderr():
     p = subprocess.Popen([PY, "-m", "batchstill", "vle", "--x", ",".join(["0.5"] * 20000)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE)
@@ -529,6 +533,7 @@ def test_a_closed_stdout_pipe_is_reported_on_stderr():
     assert "error: standard output was closed" in err and "Traceback" not in err
 
 
+@pytest.mark.system
 def test_version_and_python_dash_m():
     r = cli("--version")
     assert r.returncode == 0 and re.fullmatch(r"batchstill \d+\.\d+\.\d+\S*\n", r.stdout)
@@ -596,6 +601,7 @@ def test_the_compiled_bubble_point_never_returns_an_unconverged_iterate():
 
 # --- 20. permissions ----------------------------------------------------------------------------------
 
+@pytest.mark.system
 @pytest.mark.parametrize("umask,file_mode,dir_mode", [(0o022, 0o644, 0o755), (0o002, 0o664, 0o775)])
 def test_outputs_honour_the_umask(tmp_path, umask, file_mode, dir_mode):
     out = tmp_path / "o"
@@ -608,6 +614,7 @@ def test_outputs_honour_the_umask(tmp_path, umask, file_mode, dir_mode):
         assert stat.S_IMODE(f.stat().st_mode) == file_mode, f
 
 
+@pytest.mark.system
 def test_a_signal_inside_a_finaliser_is_delivered_again_not_swallowed(monkeypatch):
     # found by the long adversarial run and by hand: a KeyboardInterrupt raised in a weakref
     # callback (matplotlib's, the garbage collector's) is printed as "Exception ignored" with
@@ -653,6 +660,7 @@ def test_a_signal_inside_a_finaliser_is_delivered_again_not_swallowed(monkeypatc
     assert len(printed) == 1
 
 
+@pytest.mark.system
 def test_a_signal_swallowed_in_a_finaliser_does_not_kill_the_process_after_the_command_ends(tmp_path):
     # found by the adversarial signals: the interrupt raised inside a finaliser is delivered
     # again 50 ms later; when the command ended sooner, that delivery arrived after the handlers
@@ -688,6 +696,7 @@ def test_a_signal_swallowed_in_a_finaliser_does_not_kill_the_process_after_the_c
     assert "Traceback" not in r.stderr and r.stderr.count("error: interrupted") == 1, r.stderr
 
 
+@pytest.mark.system
 def test_an_interrupt_that_python_remembers_does_not_turn_the_status_into_killed(tmp_path):
     # found by the signal tests under load (one run in five with two busy cores): CPython
     # remembers a KeyboardInterrupt raised inside code that a C extension runs through PyRun_*
@@ -711,6 +720,7 @@ def test_an_interrupt_that_python_remembers_does_not_turn_the_status_into_killed
     assert r.stderr.strip().endswith("error: terminated"), r.stderr
 
 
+@pytest.mark.system
 def test_a_solver_failure_prints_nothing_of_sundials_own():
     # SUNDIALS' logger wrote its warnings to stdout ("[WARNING][rank 0][.../cvode.c:1516][CVode]
     # Internal t = 140 and h = 2.9e-160 are such that t + h = t on the next step"), into a

@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import numba
+import pytest
 
 from batchstill import _jitcache
 from batchstill.simulation.coldstart import in_cache
@@ -59,6 +60,7 @@ def test_the_digest_follows_every_kernel_modules_contents(tmp_path):
     assert _jitcache.digest_of(root) == d1
 
 
+@pytest.mark.system
 def test_a_changed_digest_makes_the_linked_callbacks_stale():
     """With another digest (as after an edit of structured.py) the linear solver's callbacks,
     defined in sundials.py, are no longer in the cache; with this one they are."""

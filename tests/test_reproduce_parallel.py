@@ -25,6 +25,7 @@ def _without_times(md: str) -> str:
     return re.sub(r"Run time [0-9.]+ s", "Run time", md)
 
 
+@pytest.mark.system
 def test_reproduce_on_two_processes_writes_the_same_files_as_on_one(tmp_path, in_new_process):
     pooled = json.loads(in_new_process(f"""
         import json, sys
@@ -55,6 +56,7 @@ def test_reproduces_workers_must_be_a_count_of_processes(tmp_path, workers):
     assert not out.exists()
 
 
+@pytest.mark.system
 @pytest.mark.parametrize("kind", ["raises", "dies"])
 def test_a_worker_that_fails_or_dies_leaves_nothing(tmp_path, in_new_process, kind):
     said = in_new_process(f"""

@@ -179,6 +179,7 @@ def test_every_error_is_reported_at_once(tmp_path):
     assert len(info.value.problems) == 5
 
 
+@pytest.mark.system
 def test_cli_reports_config_errors_with_status_2_and_no_traceback(tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text(_sub(r"^drum_holdup = .*$", "drum_holdup = -5.0")(_fig8_toml()) + "\n[pumps]\n")
@@ -219,7 +220,7 @@ _DELETE = object()
 MUTATIONS = {"negative": -7.0, "zero": 0.0, "huge": 1e12, "string": "abc", "delete": _DELETE}
 
 
-@pytest.mark.slow
+@pytest.mark.system
 def test_mutating_any_single_value_runs_or_names_the_key():
     import copy
 

@@ -169,7 +169,7 @@ def test_fig7_pressure_step_biases_the_sensor_model():
 
 # --- discretisation ------------------------------------------------------------------------
 
-@pytest.mark.slow
+@pytest.mark.system
 @pytest.mark.parametrize("sid", ["fig8", "fig9", "fig10", "fig11"])
 def test_halving_the_control_interval_changes_ise_by_less_than_2_percent(sid):
     # the noise of fig11 lives on a fixed time grid, so halving samples the same noise
@@ -298,7 +298,7 @@ def test_metrics_without_the_time_series_are_the_same_numbers(make):
 
 # --- the report ----------------------------------------------------------------------------
 
-@pytest.mark.slow
+@pytest.mark.system
 def test_reproduce_writes_every_file(tmp_path):
     from batchstill.cli import main
 

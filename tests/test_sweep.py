@@ -59,14 +59,17 @@ def results(d: Path) -> pd.DataFrame:
     return pd.read_parquet(d / "runs.parquet").drop(columns="wall_s")
 
 
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    d = tmp_path_factory.mktemp("ref")
-    f = spec(d)
-    assert main(["sweep", str(f), "--out", str(d / "o"), "--workers", "2"]) == 0
-    return results(d / "o")
+@pytest.fixture(scope="session")
+def reference(shared_path):
+    """The uninterrupted sweep that resumed, extended and clustered sweeps must equal: run once
+    for the whole test session, whatever the number of test processes."""
+    def sweep(d):
+        assert main(["sweep", str(spec(d)), "--out", str(d / "o"), "--workers", "2"]) == 0
+
+    return results(shared_path("sweep-reference", sweep) / "o")
 
 
+@pytest.mark.system
 def test_a_local_sweep_writes_one_row_per_run_and_controller(reference, tmp_path):
     df = reference
     assert len(df) == 32 and list(df.columns[:2]) == ["run", "controller"]
@@ -86,6 +89,7 @@ def test_a_local_sweep_writes_one_row_per_run_and_controller(reference, tmp_path
         assert np.array_equal(rows[c].to_numpy(), mine[c].to_numpy()), c
 
 
+@pytest.mark.system
 def test_a_numpy_integer_sets_the_workers(reference, tmp_path):
     # what np.arange or a count read from an array gives; it was refused as not an integer
     run_sweep(load_sweep(spec(tmp_path, runs=2)), tmp_path / "o", workers=np.int64(1))
@@ -94,6 +98,7 @@ def test_a_numpy_integer_sets_the_workers(reference, tmp_path):
     pd.testing.assert_frame_equal(mine, theirs)
 
 
+@pytest.mark.system
 def test_spawned_workers_give_the_forked_workers_results(reference, tmp_path):
     # with another thread running, the local workers are spawned, not forked (and the figures
     # drawn in this process): the same rows either way
@@ -116,6 +121,7 @@ def test_spawned_workers_give_the_forked_workers_results(reference, tmp_path):
     assert (tmp_path / "o" / "distributions.png").stat().st_size > 10_000
 
 
+@pytest.mark.system
 def test_the_summary_and_the_figures(reference, tmp_path):
     import json
 
@@ -177,6 +183,7 @@ def _sweep_until(f: Path, d: Path, workers: int, *, chunks: int, poll: float = 0
     return p
 
 
+@pytest.mark.system
 def test_killed_half_way_the_same_command_finishes_with_the_same_results(reference, tmp_path):
     f = spec(tmp_path)
     d = tmp_path / "o"
@@ -190,6 +197,7 @@ def test_killed_half_way_the_same_command_finishes_with_the_same_results(referen
     pd.testing.assert_frame_equal(results(d), reference)
 
 
+@pytest.mark.system
 def test_a_chunk_file_cut_short_by_a_kill_is_removed_and_recomputed(reference, tmp_path):
     # the local workers write their own chunk files (atomically: a temporary file, then a
     # rename); a process killed between the two leaves the temporary file, which the next run
@@ -226,6 +234,7 @@ def counting_runs():
         S.run_one = real
 
 
+@pytest.mark.system
 def test_a_resume_keeps_the_finished_runs_whatever_chunks_made_them(reference, tmp_path):
     """Interrupted with chunks of one run on two local workers, resumed with chunks of three on
     one (as a cluster's or another machine's chunks differ): only the missing runs are
@@ -246,6 +255,7 @@ def test_a_resume_keeps_the_finished_runs_whatever_chunks_made_them(reference, t
     pd.testing.assert_frame_equal(results(d), reference)
 
 
+@pytest.mark.system
 def test_a_larger_runs_extends_a_finished_sweep_and_a_smaller_keeps_the_first(reference, tmp_path):
     d = tmp_path / "o"
     assert main(["--quiet", "sweep", str(spec(tmp_path, runs=6)), "--out", str(d), "--workers", "1"]) == 0
@@ -260,6 +270,7 @@ def test_a_larger_runs_extends_a_finished_sweep_and_a_smaller_keeps_the_first(re
     assert json.loads((d / "sweep.json").read_text())["runs"] == 3
 
 
+@pytest.mark.system
 def test_the_bench_sweep_figures_and_their_ceiling():
     # the speed-up cannot exceed the ceiling (the serial time over the parallel sweep's CPU
     # time per core) when every core has a worker, and the ceiling counts the workers' CPU
@@ -290,6 +301,7 @@ sys.exit(main(sys.argv[3:]))
 """
 
 
+@pytest.mark.system
 def test_a_local_worker_that_dies_loses_only_its_chunks(reference, tmp_path):
     # the pool breaks with its worker: the unfinished chunks go to a new pool, with a warning
     d = tmp_path / "o"
@@ -303,6 +315,7 @@ def test_a_local_worker_that_dies_loses_only_its_chunks(reference, tmp_path):
     pd.testing.assert_frame_equal(results(d), reference)
 
 
+@pytest.mark.system
 def test_a_chunk_that_always_kills_its_worker_stops_the_sweep_with_the_rest_kept(tmp_path):
     d = tmp_path / "o"
     p = subprocess.run([PY, "-c", _DYING, str(tmp_path / "died"), "always", "sweep", str(spec(tmp_path)),
@@ -323,6 +336,7 @@ def _alive(pid: int) -> bool:
         return False
 
 
+@pytest.mark.system
 def test_a_local_pool_never_starts_more_processes_than_chunks(tmp_path, in_new_process):
     # a forked pool starts all its processes at once: 64 asked for, 2 chunks, 2 processes
     f = spec(tmp_path, runs=4, chunk=2)
@@ -344,6 +358,7 @@ def test_a_local_pool_never_starts_more_processes_than_chunks(tmp_path, in_new_p
     assert len(df) == 8 and (df.status == "ok").all()
 
 
+@pytest.mark.system
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_a_command_killed_alone_leaves_no_worker_behind_and_its_folder_free(reference, tmp_path):
     # SIGKILL to the command only (not its process group): its workers must not live on waiting
@@ -364,6 +379,7 @@ def test_a_command_killed_alone_leaves_no_worker_behind_and_its_folder_free(refe
     pd.testing.assert_frame_equal(results(d), reference)
 
 
+@pytest.mark.system
 def test_an_interrupted_sweep_exits_130_and_resumes(reference, tmp_path):
     f = spec(tmp_path)
     d = tmp_path / "o"
@@ -406,6 +422,7 @@ def _interrupted_and_resumed(reference, tmp_path, rng) -> tuple:
     return workers, again, sig, round(delay, 2), code
 
 
+@pytest.mark.system
 @pytest.mark.parametrize("k", range(2))
 def test_a_sweep_stopped_at_a_random_moment_resumes_to_the_same_results(reference, tmp_path, k):
     import random
@@ -421,6 +438,7 @@ def test_a_sweep_stopped_at_a_random_moment_resumes_to_the_same_results_long(ref
     print(_interrupted_and_resumed(reference, tmp_path, random.Random(400 + k)))
 
 
+@pytest.mark.system
 @pytest.mark.parametrize("runs_done", [1, 3])
 def test_an_interrupt_inside_a_serial_run_is_not_recorded_as_a_failed_run(reference, tmp_path, runs_done):
     # with --workers 1 the runs execute in the signalled process itself: a Ctrl-C that lands
@@ -498,6 +516,7 @@ def cluster():
     _stop(procs)
 
 
+@pytest.mark.system
 def test_the_same_sweep_on_a_dask_cluster_gives_the_same_results(reference, cluster, tmp_path):
     addr, _ = cluster
     d = tmp_path / "o"
@@ -519,6 +538,7 @@ def _other_install(tmp_path) -> Path:
     return root
 
 
+@pytest.mark.system
 def test_dask_workers_with_other_code_are_refused_before_any_run(tmp_path, capsys):
     import warnings
 
@@ -568,6 +588,7 @@ def test_a_chunk_on_other_code_fails_before_any_run(tmp_path):
         run_chunk(sw.as_dict(), sw.base_toml, [0], other)
 
 
+@pytest.mark.system
 def test_a_folder_made_by_other_code_is_refused(reference, tmp_path, capsys):
     """A resume after an upgrade would mix two codes' numbers in one runs.parquet."""
     from batchstill.sweep import code_identity
@@ -591,6 +612,7 @@ def test_a_folder_made_by_other_code_is_refused(reference, tmp_path, capsys):
     pd.testing.assert_frame_equal(results(d), reference[reference.run < 4].reset_index(drop=True))
 
 
+@pytest.mark.system
 def test_a_dask_worker_that_dies_loses_only_its_chunk(reference, cluster, tmp_path):
     addr, procs = cluster
     d = tmp_path / "o"
@@ -675,6 +697,7 @@ def test_an_integer_parameter_varies_by_a_grid_of_integers(tmp_path):
     assert df.ise[0] == df.ise[2] != df.ise[1]
 
 
+@pytest.mark.system
 def test_an_unreachable_scheduler_is_refused_before_any_run(tmp_path, capsys):
     port = _free_port()
     assert main(["sweep", str(spec(tmp_path)), "--out", str(tmp_path / "o"), "--scheduler",
@@ -722,6 +745,7 @@ def test_workers_and_a_scheduler_together_are_refused(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.system
 def test_a_folder_of_another_sweep_is_refused(reference, tmp_path, capsys):
     d = tmp_path / "o"
     assert main(["sweep", str(spec(tmp_path, runs=2)), "--out", str(d), "--workers", "1"]) == 0
@@ -752,6 +776,7 @@ def test_a_sweep_json_that_is_not_a_sweeps_is_another_sweep(tmp_path, capsys):
         assert sorted(p.name for p in d.iterdir()) == ["sweep.json"]
 
 
+@pytest.mark.system
 def test_a_folder_of_the_previous_version_resumes(reference, tmp_path):
     """batchstill <= 0.1.x fingerprinted the number of runs too: its folders still resume."""
     d = tmp_path / "o"
@@ -782,6 +807,7 @@ def test_the_share_inside_the_bounds_is_the_distributions():
     assert _mass_within("normal", dict(mean=1.0, std=0.0, low=0.0, high=2.0)) == 1.0
 
 
+@pytest.mark.system
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
 def test_a_worker_whose_environment_pinned_the_mmap_threshold_gets_the_heap_back():
     """Dask's nanny sets MALLOC_TRIM_THRESHOLD_, which pins glibc's mmap threshold at 128 KiB
@@ -833,6 +859,7 @@ def _a_local_worker(parent, q, inbox, task, ignore_interrupts, idle_first):
         q.put("interrupted inside the task")
 
 
+@pytest.mark.system
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="forked workers")
 @pytest.mark.parametrize("case", ["figures' worker, idle", "runs' worker, in a chunk", "runs' worker, idle"])
 def test_ctrl_c_leaves_a_figure_worker_drawing_and_stops_a_runs_worker_inside_a_chunk(tmp_path, capfd, case):
@@ -872,6 +899,7 @@ def test_ctrl_c_leaves_a_figure_worker_drawing_and_stops_a_runs_worker_inside_a_
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
 
 
+@pytest.mark.system
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="forked workers")
 def test_an_interrupt_as_the_workers_die_leaves_no_traceback_in_the_pools_thread(tmp_path, monkeypatch):
     """SIGTERM to the process group: the workers die and the command stops at the same time.
@@ -925,6 +953,7 @@ def test_a_startup_that_fails_is_a_failed_run_and_a_physical_stop_is_a_stopped_o
     assert "the vapour flow to the condenser V_NT = -" in df.loc[753.0, "error"]
 
 
+@pytest.mark.system
 def test_the_example_script_plots_a_sweeps_folder_and_says_when_there_is_none(tmp_path):
     script = Path(__file__).resolve().parents[1] / "examples" / "sweep" / "plot_sweep_results.py"
     env = dict(os.environ, MPLBACKEND="Agg")

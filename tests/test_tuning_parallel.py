@@ -13,6 +13,7 @@ from batchstill import tuning
 SCENARIOS = ("servo", "heat-step", "noisy-servo")
 
 
+@pytest.mark.system
 def test_tuning_on_two_processes_is_the_same_search_as_on_one(in_new_process):
     said = json.loads(in_new_process(f"""
         import json
@@ -42,6 +43,7 @@ def test_tunings_workers_must_be_a_count_of_processes(workers):
         tuning.tune("cgmc_ase", scenarios=SCENARIOS, max_evals=3, workers=workers)
 
 
+@pytest.mark.system
 @pytest.mark.parametrize("kind", ["raises", "dies"])
 def test_a_tuning_worker_that_fails_or_dies_is_an_error(in_new_process, kind):
     said = in_new_process(f"""
