@@ -10,6 +10,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(Path(__file__).resolve().parent / "_ext"))
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 import batchstill  # noqa: E402
@@ -18,9 +19,9 @@ project = "batchstill"
 author = "batchstill developers"
 release = version = batchstill.__version__
 extensions = ["sphinx.ext.autodoc", "sphinx.ext.napoleon", "sphinx.ext.viewcode", "sphinx_gallery.gen_gallery",
-              "myst_parser"]
+              "myst_parser", "batchstill_reference"]
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
-exclude_patterns = ["_build", "auto_examples/*.ipynb", "auto_examples/*.py", "auto_examples/*.zip",
+exclude_patterns = ["_build", "_generated", "make_performance.py", "auto_examples/*.ipynb", "auto_examples/*.py", "auto_examples/*.zip",
                     "auto_examples/*.json", "auto_examples/*.md5", "sg_execution_times.rst"]
 napoleon_numpy_docstring = True
 napoleon_google_docstring = False
@@ -31,6 +32,7 @@ autodoc_member_order = "bysource"
 autodoc_typehints = "none"
 autodoc_default_options = {"members": True, "undoc-members": False, "show-inheritance": False}
 myst_heading_anchors = 3
+myst_enable_extensions = ["dollarmath", "amsmath"]
 suppress_warnings = ["myst.xref_missing", "autodoc.import_object"]
 nitpicky = False
 html_theme = "alabaster"

@@ -31,4 +31,11 @@ def test_the_docs_build_with_warnings_as_errors(tmp_path):
         if name.startswith("plot_"):
             assert "sphx-glr-single-img" in (out / "auto_examples" / f"{name}.html").read_text(), name
     assert (out / "api.html").exists() and "BatchDistillationEnv" in (out / "api.html").read_text()
+    # the generated references: every command, every table of a scenario file, the measured speed
+    cli, config = (out / "cli.html").read_text(), (out / "configuration.html").read_text()
+    for name in ("list", "run", "config", "vle", "fit-wilson", "tune-pi", "tune", "sweep", "bench", "reproduce"):
+        assert f"batchstill {name}" in cli, name
+    for table in ("[scenario]", "[column.trays]", "[controller.cgmc]", "[measurement.noise]", "[schedule]"):
+        assert table in config, table
+    assert "startup_reference_ms" in (out / "performance.html").read_text()
     shutil.rmtree(out)

@@ -1,4 +1,5 @@
-"""The project's public promises: README set-up commands, CI script, documented interfaces."""
+"""The project's public promises: README set-up commands, CI script, documented interfaces, and
+the generated reference pages."""
 
 from pathlib import Path
 
@@ -25,15 +26,73 @@ def test_ci_runs_the_readme_test_command():
         assert part.replace(" -q", "") in test_cmd.replace(" -q", "") and part in ci
 
 
-def test_readme_documents_every_cli_command():
+def _reference_module():
+    """``docs/_ext/batchstill_reference.py``, which makes the generated reference pages."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("batchstill_reference", ROOT / "docs" / "_ext" / "batchstill_reference.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_cli_reference_documents_every_command_and_option():
+    import typer
+
     from batchstill.cli import app
 
-    readme = (ROOT / "README.md").read_text()
-    names = [c.name or c.callback.__name__ for c in app.registered_commands]
-    assert set(names) == {"list", "run", "vle", "fit-wilson", "bench", "reproduce", "tune-pi", "tune", "config",
-                          "sweep"}
-    for n in names:
-        assert f"batchstill {n}" in readme
+    text = _reference_module().cli_reference()
+    group = typer.main.get_command(app)
+    assert set(group.commands) == {"list", "run", "vle", "fit-wilson", "bench", "reproduce", "tune-pi", "tune",
+                                   "config", "sweep"}
+    for name, cmd in group.commands.items():
+        section = text.split(f"### `batchstill {name}`", 1)[1].split("\n### ", 1)[0]
+        for p in cmd.params:
+            if p.name != "help":
+                shown = (p.metavar or p.name.upper()) if p.param_type_name == "argument" else p.opts[0]
+                assert f"`{shown}" in section, (name, shown)
+    assert "`--quiet" in text and "`--version" in text
+
+
+def test_the_configuration_reference_lists_every_key_of_every_scenario_file():
+    import tomllib
+
+    from batchstill.configfile import scenario_to_toml
+    from batchstill.scenarios import SCENARIOS
+
+    text = _reference_module().configuration_reference()
+    tables = {}
+    for block in text.split("## `[")[1:]:
+        name, rows = block.split("]`", 1)
+        tables[name] = {r.split("`")[1] for r in rows.splitlines() if r.startswith("| `")}
+
+    def keys(doc, prefix=""):
+        for k, v in doc.items():
+            if isinstance(v, dict):
+                yield from keys(v, f"{prefix}{k}.")
+            elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+                for item in v:
+                    yield from keys(item, f"{prefix}{k}.")
+            else:
+                yield prefix.rstrip("."), k
+
+    for sid, scn in SCENARIOS.items():
+        for table, key in keys(tomllib.loads(scenario_to_toml(scn))):
+            if not table.endswith("sources"):
+                assert key in tables.get(table, ()), (sid, table, key)
+
+
+def test_the_readme_is_a_front_door_whose_links_resolve():
+    import re
+
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 200
+    links = re.findall(r"\]\(([^)#]+)\)", text)
+    assert len(links) >= 15
+    for link in links:
+        if "://" not in link:
+            assert (ROOT / link).exists(), link
+    assert (ROOT / "CITATION.cff").exists()
 
 
 def test_deviations_document_is_shipped_and_linked():
@@ -44,19 +103,23 @@ def test_deviations_document_is_shipped_and_linked():
     assert (ROOT / "docs" / "deviations.md").read_text() == text
 
 
+#: The pages whose Python examples a user pastes: each must run as written.
+GUIDE = ("README.md", "docs/getting-started.md", "docs/controllers.md", "docs/simulator.md")
+
+
 def _python_snippets():
     import re
 
-    text = (ROOT / "README.md").read_text()
-    return re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    return [(page, code) for page in GUIDE
+            for code in re.findall(r"```python\n(.*?)```", (ROOT / page).read_text(), flags=re.S)]
 
 
-def test_the_readme_python_snippets_run_as_written(tmp_path, monkeypatch, capsys):
+def test_the_guides_python_snippets_run_as_written(tmp_path, monkeypatch, capsys):
     snippets = _python_snippets()
-    assert len(snippets) >= 5
+    assert len(snippets) >= 6
     monkeypatch.chdir(tmp_path)
-    for code in snippets:
-        exec(compile(code, "README.md", "exec"), {"__name__": "__readme__"})  # each one alone, as a user pastes it
+    for page, code in snippets:
+        exec(compile(code, page, "exec"), {"__name__": "__guide__"})  # each one alone, as a user pastes it
     out = capsys.readouterr().out
     assert "random policy: return" in out and "x_D_sp" in out
     assert (tmp_path / "out" / "my_servo" / "manifest.json").exists()

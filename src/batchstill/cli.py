@@ -1,6 +1,6 @@
 """The ``batchstill`` command line: a thin layer over the library.
 
-Exit status (README, docs/robustness.md): 0 done (a batch that ends at a physical event is a
+Exit status (docs/cli.md, docs/robustness.md): 0 done (a batch that ends at a physical event is a
 result, with a ``warning:``); 1 a failure during a run (``error:`` naming the time and the cause;
 everything up to then kept); 2 bad input, found before anything is computed (``error:`` naming
 the key or option and what is allowed); 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
