@@ -25,7 +25,8 @@ from ..control import kernels as CK
 from ..estimation import kernels as EK
 from ..signals import E_T, E_VALID, M_D, M_MD, M_VNT, M_XD, N_EST, N_MEAS
 from . import sundials
-from .sensors import _read
+from .schedule import step_value, step_values
+from .sensors import _read, read_instruments
 
 # controller kinds
 CTL_OPEN, CTL_PI, CTL_GMC, CTL_CASCADE = 0, 1, 2, 3
@@ -33,23 +34,7 @@ CTL_OPEN, CTL_PI, CTL_GMC, CTL_CASCADE = 0, 1, 2, 3
 EST_NONE, EST_ASE, EST_CASCADE = 0, 1, 2
 # event codes (rows of the event table: t, code, value, fallback)
 EV_INVALID, EV_VALID, EV_FALLBACK, EV_RECOVERED, EV_LEVEL_NAN, EV_REFLUX_NAN, EV_STOPPED, EV_FAILED = range(8)
-# fault kinds
-F_STUCK, F_MISSING, F_BIAS = 0, 1, 2
 N_SAMPLE_COLS = 17
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _at(times, values, default, t):
-    """The value in force at ``t``: the last step at or before ``t + 1e-9``, else ``default``."""
-    lo, hi = 0, times.shape[0]
-    x = t + 1e-9
-    while lo < hi:  # bisect_right
-        mid = (lo + hi) // 2
-        if x < times[mid]:
-            hi = mid
-        else:
-            lo = mid + 1
-    return values[lo - 1] if lo > 0 else default
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -61,27 +46,7 @@ def _measure(t, y, ns, p_mix, P_true, P_sensor, x_top, T_lo, T_hi, draws, noise_
         k = int(math.floor((t - noise_t0) / noise_interval + 1e-9))
         for i in range(noise.shape[0]):  # loops, not slice assignments (a much shorter compile)
             noise[i] = draws[k, i]
-    tot = noise.copy()
-    if faults.shape[0] > 0:
-        have_clean = False
-        clean = np.zeros(8)
-        for i in range(faults.shape[0]):
-            j, kind, start, end, value = int(faults[i, 0]), int(faults[i, 1]), faults[i, 2], faults[i, 3], faults[i, 4]
-            if not (start - 1e-9 <= t < end - 1e-9):
-                stuck[i] = np.nan
-                continue
-            if kind == F_MISSING:
-                tot[j] = np.nan
-            elif kind == F_BIAS:
-                tot[j] += value
-            else:  # stuck: freeze the first faulty reading
-                if not have_clean:
-                    clean = _read(y, ns, P_true, P_sensor, noise, p_mix, x_top, T_lo, T_hi)
-                    have_clean = True
-                if math.isnan(stuck[i]):
-                    stuck[i] = clean[j]
-                tot[j] = stuck[i] - (clean[j] - noise[j])
-    r = _read(y, ns, P_true, P_sensor, tot, p_mix, x_top, T_lo, T_hi)
+    r = read_instruments(t, y, ns, P_true, P_sensor, noise, faults, stuck, p_mix, x_top, T_lo, T_hi)
     m[0], m[1], m[2], m[3], m[4], m[5], m[6] = t, r[0], r[1], r[2], r[4], r[5], r[6]
     m[7], m[8], m[9], m[10], m[11], m[12], m[13], m[14], m[15] = (y[ns - 1], y[0], R, D, Q_told, P_sensor, r[3],
                                                                   r[7], V)
@@ -141,7 +106,7 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
                 est_valid = valid
                 E_rows[n_ev, 0], E_rows[n_ev, 1] = t0, EV_VALID if valid else EV_INVALID
                 n_ev += 1
-        sp = _at(sp_t, sp_v, np.nan, t0)
+        sp = step_value(sp_t, sp_v, np.nan, t0)
         # the level loop, then the reflux (the controller sees the new distillate demand)
         D = CK.pi_update(lev_st, lev_par, m[M_MD], np.nan, level_sp, dt)
         if not math.isfinite(D):
@@ -216,9 +181,9 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
         seg_ends[n_seg - 1] = t1
         for j in range(n_seg):
             tc = seg_ends[j]
-            u[U_QR] = _at(heat_t, heat_v, heat0, t)
-            u[U_P] = _at(pr_t, pr_v, pr0, t)
-            u[U_EFF] = _at(eff_t, eff_v, eff0, t)
+            u[U_QR] = step_value(heat_t, heat_v, heat0, t)
+            u[U_P] = step_value(pr_t, pr_v, pr0, t)
+            u[U_EFF] = step_value(eff_t, eff_v, eff0, t)
             u[U_R], u[U_D], u[U_R_END], u[U_D_END] = sR, sD, R, D
             u[U_T0], u[U_T1] = t0, t1
             u[U_MODE] = 1.0
@@ -264,8 +229,8 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
             Rm, Dm, Vm = _flows(t_now, y, u_last, p, ns, nt)
         else:  # the last row's (same time, state and inputs)
             Rm, Dm, Vm = C_rows[n_rows - 1, S_R], C_rows[n_rows - 1, S_D], I_rows[n_rows - 1, I_V, nt]
-        Q_told = _at(heat_t, heat_v, heat0, t_now) if told else Q_nominal
-        _measure(t_now, y, ns, p_mix, _at(pr_t, pr_v, pr0, t_now), P_sensor, x_top, T_lo, T_hi, draws, noise_t0,
+        Q_told = step_value(heat_t, heat_v, heat0, t_now) if told else Q_nominal
+        _measure(t_now, y, ns, p_mix, step_value(pr_t, pr_v, pr0, t_now), P_sensor, x_top, T_lo, T_hi, draws, noise_t0,
                  noise_interval, noise_active, faults, stuck, Rm, Dm, Vm, Q_told, m)
         if stop_kind != 0:
             break
@@ -376,11 +341,7 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
         noise_t0 = float(sensors._t0)
     else:
         draws, noise_t0 = np.zeros((1, 4)), 0.0
-    from .schedule import SENSORS
-
-    faults = np.array([[SENSORS.index(f.sensor), {"stuck": F_STUCK, "missing": F_MISSING, "bias": F_BIAS}[f.kind],
-                        f.start, f.end, f.value] for f in sensors.faults], dtype=float).reshape(-1, 5)
-    stuck = np.array([sensors._stuck.get(i, np.nan) for i in range(len(sensors.faults))], dtype=float)
+    faults, stuck = sensors.fault_table, sensors.frozen  # the loop updates the frozen readings in place
     model = sensors.model
     T_lo, T_hi = sensors._ends
     m_rows = n + len(changes) + 2
@@ -421,11 +382,6 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
         plant._u.append(U_rows[:n_rows].copy())
         plant._int.append((I_rows[:n_rows].copy(), C_rows[:n_rows].copy()))
         plant.t, plant.y = float(T_rows[n_rows - 1]), Y_rows[n_rows - 1].copy()
-    for i, f in enumerate(sensors.faults):  # the frozen readings, as Sensors would hold them
-        if np.isfinite(stuck[i]):
-            sensors._stuck[i] = float(stuck[i])
-        else:
-            sensors._stuck.pop(i, None)
     events = sim.events
     name = getattr(controller, "name", "controller")
     for t, code, value, fb in E_rows[:n_ev]:
@@ -482,8 +438,7 @@ def _samples_frame(S, have_estimate: bool, sp_t, sp_v):
     from .events import SAMPLE_COLUMNS
 
     t = S[:, M_T]
-    i = np.searchsorted(sp_t, t + 1e-9, side="right")
-    sp = np.where(i > 0, sp_v[np.maximum(i - 1, 0)] if len(sp_v) else np.nan, np.nan)
+    sp = step_values(sp_t, sp_v, np.nan, np.ascontiguousarray(t))
     e = S[:, N_MEAS:N_MEAS + N_EST]
     est = np.full((len(t), 5), np.nan)
     if have_estimate:
@@ -521,9 +476,10 @@ def compile_plan() -> list:
         d("ase_start", MAIN, EK.ase_start, (v, v, v, f, f, v)),  # 0.25 s
         d("gmc_start", MAIN, CK.gmc_start, (v, v, v, f, f)),  # 0.1 s
         d("cascade_update", MAIN, CK.cascade_update, (v, v, v, v, f, f)),  # 0.6 s
-        d("_at", MAIN, _at, (v, v, f, f)),  # 0.1 s
+        d("step_value", MAIN, step_value, (v, v, f, f)),
+        d("read_instruments", MAIN, read_instruments, (f, v, i, f, f, v, m, v, v, f, f, f), ("sensor reading",)),
         d("_measure", MAIN, _measure, (f, v, i, v, f, f, f, f, f, m, f, f, b, m, v, f, f, f, f, v),
-          ("sensor reading",)),  # 0.5 s
+          ("read_instruments",)),
         d("_flows", MAIN, _flows, (f, v, v, v, i, i)),  # 0.2 s
         Item("loop's callees", MAIN, lambda: None, lambda: False, tuple(it.name for it in helper)),
         d("cascade_obs_start", HELPER, EK.cascade_obs_start, (v, v, v, v)),  # 0.5 s

@@ -6,9 +6,14 @@ effect at their time and hold until the next one.
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass, field
 
+import numba as nb
+import numpy as np
+
+from .. import _jitcache  # noqa: F401 - numba's cache keyed on every kernel module (see there)
 from ..validation import check_range, check_types, is_finite, is_integer
 
 Steps = tuple[tuple[float, float], ...]
@@ -34,15 +39,47 @@ def _check_steps(name: str, steps: Steps, low: float, high: float, *, low_open=F
         last = t
 
 
-def value_at(steps: Steps, t: float, default: float) -> float:
-    """The value in force at ``t``: the last step at or before ``t``, else ``default``."""
-    v = default
-    for ts, vs in steps:
-        if ts <= t + 1e-9:
-            v = vs
+@nb.njit(cache=True, error_model="numpy")
+def step_value(times, values, default, t):
+    """The value in force at ``t`` [min] of a signal of steps: the value of the last step at or
+    before ``t + 1e-9`` (``times`` increasing), else ``default``.  O(log n); the one look-up of
+    a schedule, in both lanes of the closed loop.
+
+    >>> float(step_value(np.array([140.0, 155.0]), np.array([0.87, 0.85]), 0.9, 150.0))
+    0.87
+    """
+    lo, hi = 0, times.shape[0]
+    x = t + 1e-9
+    while lo < hi:  # bisect_right
+        mid = (lo + hi) // 2
+        if x < times[mid]:
+            hi = mid
         else:
-            break
-    return v
+            lo = mid + 1
+    return values[lo - 1] if lo > 0 else default
+
+
+@nb.njit(cache=True, error_model="numpy")
+def step_values(times, values, default, ts):
+    """:func:`step_value` at each time of ``ts``."""
+    out = np.empty(ts.shape[0])
+    for i in range(ts.shape[0]):
+        out[i] = step_value(times, values, default, ts[i])
+    return out
+
+
+class StepSignal:
+    """One signal of a :class:`Schedule` (``steps``: ``(time [min], value)`` pairs) with the value
+    ``default`` before its first step, looked up by :func:`step_value`."""
+
+    def __init__(self, steps: Steps, default: float):
+        self.times = np.array([float(t) for t, _ in steps], dtype=float)
+        self.values = np.array([float(v) for _, v in steps], dtype=float)
+        self.default = float(default)
+
+    def at(self, t: float) -> float:
+        """The value in force at ``t`` [min]."""
+        return float(step_value(self.times, self.values, self.default, float(t)))
 
 
 @dataclass(frozen=True)
@@ -77,7 +114,17 @@ class Noise:
         return any(getattr(self, name) > 0 for name in SENSORS)
 
 
-FAULT_KINDS = ("stuck", "missing", "bias")
+class FaultKind(enum.IntEnum):
+    """What a sensor fault does to its reading; the integer is the code the compiled sensor
+    model reads (:func:`batchstill.simulation.sensors.read_instruments`)."""
+
+    STUCK = 0  #: the reading freezes at its value when the fault starts
+    MISSING = 1  #: no reading (NaN)
+    BIAS = 2  #: the reading is off by the fault's value [K]
+
+
+#: The names of :class:`FaultKind` as a scenario file writes them (``kind = "stuck"``).
+FAULT_KINDS = tuple(k.name.lower() for k in FaultKind)
 
 
 @dataclass(frozen=True)
@@ -106,8 +153,10 @@ class SensorFault:
             raise ValueError(f"SensorFault.end = {self.end!r} min must be after start = {self.start!r} min")
         check_range("SensorFault.value", self.value, -100.0, 100.0, unit="K")
 
-    def active(self, t: float) -> bool:
-        return self.start - 1e-9 <= t < self.end - 1e-9
+    @property
+    def code(self) -> FaultKind:
+        """:attr:`kind` as a :class:`FaultKind`."""
+        return FaultKind[self.kind.upper()]
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
 
@@ -11,7 +13,10 @@ from ..signals import Measurement
 from ..thermo.kernels import bubble_T_y, composition_from_temperature_ends
 from ..thermo.sensor import SensorModel
 from ..thermo.tables import packed_with_table
-from .schedule import SENSORS, Noise, SensorFault
+from .schedule import SENSORS, FaultKind, Noise, SensorFault
+
+# the fault codes as compile-time constants of the compiled sensor model
+FAULT_MISSING, FAULT_BIAS = int(FaultKind.MISSING), int(FaultKind.BIAS)
 
 
 class Sensors:
@@ -29,7 +34,11 @@ class Sensors:
         self.column = column
         self.noise = noise
         self.faults = tuple(faults)
-        self._stuck: dict[int, float] = {}
+        #: per fault: [sensor index, FaultKind, start, end, value] (see :func:`read_instruments`)
+        self.fault_table = np.array([[SENSORS.index(f.sensor), int(f.code), f.start, f.end, f.value]
+                                     for f in self.faults], dtype=float).reshape(-1, 5)
+        #: per fault: the frozen reading of a stuck sensor while the fault lasts, else NaN
+        self.frozen = np.full(len(self.faults), np.nan)
         self.model = SensorModel(column.mixture, column.pressure)
         self._packed = packed_with_table(column.mixture, column.pressure)
         self._rng = np.random.default_rng(noise.seed)
@@ -39,28 +48,6 @@ class Sensors:
         self._zero = np.zeros(len(SENSORS))
         self._t0: float | None = None
         self._draws: list[np.ndarray] = []
-
-    def _apply_faults(self, t, y, pressure, noise) -> np.ndarray:
-        """The faults as an additive term on the readings (NaN for a missing reading; the
-        difference to the frozen value for a stuck one)."""
-        out = np.array(noise, dtype=float)
-        clean = None
-        for i, f in enumerate(self.faults):
-            if not f.active(t):
-                self._stuck.pop(i, None)
-                continue
-            j = SENSORS.index(f.sensor)
-            if f.kind == "missing":
-                out[j] = np.nan
-            elif f.kind == "bias":
-                out[j] += f.value
-            else:  # stuck: freeze the first faulty reading
-                if clean is None:
-                    clean = _read(y, self.column.n_stages, pressure, self.column.pressure, noise,
-                                  self._packed, self.model.x_top, *self._ends)
-                frozen = self._stuck.setdefault(i, float(clean[j]))
-                out[j] = frozen - (clean[j] - noise[j])
-        return out
 
     def _noise_at(self, t: float) -> np.ndarray:
         """Noise of the grid interval containing ``t`` (grid from the first reading)."""
@@ -77,10 +64,9 @@ class Sensors:
     def read(self, t: float, y: np.ndarray, pressure: float, Q_R_told: float) -> Measurement:
         col = self.column
         noise = self._noise_at(t) if self.noise.active else self._zero
-        if self.faults:
-            noise = self._apply_faults(t, y, pressure, noise)
         T_lo, T_hi = self._ends
-        r = _read(y, col.n_stages, pressure, col.pressure, noise, self._packed, self.model.x_top, T_lo, T_hi)
+        r = read_instruments(float(t), y, col.n_stages, float(pressure), col.pressure, noise, self.fault_table,
+                             self.frozen, self._packed, self.model.x_top, T_lo, T_hi)
         return Measurement(t, r[0], r[1], r[2], r[4], r[5], r[6], float(y[col.drum]), float(y[0]),
                            float("nan"), float("nan"), Q_R_told, col.pressure, r[3], r[7])
 
@@ -98,3 +84,36 @@ def _read(y, ns, P_true, P_sensor, noise, p, x_top, T_lo, T_hi):
         out[i] = T
         out[4 + i] = composition_from_temperature_ends(T, P_sensor, p, x_top, T_lo, T_hi)
     return out
+
+
+@nb.njit(cache=True, error_model="numpy")
+def read_instruments(t, y, ns, P_true, P_sensor, noise, faults, frozen, p, x_top, T_lo, T_hi):
+    """The readings at ``t`` [min] (as :func:`_read`) with the sensor faults in force, the one
+    definition of the faulty instruments for both lanes of the closed loop.
+
+    ``noise`` [K] per sensor (:data:`~batchstill.simulation.schedule.SENSORS`); ``faults`` rows
+    ``[sensor index, FaultKind, start, end, value]``, a fault in force over
+    ``[start, end)`` within 1e-9 min; ``frozen`` (updated here) holds each stuck sensor's frozen
+    reading while its fault lasts (NaN otherwise).  A missing reading is NaN, a biased one is
+    off by ``value`` [K], and a stuck one keeps the first reading of its fault (noise
+    included)."""
+    total = noise.copy()
+    have_clean = False
+    clean = np.zeros(8)
+    for i in range(faults.shape[0]):
+        j, kind, start, end, value = int(faults[i, 0]), int(faults[i, 1]), faults[i, 2], faults[i, 3], faults[i, 4]
+        if not (start - 1e-9 <= t < end - 1e-9):
+            frozen[i] = np.nan
+            continue
+        if kind == FAULT_MISSING:
+            total[j] = np.nan
+        elif kind == FAULT_BIAS:
+            total[j] += value
+        else:  # stuck: freeze the first faulty reading
+            if not have_clean:
+                clean = _read(y, ns, P_true, P_sensor, noise, p, x_top, T_lo, T_hi)
+                have_clean = True
+            if math.isnan(frozen[i]):
+                frozen[i] = clean[j]
+            total[j] = frozen[i] - (clean[j] - noise[j])
+    return _read(y, ns, P_true, P_sensor, total, p, x_top, T_lo, T_hi)

@@ -37,25 +37,12 @@ from ..validation import is_finite, is_integer, is_real
 from .engine import BatchStopped, Plant, startup_inputs
 from .events import SAMPLE_COLUMNS, Event, loop_event
 from .integrators import IntegrationError, Tolerances
+from .schedule import StepSignal
 from .sensors import Sensors
 
 ACTUATIONS = ("ramp", "hold")
 #: the columns of :meth:`Simulator.samples`
 _SAMPLES_FRAME = ("t_min",) + SAMPLE_COLUMNS
-
-
-class Steps:
-    """A schedule's steps with O(log n) look-up of the value in force (the last step at or
-    before ``t``, within 1e-9 min)."""
-
-    def __init__(self, steps, default: float):
-        self.times = [float(t) for t, _ in steps]
-        self.values = [float(v) for _, v in steps]
-        self.default = float(default)
-
-    def at(self, t: float) -> float:
-        i = bisect.bisect_right(self.times, t + 1e-9)
-        return self.values[i - 1] if i else self.default
 
 
 @dataclass(frozen=True)
@@ -134,10 +121,10 @@ class Simulator:
         s, op, col = self.schedule, self.operation, self.column
         if self.settings.actuation not in ACTUATIONS:
             raise ValueError(f"actuation = {self.settings.actuation!r} is not one of {ACTUATIONS}")
-        self._sp = Steps(s.setpoint, math.nan)
-        self._heat = Steps(s.heat_input, op.heat_input)
-        self._eff = Steps(s.efficiency, col.murphree_efficiency)
-        self._press = Steps(s.pressure, col.pressure)
+        self._sp = StepSignal(s.setpoint, math.nan)
+        self._heat = StepSignal(s.heat_input, op.heat_input)
+        self._eff = StepSignal(s.efficiency, col.murphree_efficiency)
+        self._press = StepSignal(s.pressure, col.pressure)
         self._changes = s.change_times()
 
     # -- the startup and the start of production ---------------------------------------------------
