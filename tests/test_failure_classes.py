@@ -621,31 +621,31 @@ def test_a_signal_inside_a_finaliser_is_delivered_again_not_swallowed(monkeypatc
     # a traceback, and lost
     import threading
 
-    from batchstill import cli as cli_mod
+    from batchstill import interrupts
 
     timers = []
     monkeypatch.setattr(threading, "Timer", lambda delay, fn, args: timers.append((delay, fn, args)) or
                         type("T", (), {"start": lambda self: None, "cancel": lambda self: None,
                                        "join": lambda self: None})())
-    monkeypatch.setitem(cli_mod._STATE, "redeliver", None)
-    monkeypatch.setitem(cli_mod._STATE, "armed", True)
-    monkeypatch.setitem(cli_mod._STATE, "raised", False)
-    monkeypatch.setitem(cli_mod._STATE, "signal", None)
+    monkeypatch.setitem(interrupts._command, "redeliver", None)
+    monkeypatch.setitem(interrupts._command, "armed", True)
+    monkeypatch.setitem(interrupts._command, "raised", False)
+    monkeypatch.setitem(interrupts._command, "signal", None)
     printed = []
-    monkeypatch.setitem(cli_mod._STATE, "unraisable_hook", printed.append)
-    monkeypatch.setattr(sys, "unraisablehook", cli_mod._unraisable)
+    monkeypatch.setitem(interrupts._command, "unraisable_hook", printed.append)
+    monkeypatch.setattr(sys, "unraisablehook", interrupts._unraisable)
 
     class Finalised:
         def __del__(self):
-            cli_mod._on_signal(signal.SIGINT, None)  # raises KeyboardInterrupt, which Python swallows here
+            interrupts._on_signal(signal.SIGINT, None)  # raises KeyboardInterrupt, which Python swallows here
 
     Finalised()  # collected at once
     assert printed == []  # not printed as "Exception ignored"
-    assert len(timers) == 1 and timers[0][2] == (signal.SIGINT,) and not cli_mod._STATE["raised"]
+    assert len(timers) == 1 and timers[0][2] == (signal.SIGINT,) and not interrupts._command["raised"]
     with pytest.raises(KeyboardInterrupt):  # the redelivered signal, in ordinary code
-        cli_mod._on_signal(signal.SIGINT, None)
+        interrupts._on_signal(signal.SIGINT, None)
     # anything else unraisable is still reported as Python would (no interrupt under way)
-    monkeypatch.setitem(cli_mod._STATE, "signal", None)
+    monkeypatch.setitem(interrupts._command, "signal", None)
 
     class Broken:
         def __del__(self):
@@ -655,7 +655,7 @@ def test_a_signal_inside_a_finaliser_is_delivered_again_not_swallowed(monkeypatc
     assert len(printed) == 1 and printed[0].exc_type is ValueError
     # once an interrupt is under way, a finaliser of an object it cut in half fails as a
     # consequence (seen in CI: llvmlite's, interrupted mid-compilation): not printed
-    monkeypatch.setitem(cli_mod._STATE, "signal", signal.SIGINT)
+    monkeypatch.setitem(interrupts._command, "signal", signal.SIGINT)
     Broken()
     assert len(printed) == 1
 
@@ -705,11 +705,11 @@ def test_an_interrupt_that_python_remembers_does_not_turn_the_status_into_killed
     script = tmp_path / "interrupted_entry.py"  # run with -m, as `python -m batchstill` is
     script.write_text(textwrap.dedent("""
         import ctypes, signal, sys
-        from batchstill import cli, __main__ as entry_point
+        from batchstill import cli, interrupts, __main__ as entry_point
 
         def interrupted(argv):
             ctypes.pythonapi.PyRun_SimpleString(b"raise KeyboardInterrupt")  # sets CPython's flag
-            cli._STATE["signal"] = signal.SIGTERM
+            interrupts.note_signal(signal.SIGTERM)
             raise KeyboardInterrupt
 
         cli._main = interrupted

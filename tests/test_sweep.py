@@ -458,7 +458,7 @@ def test_an_interrupt_inside_a_serial_run_is_not_recorded_as_a_failed_run(refere
 
 
 def test_an_interrupt_is_found_behind_the_error_compiled_code_raises():
-    from batchstill._interrupts import interrupt_in
+    from batchstill.interrupts import interrupt_in
 
     try:
         try:

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._interrupts import critical
+from .interrupts import critical
 
 #: What a run's file names may contain (a user string never chooses where a file goes).
 _SAFE = re.compile(r"[^A-Za-z0-9_.\-]")

@@ -16,6 +16,7 @@ import threading
 from contextlib import contextmanager
 from pathlib import Path
 
+from .interrupts import die_with_parent, worker_signals
 from .validation import is_integer
 
 
@@ -75,61 +76,20 @@ def pool_context():
     return mp.get_context("spawn")
 
 
-#: A local worker's state for Ctrl-C: inside a task (``busy``), and an interrupt that came
-#: while it was not (``pending``).
-_WORKER = {"busy": False, "pending": False}
-
-
-def _interrupt_in_task(signum, frame) -> None:
-    """A local worker's SIGINT handler: ``KeyboardInterrupt`` inside a task (the task stops, and
-    the pool hands the interrupt to the command); between two tasks the interrupt is kept for
-    the next task, which then stops at its start (:func:`interruptible_task`).  Raising between
-    two tasks would come out of the pool's wait for work (``call_queue.get``, whose lock it
-    releases) and kill the worker with a traceback, or cut the send of a result in half;
-    returning quietly there instead would keep the queue's lock for ever, and the other workers
-    would never get the pool's request to stop.  The command, which Ctrl-C reaches too, cancels
-    the tasks not yet started and closes the pool, which ends an idle worker."""
-    if _WORKER["busy"]:
-        raise KeyboardInterrupt
-    _WORKER["pending"] = True
-
-
-@contextmanager
-def interruptible_task():
-    """The body of a task in a local worker, the only place where Ctrl-C stops it (see
-    :func:`_interrupt_in_task`); an interrupt that came while the worker waited for work stops
-    the task at its start."""
-    _WORKER["busy"] = True
-    try:
-        if _WORKER["pending"]:
-            _WORKER["pending"] = False
-            raise KeyboardInterrupt
-        yield
-    finally:
-        _WORKER["busy"] = False
-
-
 def worker_start(parent: int, ignore_interrupts: bool = False) -> None:
     """A local worker's start: it dies with the command (process ``parent``), uses one thread
     for BLAS and numba, and has the signal handling of a new interpreter (a forked worker
     inherits the command's handlers), but for Ctrl-C, which stops a task only inside it (see
-    :func:`_interrupt_in_task`).  ``ignore_interrupts``: Ctrl-C is ignored (the figures'
+    :func:`batchstill.interrupts.worker_signals`).  ``ignore_interrupts``: Ctrl-C is ignored (the figures'
     workers: the command, which Ctrl-C reaches too, stops, and its pool lets a figure being
     drawn finish, a second or so; interrupted while waiting for the pool to close, a
     worker would print a traceback)."""
-    import signal
-
-    from ._interrupts import die_with_parent
-
     # a forked worker holds both ends of the pipes it reads: without this, the workers of a
     # command killed with SIGKILL would wait for work forever
     if not die_with_parent(parent):
         os._exit(1)
     limit_threads()
-    _WORKER.update(busy=False, pending=False)
-    signal.signal(signal.SIGINT, signal.SIG_IGN if ignore_interrupts else _interrupt_in_task)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    sys.unraisablehook = sys.__unraisablehook__
+    worker_signals(ignore_interrupts)
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(1)  # a forked worker's BLAS was started with the parent's thread count
@@ -210,7 +170,7 @@ def how_workers_ended(procs) -> str:
 
 #: Files of the package that only present results: an edit of them leaves every run's numbers
 #: as they were, so :func:`code_identity` leaves them out.
-_PRESENTATION = ("__main__.py", "bench.py", "cli.py", "plots.py", "report.py", "envs")
+_PRESENTATION = ("__main__.py", "bench.py", "cli", "plots.py", "report.py", "envs")
 
 
 def code_identity() -> dict[str, str]:

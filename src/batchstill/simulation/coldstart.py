@@ -146,7 +146,7 @@ def _start_helper(plan_name: str):
 
 def helper_main(plan_name: str, parent: int) -> int:
     """The helper process: compile the helper's items of ``plan_name``, then exit."""
-    from .._interrupts import die_with_parent
+    from ..interrupts import die_with_parent
 
     if not die_with_parent(parent):
         return 1

@@ -526,7 +526,7 @@ def run_closed_loop(sim: Simulator, *, controller=None, estimator=None, open_loo
     except IntegrationError:
         pass
     except Exception as err:  # a failure in a controller or estimator: the run ends here, its data kept
-        from .._interrupts import interrupt_in
+        from ..interrupts import interrupt_in
 
         if (stop := interrupt_in(err)) is not None:  # an interrupt is not a failure of the run
             raise stop from None

@@ -6,8 +6,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from ..interrupts import interruptible_task
 from ..parallel import (SCHEDULER_HINT, check_worker_count, code_identity, dask_client, how_workers_ended,
-                        interruptible_task, local_pool)
+                        local_pool)
 from .run import run_chunk
 from .spec import Sweep, sweep_from_dict
 from .store import chunk_name, finished_runs, folder_problem, frame, plan_chunks, remove_strays, write_parquet
@@ -114,7 +115,7 @@ def run_and_keep(sweep_dict: dict, base_toml: dict, runs: list[int], path: str, 
     """:func:`run_chunk`, its rows also written (atomically) to the chunk file ``path``: a local
     worker keeps its own results, so that the command's process, which shares the cores with
     the workers, only collects them.  In a local worker, Ctrl-C stops it only between its start
-    and its return (see :func:`batchstill.parallel.interruptible_task`)."""
+    and its return (see :func:`batchstill.interrupts.interruptible_task`)."""
     with interruptible_task():
         rows = run_chunk(sweep_dict, base_toml, runs, code)
         write_parquet(Path(path), frame(rows, sweep_from_dict(sweep_dict, base_toml)))

@@ -20,7 +20,7 @@ _STARTUPS_LOCK = threading.Lock()
 
 def run_one(sweep_dict: dict, base_toml: dict, run: int) -> list[dict]:
     """The rows of run ``run``: one per controller (a failed run gives rows with its error)."""
-    from .._interrupts import interrupt_in
+    from ..interrupts import interrupt_in
     from ..configfile import scenario_from_dict
     from ..scenarios.runner import run_scenario
 

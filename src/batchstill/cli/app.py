@@ -1,19 +1,9 @@
-"""The ``batchstill`` command line: a thin layer over the library.
-
-Exit status (docs/cli.md, docs/robustness.md): 0 done (a batch that ends at a physical event is a
-result, with a ``warning:``); 1 a failure during a run (``error:`` naming the time and the cause;
-everything up to then kept); 2 bad input, found before anything is computed (``error:`` naming
-the key or option and what is allowed); 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
-Never a traceback (``BATCHSTILL_DEBUG=1`` shows one for an internal error).
-"""
+"""The commands of the ``batchstill`` command line (a thin layer over the library)."""
 
 from __future__ import annotations
 
-import errno
 import json
 import os
-import signal
-import sys
 from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
@@ -21,38 +11,13 @@ from typing import Optional
 
 import typer
 
-from . import __version__
-from .parallel import MAX_WORKERS
+from .. import __version__
+from ..parallel import MAX_WORKERS
+from .common import STATE, UserError, running
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Simulate, estimate and control batch distillation columns "
                        "(reproduction of Jana 2007, ISA Trans. 46:49-57).")
-
-
-class UserError(Exception):
-    """A bad input, reported as one line (exit 2)."""
-
-
-class RunFailed(Exception):
-    """A failure during a run, reported as one line (exit 1)."""
-
-
-_STATE = {"running": False, "signal": None, "quiet": False, "armed": False, "raised": False}
-
-
-@contextmanager
-def running():
-    """Inputs are validated: an exception from here on is a failure of the run (exit 1), not
-    bad input (exit 2)."""
-    _STATE["running"] = True
-    try:
-        yield
-    except BaseException as e:
-        _STATE["failed_in_run"] = e  # the flag is down again when the exit status is chosen
-        raise
-    finally:
-        _STATE["running"] = False
-
 
 def _version(value: bool):
     if value:
@@ -67,7 +32,7 @@ def _root(ctx: typer.Context,
           quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bars and no notes on stderr "
                                                                  "(warnings and errors are still printed)")):
     """Simulate, estimate and control batch distillation columns (reproduction of Jana 2007)."""
-    _STATE["quiet"] = quiet
+    STATE["quiet"] = quiet
     sub = ctx.invoked_subcommand
     if not quiet and sub in ("run", "reproduce", "bench", "tune", "tune-pi", "sweep") and not _kernels_cached():
         typer.echo("note: compiling the numerical kernels for their first use (once per install; "
@@ -90,7 +55,7 @@ def _kernels_cached() -> bool:
 
 def _check_out_dir(path, option: str = "--out") -> Path:
     """Refuse an output folder that cannot be one, before anything is computed."""
-    from .io import check_output_folder
+    from ..io import check_output_folder
 
     try:
         return check_output_folder(path, option)
@@ -101,7 +66,7 @@ def _check_out_dir(path, option: str = "--out") -> Path:
 @contextmanager
 def _locked(out: Path):
     """Hold the output folder's lock for the whole command (bad input, exit 2, if it is taken)."""
-    from .io import FolderBusy, folder_lock
+    from ..io import FolderBusy, folder_lock
 
     try:
         lock = folder_lock(out)
@@ -122,7 +87,7 @@ def _check_file_target(path: Path, option: str, suffixes: tuple[str, ...]) -> No
         raise UserError(f"{option} {path} is a folder; name a file")
     if suffixes and path.suffix.lower() not in suffixes:
         raise UserError(f"{option} {path}: the file name must end in one of {', '.join(suffixes)}")
-    from .io import check_parents
+    from ..io import check_parents
 
     try:
         check_parents(path, option)
@@ -155,7 +120,7 @@ class IntegratorName(str, Enum):
 @app.command("list")
 def list_scenarios():
     """List the scenarios with a one-line description."""
-    from .scenarios import SCENARIOS
+    from ..scenarios import SCENARIOS
 
     for s in SCENARIOS.values():
         typer.echo(f"{s.id:<8} {s.figure:<8} {s.title}")
@@ -176,10 +141,10 @@ def run(scenario: Optional[str] = typer.Argument(None, metavar="SCENARIO", help=
     A failure during the run (the solver, an estimator or controller) exits with status 1
     (files up to then are written); bad input with status 2, before anything is computed.
     """
-    from .configfile import load_scenario
-    from .scenarios import get_scenario
-    from .scenarios.runner import run_scenario
-    from .simulation.integrators import STOP_REASONS, Tolerances
+    from ..configfile import load_scenario
+    from ..scenarios import get_scenario
+    from ..scenarios.runner import run_scenario
+    from ..simulation.integrators import STOP_REASONS, Tolerances
 
     if (scenario is None) == (config is None):
         raise UserError("give either a scenario id or --config FILE.toml (not both)")
@@ -191,7 +156,7 @@ def run(scenario: Optional[str] = typer.Argument(None, metavar="SCENARIO", help=
 
     console = Console(stderr=True)
     with _locked(out), running():
-        with Progress(console=console, transient=True, disable=_STATE["quiet"] or not console.is_terminal) as prog:
+        with Progress(console=console, transient=True, disable=STATE["quiet"] or not console.is_terminal) as prog:
             task = prog.add_task(f"running {scn.id}", total=1.0)
             outcome = run_scenario(scn, integrator=integrator.value, tolerances=tol,
                                    progress=lambda name, f: prog.update(task, completed=f,
@@ -199,7 +164,7 @@ def run(scenario: Optional[str] = typer.Argument(None, metavar="SCENARIO", help=
         paths = outcome.write(out, lock=False, figure_format=figure_format.value)
     for p in paths:
         typer.echo(str(p))
-    if not _STATE["quiet"]:
+    if not STATE["quiet"]:
         for name, r in outcome.metrics.get("runs", {}).items():
             for ev in r.get("events", [])[:5]:
                 typer.echo(f"note: {name}: {ev}", err=True)
@@ -214,8 +179,8 @@ def run(scenario: Optional[str] = typer.Argument(None, metavar="SCENARIO", help=
 @app.command()
 def config(scenario: str = typer.Argument(..., metavar="SCENARIO", help="scenario id (see `batchstill list`)")):
     """Print the complete, commented TOML of a built-in scenario (every parameter with its unit)."""
-    from .configfile import scenario_to_toml
-    from .scenarios import get_scenario
+    from ..configfile import scenario_to_toml
+    from ..scenarios import get_scenario
 
     typer.echo(scenario_to_toml(get_scenario(scenario)), nl=False)
 
@@ -241,10 +206,10 @@ def vle(x: str = typer.Option("0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1", "--x", 
         wilson: WilsonSet = typer.Option(WilsonSet.fitted, "--wilson", metavar="SET", help="Wilson parameter set"),
         plot: Optional[Path] = typer.Option(None, "--plot", metavar="FILE", help="also draw the T-x-y diagram into this file (.png, .svg or .pdf)")):
     """Bubble temperature [K] and vapour composition for each liquid composition."""
-    from .thermo.mixture import ethanol_water
-    from .thermo.vle import bubble_point, check_mixture
+    from ..thermo.mixture import ethanol_water
+    from ..thermo.vle import bubble_point, check_mixture
 
-    from .io import FIGURE_FORMATS
+    from ..io import FIGURE_FORMATS
 
     xs = _parse_x(x)
     if plot is not None:
@@ -270,14 +235,14 @@ def vle(x: str = typer.Option("0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1", "--x", 
         for r in rows:
             typer.echo(f"{r['x']:8.4f} {r['T_K']:10.4f} {r['T_K'] - 273.15:8.3f} {r['y']:8.4f}")
     if plot is not None:
-        from .io import save_figure
-        from .plots import txy_figure
-        from .thermo.fit import perry_ethanol_water
+        from ..io import save_figure
+        from ..plots import txy_figure
+        from ..thermo.fit import perry_ethanol_water
 
         data = perry_ethanol_water() if abs(pressure - 101325.0) < 1.0 else None
         with running():
             save_figure(plot, txy_figure(mix, pressure, data, label=f"(Wilson {wilson.value})"))
-        if not _STATE["quiet"]:
+        if not STATE["quiet"]:
             typer.echo(f"wrote {plot}", err=True)
 
 
@@ -299,8 +264,8 @@ def fit_wilson_cmd(data_arg: Optional[str] = typer.Argument(None, metavar="DATA"
                                                  help="text, json, or toml (a [mixture.wilson] block for a config file)"),
                    as_json: bool = typer.Option(False, "--json", help="print JSON (same as --format json)")):
     """Fit Wilson a12, a21 [cal/mol] to isobaric VLE data (least squares on bubble T and y)."""
-    from .thermo.fit import fit_statistics, fit_warnings, fit_wilson, perry_ethanol_water, read_vle_csv
-    from .thermo.mixture import ethanol_water
+    from ..thermo.fit import fit_statistics, fit_warnings, fit_wilson, perry_ethanol_water, read_vle_csv
+    from ..thermo.mixture import ethanol_water
 
     if (data_arg is None) == (data_opt is None):
         raise UserError("give the data once: a CSV file or 'perry', as DATA or with --data")
@@ -314,7 +279,7 @@ def fit_wilson_cmd(data_arg: Optional[str] = typer.Argument(None, metavar="DATA"
     else:
         d = read_vle_csv(Path(data), P=pressure)
     mix = ethanol_water(start.value)
-    from .thermo.fit import check_data
+    from ..thermo.fit import check_data
 
     check_data(mix, d)  # bad data is bad input (exit 2)
     with running():
@@ -355,7 +320,7 @@ def bench(as_json: bool = typer.Option(False, "--json", help="print one JSON obj
           repeat: int = typer.Option(5, "--repeat", metavar="N", min=1, max=100, help="repetitions (best is reported)"),
           quick: bool = typer.Option(False, "--quick", help="only the startup and bubble-point figures")):
     """Time the fast and the reference paths, a closed-loop batch and the whole reproduction."""
-    from .bench import run_benchmarks
+    from ..bench import run_benchmarks
 
     res = run_benchmarks(repeat, full=not quick)
     if as_json:
@@ -372,15 +337,15 @@ def tune_pi_cmd(scenario: str = typer.Argument(..., metavar="SCENARIO", help="a 
     """Find the ISE-optimal PI settings on SCENARIO and report them beside the paper's."""
     from rich.progress import Progress
 
-    from .scenarios import get_scenario
-    from .tuning import check_tune_pi_request, tune_pi
+    from ..scenarios import get_scenario
+    from ..tuning import check_tune_pi_request, tune_pi
 
     scn = get_scenario(scenario)
     try:
         check_tune_pi_request(scn, max_evals)
     except ValueError as err:
         raise UserError(str(err)) from None
-    with running(), Progress(transient=True, disable=_STATE["quiet"]) as prog:
+    with running(), Progress(transient=True, disable=STATE["quiet"]) as prog:
         task = prog.add_task(f"tuning PI on {scenario}", total=max_evals)
         res = tune_pi(scn, max_evals=max_evals, progress=lambda n, total: prog.update(task, completed=n))
     if as_json:
@@ -407,7 +372,7 @@ def tune_cmd(controller: str = typer.Argument(..., metavar="CONTROLLER", help="p
     controller; docs/cgmc.md) and print them as a [controller] TOML block."""
     from rich.progress import Progress
 
-    from .tuning import check_tune_request, tune
+    from ..tuning import check_tune_request, tune
 
     names = [v.strip() for v in scenarios.split(",") if v.strip()]
     if write is not None:
@@ -418,12 +383,12 @@ def tune_cmd(controller: str = typer.Argument(..., metavar="CONTROLLER", help="p
         raise UserError(str(err)) from None
     # no refresh thread (the bar is refreshed at each evaluation), so that the workers can be
     # forked from this process
-    with running(), Progress(transient=True, disable=as_json or _STATE["quiet"], auto_refresh=False) as prog:
+    with running(), Progress(transient=True, disable=as_json or STATE["quiet"], auto_refresh=False) as prog:
         task = prog.add_task(f"tuning {controller}", total=max_evals)
         res = tune(controller, scenarios=tuple(names), max_evals=max_evals, workers=workers,
                    progress=lambda n, total: prog.update(task, completed=n, refresh=True))
     if write is not None:
-        from .io import write_text
+        from ..io import write_text
 
         write_text(write, res.toml())
     if as_json:
@@ -449,8 +414,8 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
 
-    from .io import FolderBusy, check_parents
-    from .sweep import SchedulerRefused, check_scheduler_address, folder_problem, load_sweep, run_sweep
+    from ..io import FolderBusy, check_parents
+    from ..sweep import SchedulerRefused, check_scheduler_address, folder_problem, load_sweep, run_sweep
 
     sw = load_sweep(spec)
     if str(out) == "":
@@ -477,7 +442,7 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
     try:
         # local workers: no refresh thread (the sweep refreshes the bar every half second), so
         # that the workers can be forked from this process
-        with running(), Progress(*cols, console=console, disable=_STATE["quiet"] or not console.is_terminal,
+        with running(), Progress(*cols, console=console, disable=STATE["quiet"] or not console.is_terminal,
                                  auto_refresh=bool(scheduler)) as prog:
             task = prog.add_task(f"sweep of {sw.base}", total=sw.runs)
             summary = run_sweep(sw, o, scheduler=scheduler, workers=workers,
@@ -506,214 +471,14 @@ def reproduce(out: str = typer.Option("reproduction", "--out", metavar="DIR", he
                                                     help="local processes running the scenarios side by side "
                                                          "(default: every core; 1: one process)")):
     """Run every scenario into OUT/<id>/ and write OUT/report.md and OUT/report.html."""
-    from .report import reproduce_all
+    from ..report import reproduce_all
 
     out = _check_out_dir(out)
     with _locked(out), running():
-        report = reproduce_all(out, integrator=integrator.value, progress=not _STATE["quiet"], lock=False,
+        report = reproduce_all(out, integrator=integrator.value, progress=not STATE["quiet"], lock=False,
                                figure_format=figure_format.value, workers=workers)
     typer.echo(f"wrote {report['markdown']} and {report['html']}")
     if report["failed"]:
         typer.echo(f"error: {len(report['failed'])} scenario(s) ended early: {', '.join(report['failed'])} "
                    "(see the report)", err=True)
         raise typer.Exit(1)
-
-
-def _interrupted_code() -> int | None:
-    sig = _STATE["signal"]
-    return None if sig is None else 128 + sig
-
-
-def _unraisable(info) -> None:
-    """Python swallows an exception raised where it cannot propagate (a weakref callback, a
-    ``__del__``, run by the garbage collector at any moment) and prints "Exception ignored": when
-    that exception is our interrupt, deliver the signal again a moment later, in ordinary code;
-    once an interrupt is under way, finalisers' failures are its consequences and not printed."""
-    if issubclass(info.exc_type, KeyboardInterrupt) and _STATE.get("raised") and _STATE.get("signal"):
-        import threading
-
-        _STATE["raised"] = False
-        timer = threading.Timer(0.05, _deliver_again, (_STATE["signal"],))
-        _STATE["redeliver"] = timer  # cancelled by main if the command ends first
-        timer.start()
-        return
-    if _STATE.get("signal"):
-        # an interrupt is under way: a finaliser of an object it cut in half (one of llvmlite's
-        # mid-compilation, say) fails as a consequence; that is not news, and no traceback
-        return
-    _STATE["unraisable_hook"](info)
-
-
-def _deliver_again(signum) -> None:
-    _STATE["redelivered"] = True
-    os.kill(os.getpid(), signum)
-
-
-def _swallowed_interrupt() -> bool:
-    """Cancel a pending second delivery (see :func:`_unraisable`); True if the interrupt was
-    swallowed and never surfaced (the command then ends as interrupted all the same)."""
-    timer = _STATE.pop("redeliver", None)
-    if timer is None:
-        return False
-    timer.cancel()
-    timer.join()
-    return not _STATE.pop("redelivered", False)
-
-
-def _on_signal(signum, frame):
-    from ._interrupts import deferring
-
-    if not _STATE.get("armed") or _STATE.get("raised"):
-        # after the work is done and written (the command's own status stands), or a second
-        # signal while the first one unwinds: nothing to interrupt
-        return
-    _STATE["signal"] = _STATE["signal"] or signum
-    _STATE["raised"] = True
-    if deferring():  # a lock or a folder swap in progress: raised when it ends
-        return
-    raise KeyboardInterrupt  # where it cannot propagate, _unraisable delivers it again
-
-
-def _say(lines) -> None:
-    for line in lines:
-        try:
-            sys.stderr.write(line + "\n")
-        except (OSError, ValueError):
-            pass
-    try:
-        sys.stderr.flush()
-    except (OSError, ValueError):
-        pass
-
-
-def main(argv: list[str] | None = None, *, early_signals: list | None = None) -> int:
-    """Entry point: run the app and turn every outcome into an exit status (module docstring).
-
-    ``early_signals``: where signals that arrived while the program was importing were noted.
-    """
-    _STATE.update(running=False, signal=None, quiet=False, raised=False, redelivered=False)
-    handlers = {}
-    try:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            handlers[sig] = signal.signal(sig, _on_signal)
-    except ValueError:  # not the main thread (called from a library): leave signals alone
-        pass
-    if early_signals:
-        sig = early_signals[0]
-        _say(["error: interrupted" if sig == signal.SIGINT else "error: terminated"])
-        return 128 + sig
-    _STATE["armed"] = True
-    _STATE["unraisable_hook"], sys.unraisablehook = sys.unraisablehook, _unraisable
-    try:
-        try:
-            code = _main(argv)
-        except KeyboardInterrupt:  # arrived while a failure was being reported
-            code = _interrupted_code() or 130
-            _say(["error: interrupted" if code == 130 else "error: terminated"])
-        _STATE["armed"] = False
-        if _swallowed_interrupt() and code != _interrupted_code():
-            # the interrupt was raised inside a finaliser and lost, and the command ended before
-            # it was delivered again: it ends as interrupted all the same, never killed after
-            # reporting (a second delivery after our handlers are gone would kill the process)
-            code = _interrupted_code() or 130
-            _say(["error: interrupted" if code == 130 else "error: terminated"])
-        try:
-            sys.stdout.flush()
-        except BrokenPipeError:
-            code = _broken_pipe()
-        return code
-    finally:
-        _STATE["armed"] = False
-        _swallowed_interrupt()  # no second delivery may outlive our handlers
-        sys.unraisablehook = _STATE["unraisable_hook"]
-        for sig, h in handlers.items():
-            signal.signal(sig, h)
-
-
-def _broken_pipe() -> int:
-    # stdout was closed by the reader (e.g. `| head`): say so once, and keep Python's exit-time
-    # flush from failing again
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-    except (OSError, ValueError, AttributeError):
-        pass
-    _say(["error: standard output was closed before everything was printed"])
-    return 1
-
-
-def _is_config_error(e: BaseException) -> bool:
-    mod = sys.modules.get("batchstill.configfile")  # no import here: a signal may be arriving
-    return mod is not None and isinstance(e, mod.ConfigError)
-
-
-def _show_warning(message, category, filename, lineno, file=None, line=None):
-    """A library's warning as one ``warning:`` line (each text once), not Python's two lines."""
-    text = " ".join(str(message).split())
-    seen = _STATE.setdefault("warned", set())
-    if text not in seen:
-        seen.add(text)
-        _say([f"warning: {text}"])
-
-
-def _main(argv) -> int:
-    import warnings
-
-    shown, warnings.showwarning = warnings.showwarning, _show_warning
-    _STATE["warned"], _STATE["failed_in_run"] = set(), None
-    try:
-        return _dispatch(argv)
-    finally:
-        warnings.showwarning = shown
-
-
-def _dispatch(argv) -> int:
-    try:
-        rv = app(args=argv, standalone_mode=False)
-        code = _interrupted_code()
-        if code is not None:  # the parser turned the interrupt into a return value of 130
-            _say(["error: interrupted" if code == 130 else "error: terminated"])
-            return code
-        return rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
-    except typer.Exit as e:
-        code = _interrupted_code()
-        if code is not None or isinstance(e.__context__, KeyboardInterrupt):  # typer turns Ctrl-C into Exit(130)
-            _say(["error: interrupted" if code in (None, 130) else "error: terminated"])
-            return code or 130
-        return e.exit_code
-    except BaseException as e:  # noqa: BLE001 - every outcome becomes an exit status
-        code = _interrupted_code()
-        if code is not None or isinstance(e, KeyboardInterrupt) or type(e).__name__ == "Abort":
-            _say(["error: interrupted" if code in (None, 130) else "error: terminated"])
-            return code or 130
-        if isinstance(e, BrokenPipeError):
-            return _broken_pipe()
-        if isinstance(e, SystemExit):
-            ctx = e.__context__
-            if isinstance(ctx, OSError) and getattr(ctx, "errno", None) == errno.EPIPE:
-                return _broken_pipe()  # the parser's own handling of a closed pipe says nothing
-            return e.code if isinstance(e.code, int) else 1
-        if type(e).__name__ == "NoArgsIsHelpError":  # no command given: the help, as --help shows it
-            typer.echo(e.format_message() if not hasattr(e, "ctx") or e.ctx is None else e.ctx.get_help())
-            return 0
-        if hasattr(e, "format_message") and isinstance(getattr(e, "exit_code", None), int):
-            # the command-line parser's usage errors (unknown command or option, bad value)
-            _say([f"error: {' '.join(e.format_message().split())}"])
-            return 2 if e.exit_code == 2 else 1
-        during = _STATE["running"] or _STATE.get("failed_in_run") is e
-        if isinstance(e, UserError) or _is_config_error(e) or type(e).__name__ == "SweepError" or (not during and isinstance(e, (ValueError, OSError))):
-            _say([f"error: {line}" for line in (str(e).splitlines() or [type(e).__name__])])
-            return 2
-        if isinstance(e, (RunFailed, ValueError, OSError, ArithmeticError, RuntimeError)) and not isinstance(
-                e, (NotImplementedError, RecursionError)):
-            _say([f"error: {line}" for line in (str(e).splitlines() or [type(e).__name__])])
-            return 1
-        if os.environ.get("BATCHSTILL_DEBUG"):
-            raise
-        _say([f"error: internal error ({type(e).__name__}: {' '.join(str(e).split())[:300]}); "
-              "please report it (BATCHSTILL_DEBUG=1 shows the traceback)"])
-        return 1
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
