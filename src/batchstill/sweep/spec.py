@@ -151,43 +151,86 @@ def set_path(doc: dict, path: str, value) -> None:
 
 
 def load_sweep(path) -> Sweep:
-    """Read and check a sweep file; raises :class:`SweepError` listing every problem."""
-    from ..configfile import ConfigError, load_scenario, scenario_from_dict, scenario_to_toml
-    from ..scenarios import CONTROLLERS, SCENARIOS
+    """Read and check a sweep file; raises :class:`SweepError` listing every problem.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The sweep file (TOML; see the package's documentation).
+
+    Returns
+    -------
+    Sweep
+        The sweep as read, its base scenario's TOML resolved.
+    """
+    from ..configfile import scenario_to_toml
 
     p = Path(path)
-    if not p.is_file():
-        raise SweepError([f"{p}: {'is a directory, not a file' if p.is_dir() else 'no such file'}"])
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise SweepError([f"{p}: malformed TOML: {err}"]) from None
-    except RecursionError:
-        raise SweepError([f"{p}: nested too deeply"]) from None
+    data = _read_toml(p)
     problems: list[str] = []
     allowed = {"base", "controllers", "runs", "seed", "chunk", "parameters"}
     for k in data:
         if k not in allowed:
             problems.append(f"{p}: {k}: unknown key (allowed: {', '.join(sorted(allowed))})")
     base = data.get("base")
-    scn = None
-    if not isinstance(base, str) or not base:
-        problems.append(f"{p}: base = {base!r} must name a built-in scenario or a scenario TOML file")
-    elif base in SCENARIOS:
-        scn = SCENARIOS[base]
-    else:
-        f = (p.parent / base) if not Path(base).is_absolute() else Path(base)
-        if not f.is_file():
-            problems.append(f"{p}: base = {base!r} is neither a built-in scenario ({', '.join(SCENARIOS)}) nor a file")
-        else:
-            try:
-                scn = load_scenario(f)
-            except ConfigError as err:
-                problems += [f"{p}: base: {line}" for line in str(err).splitlines()]
+    scn = _base_scenario(p, base, problems)
     startup_base = scn is not None and scn.kind == "startup"
     if startup_base:
         problems.append(f"{p}: base = {base!r} is a startup scenario; a sweep compares production runs")
         scn = None
+    runs, seed, chunk = _counts(p, data, problems)
+    controllers = _controllers(p, data, scn, startup_base, problems)
+    base_toml = tomllib.loads(scenario_to_toml(scn)) if scn is not None else {}
+    table = data.get("parameters", {})
+    if not isinstance(table, dict):
+        problems.append(f"{p}: parameters must be a table of [parameters.\"key.path\"] tables")
+        table = {}
+    params = [prm for path_, spec in table.items()
+              if (prm := _parameter(f"{p}: parameters.\"{path_}\"", path_, spec, scn, base_toml, problems))]
+    if scn is not None and not problems:
+        _probe_extremes(p, params, base_toml, problems)
+    if problems:
+        raise SweepError(problems)
+    return Sweep(base=base, base_toml=base_toml, controllers=tuple(controllers), parameters=tuple(params),
+                 runs=runs, seed=seed, chunk=chunk, source=str(p))
+
+
+def _read_toml(p: Path) -> dict:
+    """The sweep file ``p`` as a table; :class:`SweepError` if it cannot be read as TOML."""
+    if not p.is_file():
+        raise SweepError([f"{p}: {'is a directory, not a file' if p.is_dir() else 'no such file'}"])
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise SweepError([f"{p}: malformed TOML: {err}"]) from None
+    except RecursionError:
+        raise SweepError([f"{p}: nested too deeply"]) from None
+
+
+def _base_scenario(p: Path, base, problems: list[str]):
+    """The scenario that ``base`` names (a built-in id, or a TOML file relative to ``p``), or
+    None with the problem noted."""
+    from ..configfile import ConfigError, load_scenario
+    from ..scenarios import SCENARIOS
+
+    if not isinstance(base, str) or not base:
+        problems.append(f"{p}: base = {base!r} must name a built-in scenario or a scenario TOML file")
+        return None
+    if base in SCENARIOS:
+        return SCENARIOS[base]
+    f = (p.parent / base) if not Path(base).is_absolute() else Path(base)
+    if not f.is_file():
+        problems.append(f"{p}: base = {base!r} is neither a built-in scenario ({', '.join(SCENARIOS)}) nor a file")
+        return None
+    try:
+        return load_scenario(f)
+    except ConfigError as err:
+        problems += [f"{p}: base: {line}" for line in str(err).splitlines()]
+        return None
+
+
+def _counts(p: Path, data: dict, problems: list[str]) -> tuple:
+    """``(runs, seed, chunk)`` of the file, each problem noted."""
     runs = data.get("runs", 100)
     if isinstance(runs, bool) or not isinstance(runs, int) or not 1 <= runs <= 1_000_000:
         problems.append(f"{p}: runs = {runs!r} must be an integer in [1, 1000000]")
@@ -197,6 +240,13 @@ def load_sweep(path) -> Sweep:
     chunk = data.get("chunk")
     if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or not 1 <= chunk <= 10_000):
         problems.append(f"{p}: chunk = {chunk!r} must be an integer in [1, 10000]")
+    return runs, seed, chunk
+
+
+def _controllers(p: Path, data: dict, scn, startup_base: bool, problems: list[str]) -> list[str]:
+    """The runs to compare (default: the base scenario's), each problem noted."""
+    from ..scenarios import CONTROLLERS
+
     controllers = data.get("controllers", list(scn.controllers) if scn is not None else [])
     allowed_runs = CONTROLLERS if scn is None or scn.kind == "control" else ("open_loop",)
     if startup_base and "controllers" not in data:
@@ -209,108 +259,131 @@ def load_sweep(path) -> Sweep:
             problems.append(f"{p}: controllers: unknown controller {c!r} (allowed: {', '.join(allowed_runs)})")
     if len(set(controllers)) != len(controllers):
         problems.append(f"{p}: controllers = {controllers!r} lists a controller twice")
-    base_toml = tomllib.loads(scenario_to_toml(scn)) if scn is not None else {}
-    params = []
-    table = data.get("parameters", {})
-    if not isinstance(table, dict):
-        problems.append(f"{p}: parameters must be a table of [parameters.\"key.path\"] tables")
-        table = {}
-    for path_, spec in table.items():
-        where = f"{p}: parameters.\"{path_}\""
-        if not isinstance(spec, dict):
-            problems.append(f"{where} must be a table with a distribution")
-            continue
-        if scn is not None:
-            try:
-                _, current = _get(base_toml, path_)
-            except KeyError as err:
-                problems.append(f"{where}: unknown parameter path: {err.args[0]}")
-                continue
-            if isinstance(current, dict):
-                problems.append(f"{where}: {path_} is a table, not a number; name one of its keys "
-                                f"({', '.join(f'{path_}.{k}' for k in current)})")
-                continue
-            if isinstance(current, list):
-                problems.append(f"{where}: {path_} is an array, not a number; name an element "
-                                f"(such as {path_}[0]{'[1]' if current and isinstance(current[0], list) else ''})"
-                                if current else f"{where}: {path_} is an empty array in the base; nothing to vary")
-                continue
-            if not is_finite(current):
-                problems.append(f"{where}: the base value {current!r} is not a number; only numbers can vary")
-                continue
-        # an integer parameter (column.n_trays, measurement.noise.seed) takes a grid of integers
-        integer = scn is not None and isinstance(current, int)
-        dist = spec.get("distribution")
-        need = {"uniform": ("low", "high"), "normal": ("mean", "std"), "lognormal": ("median", "sigma"),
-                "grid": ("values",)}.get(dist) if isinstance(dist, str) else None
-        if need is None:
-            problems.append(f"{where}: distribution = {dist!r} is not one of {DISTRIBUTIONS}")
-            continue
-        if integer and dist != "grid":
-            problems.append(f"{where}: {path_} is an integer (the base has {current}); vary it with "
-                            f"distribution = \"grid\" and integer values")
-            continue
-        if dist == "grid" and {"low", "high"} & set(spec):  # they bound a draw; a grid's values are as given
-            problems.append(f"{where}: a grid takes its values only (low, high bound a drawn distribution)")
-        extra = set(spec) - set(need) - {"distribution", "low", "high"}
-        if extra:
-            problems.append(f"{where}: unknown key(s) {', '.join(sorted(extra))} for a {dist} distribution")
-        args = {}
-        ok = True
-        for k in need + tuple(k for k in ("low", "high") if k in spec and k not in need):
-            v = spec.get(k)
-            if k == "values":
-                if not (isinstance(v, list) and v and all(is_finite(x) for x in v)):
-                    problems.append(f"{where}: values = {v!r} must be a non-empty array of numbers")
-                    ok = False
-                elif integer and not all(isinstance(x, int) for x in v):
-                    problems.append(f"{where}: values = {v!r} must be integers: {path_} is an integer")
-                    ok = False
-                else:
-                    args[k] = list(v) if integer else [float(x) for x in v]
-                continue
-            if not is_finite(v):
-                problems.append(f"{where}: {k} = {v!r} must be a finite number")
-                ok = False
-                continue
-            args[k] = float(v)
+    return controllers
+
+
+def _base_value(where: str, path_: str, base_toml: dict, problems: list[str]):
+    """``(ok, value)``: the number at ``path_`` in the base scenario's TOML, or the problem noted
+    (an unknown path, a table, an array, something that is not a number)."""
+    try:
+        _, current = _get(base_toml, path_)
+    except KeyError as err:
+        problems.append(f"{where}: unknown parameter path: {err.args[0]}")
+        return False, None
+    if isinstance(current, dict):
+        problems.append(f"{where}: {path_} is a table, not a number; name one of its keys "
+                        f"({', '.join(f'{path_}.{k}' for k in current)})")
+        return False, None
+    if isinstance(current, list):
+        problems.append(f"{where}: {path_} is an array, not a number; name an element "
+                        f"(such as {path_}[0]{'[1]' if current and isinstance(current[0], list) else ''})"
+                        if current else f"{where}: {path_} is an empty array in the base; nothing to vary")
+        return False, None
+    if not is_finite(current):
+        problems.append(f"{where}: the base value {current!r} is not a number; only numbers can vary")
+        return False, None
+    return True, current
+
+
+def _parameter(where: str, path_: str, spec, scn, base_toml: dict, problems: list[str]) -> Parameter | None:
+    """The parameter ``path_`` of the file, or None with its problems noted."""
+    if not isinstance(spec, dict):
+        problems.append(f"{where} must be a table with a distribution")
+        return None
+    current = None
+    if scn is not None:
+        ok, current = _base_value(where, path_, base_toml, problems)
         if not ok:
+            return None
+    # an integer parameter (column.n_trays, measurement.noise.seed) takes a grid of integers
+    integer = scn is not None and isinstance(current, int)
+    dist = spec.get("distribution")
+    need = {"uniform": ("low", "high"), "normal": ("mean", "std"), "lognormal": ("median", "sigma"),
+            "grid": ("values",)}.get(dist) if isinstance(dist, str) else None
+    if need is None:
+        problems.append(f"{where}: distribution = {dist!r} is not one of {DISTRIBUTIONS}")
+        return None
+    if integer and dist != "grid":
+        problems.append(f"{where}: {path_} is an integer (the base has {current}); vary it with "
+                        f"distribution = \"grid\" and integer values")
+        return None
+    if dist == "grid" and {"low", "high"} & set(spec):  # they bound a draw; a grid's values are as given
+        problems.append(f"{where}: a grid takes its values only (low, high bound a drawn distribution)")
+    extra = set(spec) - set(need) - {"distribution", "low", "high"}
+    if extra:
+        problems.append(f"{where}: unknown key(s) {', '.join(sorted(extra))} for a {dist} distribution")
+    args = _distribution_args(where, path_, spec, need, integer, problems)
+    if args is None:
+        return None
+    _check_distribution(where, dist, args, problems)
+    return Parameter(path_, dist, args)
+
+
+def _distribution_args(where: str, path_: str, spec: dict, need: tuple, integer: bool,
+                       problems: list[str]) -> dict | None:
+    """The distribution's arguments as numbers (``values`` a list), or None with the problems
+    noted."""
+    args = {}
+    ok = True
+    for k in need + tuple(k for k in ("low", "high") if k in spec and k not in need):
+        v = spec.get(k)
+        if k == "values":
+            if not (isinstance(v, list) and v and all(is_finite(x) for x in v)):
+                problems.append(f"{where}: values = {v!r} must be a non-empty array of numbers")
+                ok = False
+            elif integer and not all(isinstance(x, int) for x in v):
+                problems.append(f"{where}: values = {v!r} must be integers: {path_} is an integer")
+                ok = False
+            else:
+                args[k] = list(v) if integer else [float(x) for x in v]
             continue
-        if dist == "normal" and args["std"] < 0:
-            problems.append(f"{where}: std = {args['std']} must not be negative")
+        if not is_finite(v):
+            problems.append(f"{where}: {k} = {v!r} must be a finite number")
             ok = False
-        if dist == "lognormal" and (args["sigma"] < 0 or args["median"] <= 0):
-            problems.append(f"{where}: lognormal needs median > 0 and sigma >= 0 (got {args['median']}, {args['sigma']})")
-            ok = False
-        if "low" in args and "high" in args and not args["low"] <= args["high"]:
-            problems.append(f"{where}: the bounds are reversed: low = {args['low']} > high = {args['high']}")
-        elif ok and dist in ("normal", "lognormal") and ("low" in args or "high" in args):
-            mass = _mass_within(dist, args)
-            if not mass >= MIN_MASS:
-                bounds = f"[{args.get('low', -math.inf)}, {args.get('high', math.inf)}]"
-                centre = "mean" if dist == "normal" else "median"
-                problems.append(f"{where}: the bounds {bounds} hold {mass:.2g} of the {dist} distribution (draws "
-                                f"outside are redrawn; at least {MIN_MASS:g} is needed): widen them or move the "
-                                f"{centre}")
-        params.append(Parameter(path_, dist, args))
-    # every parameter's extreme values must give a valid scenario (checked on the base)
-    if scn is not None and not problems:
-        for prm in params:
-            a = prm.args
-            probes = a["values"] if prm.distribution == "grid" else [v for v in (a.get("low"), a.get("high"),
-                                                                                  a.get("mean"), a.get("median")) if v is not None]
-            for v in probes:
-                doc = json.loads(json.dumps(base_toml))
-                set_path(doc, prm.path, v)
-                try:
-                    scenario_from_dict(doc, source=f"parameters.\"{prm.path}\" = {v}")
-                except ConfigError as err:
-                    problems.append(f"{p}: {str(err).splitlines()[0]}")
-                    break
-    if problems:
-        raise SweepError(problems)
-    return Sweep(base=base, base_toml=base_toml, controllers=tuple(controllers), parameters=tuple(params),
-                 runs=runs, seed=seed, chunk=chunk, source=str(p))
+            continue
+        args[k] = float(v)
+    return args if ok else None
+
+
+def _check_distribution(where: str, dist: str, args: dict, problems: list[str]) -> None:
+    """Note what makes the distribution impossible to draw from: a negative spread, reversed
+    bounds, or bounds that hold almost none of it (:data:`MIN_MASS`)."""
+    ok = True
+    if dist == "normal" and args["std"] < 0:
+        problems.append(f"{where}: std = {args['std']} must not be negative")
+        ok = False
+    if dist == "lognormal" and (args["sigma"] < 0 or args["median"] <= 0):
+        problems.append(f"{where}: lognormal needs median > 0 and sigma >= 0 (got {args['median']}, {args['sigma']})")
+        ok = False
+    if "low" in args and "high" in args and not args["low"] <= args["high"]:
+        problems.append(f"{where}: the bounds are reversed: low = {args['low']} > high = {args['high']}")
+    elif ok and dist in ("normal", "lognormal") and ("low" in args or "high" in args):
+        mass = _mass_within(dist, args)
+        if not mass >= MIN_MASS:
+            bounds = f"[{args.get('low', -math.inf)}, {args.get('high', math.inf)}]"
+            centre = "mean" if dist == "normal" else "median"
+            problems.append(f"{where}: the bounds {bounds} hold {mass:.2g} of the {dist} distribution (draws "
+                            f"outside are redrawn; at least {MIN_MASS:g} is needed): widen them or move the "
+                            f"{centre}")
+
+
+def _probe_extremes(p: Path, params: list[Parameter], base_toml: dict, problems: list[str]) -> None:
+    """Note a parameter whose extreme values (a grid's values; a distribution's bounds and
+    centre) make the base scenario invalid, with the scenario's first complaint."""
+    from ..configfile import ConfigError, scenario_from_dict
+
+    for prm in params:
+        a = prm.args
+        probes = a["values"] if prm.distribution == "grid" else [v for v in (a.get("low"), a.get("high"),
+                                                                              a.get("mean"), a.get("median")) if v is not None]
+        for v in probes:
+            doc = json.loads(json.dumps(base_toml))
+            set_path(doc, prm.path, v)
+            try:
+                scenario_from_dict(doc, source=f"parameters.\"{prm.path}\" = {v}")
+            except ConfigError as err:
+                problems.append(f"{p}: {str(err).splitlines()[0]}")
+                break
 
 
 def sweep_from_dict(d: dict, base_toml: dict) -> Sweep:
