@@ -110,3 +110,30 @@ def test_a_users_controller_takes_the_python_lane():
     assert not compiled.supported(sim, Mine(), None)
     with pytest.raises(ValueError, match="compiled lane"):
         run_closed_loop(sim, controller=Mine(), open_loop_reflux=68.0, lane="compiled")
+
+
+def test_a_subclass_or_a_replaced_method_takes_the_python_lane(monkeypatch):
+    # the compiled lane stands in only for the library's own classes with their own methods
+    from batchstill.control import OutputLimits, PIController
+    from batchstill.simulation import compiled
+    from batchstill.simulation.integrators import CvodeIntegrator
+
+    sim = Simulator(get_scenario("fig8"))
+    sim.reset()
+    pi = PIController(gain=80.0, integral_time=3.0, limits=OutputLimits(0.0, 225.0))
+    assert compiled.supported(sim, pi, None)
+
+    class Tweaked(PIController):
+        pass
+
+    assert not compiled.supported(sim, Tweaked(gain=80.0, integral_time=3.0, limits=OutputLimits(0.0, 225.0)), None)
+    pi.update = lambda *a: 50.0  # on the object
+    assert not compiled.supported(sim, pi, None)
+    del pi.update
+    monkeypatch.setattr(PIController, "update", lambda self, *a: 50.0)  # on the class
+    assert not compiled.supported(sim, pi, None)
+    monkeypatch.undo()
+    assert compiled.supported(sim, pi, None)
+    original = CvodeIntegrator.segment
+    monkeypatch.setattr(CvodeIntegrator, "segment", lambda self, *a, **k: original(self, *a, **k))
+    assert not compiled.supported(sim, pi, None)  # a wrapped solver: its wrapper must run

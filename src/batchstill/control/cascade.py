@@ -36,6 +36,7 @@ import numpy as np
 
 from ..signals import Estimate, Measurement, estimate_array, measurement_array
 from ..thermo.mixture import Mixture
+from ..twins import compiled_twin
 from . import kernels as K
 from ..validation import check_range, check_types
 from .base import ConditionalIntegrator, OutputLimits
@@ -121,6 +122,7 @@ CASCADE_DESIGN = CascadeTuning(K1=0.5, K2=0.005, K3=10.0, alpha_drum=1.0, alpha_
                                noise_ref_tray=0.02)
 
 
+@compiled_twin()
 class CascadeGMC:
     """The cascade adaptive GMC of ``cgmc_ase`` (see the module docstring); it needs the
     estimate of a :class:`~batchstill.estimation.CascadeObserver`.

@@ -22,11 +22,13 @@ import math
 import numpy as np
 
 from ..signals import Estimate, Measurement, estimate_array, measurement_array
+from ..twins import compiled_twin
 from ..validation import is_finite
 from . import kernels as K
 from .base import ConditionalIntegrator, OutputLimits
 
 
+@compiled_twin()
 class GMCController:
     """The paper's GMC reflux law.
 

@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from ..signals import Estimate, Measurement
+from ..twins import compiled_twin
 from ..validation import is_finite, is_real
 from . import kernels as K
 from .base import ConditionalIntegrator, OutputLimits
@@ -19,6 +20,7 @@ def _field(name: str):
     return lambda m: getattr(m, name)
 
 
+@compiled_twin()
 class PIController:
     """Positional PI ``u = bias + K_c (e + I / tau_i)`` with clamping and anti-windup.
 

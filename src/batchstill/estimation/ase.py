@@ -33,6 +33,7 @@ import numpy as np
 
 from ..signals import N_EST, Estimate, Measurement, estimate_from_array, measurement_array
 from ..thermo.mixture import Mixture
+from ..twins import compiled_twin
 from ..validation import check_range, check_types, is_finite
 from .farza import FarzaObserver
 from .kernels import ASE_N_STATE, ASE_PREV, ASE_TH1, ASE_TH2, ASE_XB, ASE_XD, ase_start, ase_update
@@ -73,6 +74,7 @@ def still_flows(mixture: Mixture, packed: np.ndarray, m: Measurement) -> tuple[f
     return _still_flows_kernel(m.x_B, m.x_1, m.T_B, m.T_1, m.D, m.Q_R, m.pressure, packed)
 
 
+@compiled_twin()
 class AdaptiveStateEstimator:
     """The paper's ASE: estimates V_NT·y_NT and k_B from x_D, x_B, x_1 (sensor model).
 

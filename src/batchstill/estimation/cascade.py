@@ -49,10 +49,12 @@ from ..signals import N_EST, Estimate, Measurement, estimate_from_array, measure
 from ..thermo.kernels import bubble_point_1, composition_from_temperature_ends
 from ..thermo.mixture import Mixture
 from ..thermo.sensor import SensorModel
+from ..twins import compiled_twin
 from . import kernels as K
 from .farza import FarzaObserver
 
 
+@compiled_twin()
 class CascadeObserver:
     """Estimates theta_drum (and so V_NT·y_NT) and theta_tray from T_D, T_NT, m_D, R, V_NT.
 

@@ -24,6 +24,7 @@ from ..column.layout import (I_V, N_INTERNAL_ROWS, N_INPUTS, S_D, S_R, U_D, U_D_
 from ..control import kernels as CK
 from ..estimation import kernels as EK
 from ..signals import E_T, E_VALID, M_D, M_MD, M_VNT, M_XD, N_EST, N_MEAS
+from ..twins import is_own
 from . import sundials
 from .schedule import step_value, step_values
 from .sensors import _read, read_instruments
@@ -257,15 +258,6 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
 # the Python side: which runs the compiled lane takes, and the call
 # ------------------------------------------------------------------------------------------
 
-def _native(obj, cls) -> bool:
-    """``obj`` is a ``cls`` whose methods are the library's own (not a subclass, not patched):
-    only then does the compiled lane stand in for it."""
-    if type(obj) is not cls:
-        return False
-    return all(getattr(getattr(cls, m, None), "__qualname__", "") == f"{cls.__name__}.{m}"
-               and getattr(getattr(cls, m, None), "__module__", "") == cls.__module__ for m in ("start", "update"))
-
-
 def _controller_kind(controller):
     from ..control.cascade import CascadeGMC
     from ..control.gmc import GMCController
@@ -273,12 +265,12 @@ def _controller_kind(controller):
 
     if controller is None:
         return CTL_OPEN, np.zeros(1), np.zeros(1), False
-    if _native(controller, PIController) and controller.measured_field == "x_D" \
+    if is_own(controller, PIController) and controller.measured_field == "x_D" \
             and controller.ceiling_field in (None, "V_NT"):
         return CTL_PI, controller.state, controller.par, controller.ceiling_field == "V_NT"
-    if _native(controller, GMCController):
+    if is_own(controller, GMCController):
         return CTL_GMC, controller.state, controller.par, False
-    if _native(controller, CascadeGMC):
+    if is_own(controller, CascadeGMC):
         return CTL_CASCADE, controller.state, controller.par, False
     return None
 
@@ -289,9 +281,9 @@ def _estimator_kind(estimator):
 
     if estimator is None:
         return EST_NONE, np.zeros(1), np.zeros(1)
-    if _native(estimator, AdaptiveStateEstimator):
+    if is_own(estimator, AdaptiveStateEstimator):
         return EST_ASE, estimator.state, estimator.par
-    if _native(estimator, CascadeObserver):
+    if is_own(estimator, CascadeObserver):
         return EST_CASCADE, estimator.state, estimator.par
     return None
 
@@ -303,10 +295,8 @@ def supported(sim, controller, estimator) -> bool:
     from .integrators import CvodeIntegrator
 
     integ = sim.plant.integrator if sim.plant is not None else None
-    native_cvode = type(integ) is CvodeIntegrator and getattr(CvodeIntegrator.segment, "__qualname__", "") == \
-        "CvodeIntegrator.segment"
-    return (sim.plant is not None and sim.k == 0 and not sim._rows and native_cvode
-            and _native(sim.level, PIController) and sim.level.measured_field == "m_D" and sim.level.ceiling is None
+    return (sim.at_start and is_own(integ, CvodeIntegrator)
+            and is_own(sim.level, PIController) and sim.level.measured_field == "m_D" and sim.level.ceiling is None
             and _controller_kind(controller) is not None and _estimator_kind(estimator) is not None)
 
 
@@ -331,19 +321,13 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
     integ = plant.integrator
     solver = integ.solver
     n = sim.n_samples
-    changes = np.asarray(sim._changes, dtype=float)
+    changes = np.asarray(sim.change_times, dtype=float)
     sensors = sim.sensors
     noise = sensors.noise
-    if noise.active:
-        horizon = st.t_end + 2 * noise.interval
-        sensors._noise_at(horizon)  # draw (in order) every value the run can need
-        draws = np.array(sensors._draws)
-        noise_t0 = float(sensors._t0)
-    else:
-        draws, noise_t0 = np.zeros((1, 4)), 0.0
+    draws, noise_t0 = sensors.noise_table(st.t_end + 2 * noise.interval)
     faults, stuck = sensors.fault_table, sensors.frozen  # the loop updates the frozen readings in place
     model = sensors.model
-    T_lo, T_hi = sensors._ends
+    T_lo, T_hi = sensors.temperature_ends
     m_rows = n + len(changes) + 2
     ny = plant.y.shape[0]
     T_rows, Y_rows = np.empty(m_rows), np.empty((m_rows, ny))
@@ -351,7 +335,7 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
     I_rows, C_rows = np.empty((m_rows, N_INTERNAL_ROWS, col.n_stages)), np.empty((m_rows, 4))
     E_rows = np.full((4 * (n + 1), 4), np.nan)
     counts, stop_info = np.zeros(4, dtype=np.int64), np.zeros(3)
-    t_last = integ._t_last if integ._t_last is not None else np.nan
+    t_last = integ.continues_from if integ.continues_from is not None else np.nan
 
     def steps(s, default):
         return (np.array([t for t, _ in s], dtype=float), np.array([v for _, v in s], dtype=float), float(default))
@@ -364,24 +348,21 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
     e0 = estimate_array(est0) if est_kind != EST_NONE else np.full(N_EST, np.nan)
     lev = sim.level
     y_end, t_last = production_loop(
-        solver.h, solver.ud, plant._params, col.n_stages, col.n_trays, plant.y.copy(), sim.t_p, st.dt, n, st.t_end,
+        solver.h, solver.ud, plant.params, col.n_stages, col.n_trays, plant.y.copy(), sim.t_p, st.dt, n, st.t_end,
         t_last, sp_t, sp_v, heat_t, heat_v, heat0, eff_t, eff_v, eff0, pr_t, pr_v, pr0, changes,
         bool(sched.heat_input_told), float(op.heat_input), float(op.distillate_flow), float(col.pressure),
-        sensors._packed, float(model.x_top), float(T_lo), float(T_hi), draws, noise_t0, float(noise.interval),
-        bool(noise.active), faults, stuck, m0, lev.state, lev.par, float(sim._level_sp),
+        sensors.packed, float(model.x_top), float(T_lo), float(T_hi), draws, noise_t0, float(noise.interval),
+        bool(noise.active), faults, stuck, m0, lev.state, lev.par, float(sim.level_setpoint),
         ctl_kind, ctl_st, ctl_par, bool(ceiling), float(open_loop_reflux if open_loop_reflux is not None else 0.0),
         est_kind, est_st, est_par, e0, bool(st.reflux_ceiling), bool(st.level_feedforward), st.actuation == "ramp",
-        np.array(plant._u[-1][-1], dtype=float), T_rows, Y_rows, U_rows, I_rows, C_rows, S_rows, E_rows, counts,
+        np.array(plant.inputs, dtype=float), T_rows, Y_rows, U_rows, I_rows, C_rows, S_rows, E_rows, counts,
         stop_info)
     n_rows, n_samp, n_ev, restarts = (int(c) for c in counts)
     integ.restarts += restarts
     # the plant's record, as the Python lane leaves it
     if n_rows:
-        plant._t.append(T_rows[:n_rows].copy())
-        plant._y.append(Y_rows[:n_rows].copy())
-        plant._u.append(U_rows[:n_rows].copy())
-        plant._int.append((I_rows[:n_rows].copy(), C_rows[:n_rows].copy()))
-        plant.t, plant.y = float(T_rows[n_rows - 1]), Y_rows[n_rows - 1].copy()
+        plant.append_record(T_rows[:n_rows].copy(), Y_rows[:n_rows].copy(), U_rows[:n_rows].copy(),
+                            (I_rows[:n_rows].copy(), C_rows[:n_rows].copy()))
     events = sim.events
     name = getattr(controller, "name", "controller")
     for t, code, value, fb in E_rows[:n_ev]:
@@ -396,7 +377,7 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
         plant.stop_reason = STOP_REASONS[int(stop_info[1])]
         sim.message = f"batch stopped at t = {plant.t:.3f} min: {plant.stop_reason}"
         events.append(Event(plant.t, "stopped", "plant", sim.message))
-        integ._t_last = None
+        integ.carried_on_to(None)
     elif stop_kind == 2:
         from .sundials import flag_message
 
@@ -405,10 +386,10 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
         plant.stop_time, plant.stop_reason = tl, msg
         sim.message = msg
         events.append(Event(tl, "failed", "solver", msg))
-        integ._t_last = None
+        integ.carried_on_to(None)
         error = IntegrationError(msg, tl, plant.y.copy())
     else:
-        integ._t_last = None if not np.isfinite(t_last) else float(t_last)
+        integ.carried_on_to(float(t_last))
     # the simulator's sample records
     def row(i):
         r = S_rows[i]
@@ -417,16 +398,10 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
         est = None if est_kind == EST_NONE or np.isnan(e[E_T]) else estimate_from_array(e)
         return meas, est, (float(r[N_MEAS + N_EST]), float(r[N_MEAS + N_EST + 1]))
 
-    last = row(n_samp - 1)
-    sim._rows = None  # the per-sample records, made when asked for (Simulator._records)
-    sim._lazy_rows = lambda: [row(i) for i in range(n_samp - 1)]
-    sim._row = list(last)
-    sim.measurement = last[0]
-    sim.k = n_samp - 1
-    if n_samp > 1:
-        r = S_rows[n_samp - 2]
-        sim._demand = (float(r[N_MEAS + N_EST]), float(r[N_MEAS + N_EST + 1]))
-    sim._samples_cache = (sim.k, _samples_frame(S_rows[:n_samp], est_kind != EST_NONE, sp_t, sp_v))
+    r = S_rows[n_samp - 2] if n_samp > 1 else None
+    sim.take_samples(row(n_samp - 1), lambda: [row(i) for i in range(n_samp - 1)],
+                     None if r is None else (float(r[N_MEAS + N_EST]), float(r[N_MEAS + N_EST + 1])),
+                     _samples_frame(S_rows[:n_samp], est_kind != EST_NONE, sp_t, sp_v))
     return error
 
 

@@ -99,6 +99,26 @@ class Plant:
             raise BatchStopped(f"batch stopped at t = {self.t:.3f} min: {self.stop_reason}")
         return self.y
 
+    @property
+    def params(self) -> np.ndarray:
+        """The packed column and mixture constants the kernels read (read-only by contract)."""
+        return self._params
+
+    @property
+    def inputs(self) -> np.ndarray:
+        """The input vector in force now (:mod:`batchstill.column.layout`)."""
+        return self._u[-1][-1]
+
+    def append_record(self, t: np.ndarray, y: np.ndarray, u: np.ndarray, internals=None) -> None:
+        """Add rows computed elsewhere (the compiled loop) to the plant's record: times ``t``
+        [min], states ``y``, inputs ``u`` and, if computed, the internal flows
+        ``(rows, scalars)``; the plant is then at the last row."""
+        self._t.append(t)
+        self._y.append(y)
+        self._u.append(u)
+        self._int.append(internals)
+        self.t, self.y = float(t[-1]), y[-1].copy()
+
     def clone(self) -> "Plant":
         """An independent copy (own integrator) at the same time and state, with the same record;
         used to run several controllers from one startup on identical conditions."""

@@ -10,6 +10,8 @@ multistep history from straddling a discontinuity.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -17,6 +19,7 @@ import numpy as np
 
 from ..column.config import Column
 from ..column.layout import pack_parameters
+from ..twins import compiled_twin
 from ..validation import is_finite, plain_number
 
 STOP_REASONS = ("a tray dried out", "the still ran dry")
@@ -73,6 +76,7 @@ class Integrator(Protocol):
         ...
 
 
+@compiled_twin("segment")
 class CvodeIntegrator:
     """SUNDIALS CVODE (BDF, Newton iteration) with the compiled right-hand side, stop events,
     structured Jacobian and banded linear solver as C callbacks
@@ -91,6 +95,17 @@ class CvodeIntegrator:
                              max_step=max_step)
         self._t_last: float | None = None
         self.restarts = 0
+
+    @property
+    def continues_from(self) -> float | None:
+        """Where the solver's history ends [min] (a ``continuous`` segment from there carries it
+        on), or None when the next segment restarts it."""
+        return self._t_last
+
+    def carried_on_to(self, t: float | None) -> None:
+        """Record that the solver was advanced elsewhere (the compiled loop drives the same
+        solver) and its history now ends at ``t`` [min] (None: at a restart or a stop)."""
+        self._t_last = None if t is None or not math.isfinite(t) else float(t)
 
     def segment(self, t0, y0, u, t_out, *, continuous=False) -> SegmentResult:
         from .sundials import flag_message

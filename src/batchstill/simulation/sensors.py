@@ -49,6 +49,25 @@ class Sensors:
         self._t0: float | None = None
         self._draws: list[np.ndarray] = []
 
+    @property
+    def packed(self) -> np.ndarray:
+        """The mixture's constants and bubble-point table at the sensor model's pressure."""
+        return self._packed
+
+    @property
+    def temperature_ends(self) -> tuple[float, float]:
+        """``(T at x = 0, T at x_top)`` [K]: the temperatures the sensor model inverts between."""
+        return self._ends
+
+    def noise_table(self, t_end: float) -> tuple[np.ndarray, float]:
+        """``(draws, t0)``: every noise value up to ``t_end`` [min] (rows of the noise grid,
+        :data:`~batchstill.simulation.schedule.SENSORS` columns, drawn in order as readings would
+        draw them) and the grid's origin [min]; ``(zeros((1, 4)), 0.0)`` without noise."""
+        if not self.noise.active:
+            return np.zeros((1, len(SENSORS))), 0.0
+        self._noise_at(t_end)
+        return np.array(self._draws), float(self._t0)
+
     def _noise_at(self, t: float) -> np.ndarray:
         """Noise of the grid interval containing ``t`` (grid from the first reading)."""
         if self._t0 is None:

@@ -202,6 +202,41 @@ class Simulator:
         self._started("setpoint")
         return self._sp.at(self.t)
 
+    @property
+    def at_start(self) -> bool:
+        """True right after :meth:`reset`: at t_p, no sample taken yet."""
+        return self.plant is not None and self.k == 0 and not self._rows
+
+    @property
+    def change_times(self) -> tuple[float, ...]:
+        """The times [min] of the schedule's disturbances after t_p (the plant's record gets a
+        row at each)."""
+        return tuple(self._changes)
+
+    @property
+    def level_setpoint(self) -> float:
+        """The drum holdup the level loop holds [mol] (the holdup at t_p)."""
+        return self._level_sp
+
+    @property
+    def last_demand(self) -> tuple[float, float] | None:
+        """``(R, D)`` [mol/min] the last step applied, None before the first."""
+        return self._demand
+
+    def take_samples(self, last: tuple, earlier, demand, samples) -> None:
+        """Take the samples of a loop run elsewhere (the compiled lane) as this simulator's own:
+        ``last`` the record ``(measurement, estimate, (R_cmd, D_cmd))`` of the current sample,
+        ``earlier()`` the records before it (made when first asked for), ``demand`` the last
+        ``(R, D)`` applied (None if no step was), ``samples`` the :meth:`samples` table."""
+        self._rows = None
+        self._lazy_rows = earlier
+        self._row = list(last)
+        self.measurement = last[0]
+        self.k = len(samples) - 1
+        if demand is not None:
+            self._demand = demand
+        self._samples_cache = (self.k, samples)
+
     def disturbances(self, t: float) -> tuple[float, float, float]:
         """(heat input [kJ/min], efficiency [-], pressure [Pa]) in force at ``t``."""
         return self._heat.at(t), self._eff.at(t), self._press.at(t)
@@ -503,7 +538,7 @@ def run_closed_loop(sim: Simulator, *, controller=None, estimator=None, open_loo
                 est_valid = est.valid
                 events.append(loop_event(t0, "estimate_valid" if est_valid else "estimate_invalid", "estimator"))
             sp = sim.setpoint
-            D = _guard(sim.level_demand(), sim._demand[1] if sim._demand else sim.operation.distillate_flow,
+            D = _guard(sim.level_demand(), sim.last_demand[1] if sim.last_demand else sim.operation.distillate_flow,
                        "level controller", t0, events)
             if sim._level_cache is not None:
                 sim._level_cache = (sim._level_cache[0], D)
@@ -512,7 +547,7 @@ def run_closed_loop(sim: Simulator, *, controller=None, estimator=None, open_loo
             else:
                 before = getattr(controller, "fallbacks", 0)
                 R = _guard(controller.update(meas.with_flows(meas.R, D), est, sp, sim.dt),
-                           sim._demand[0] if sim._demand else open_loop_reflux, "reflux controller", t0, events)
+                           sim.last_demand[0] if sim.last_demand else open_loop_reflux, "reflux controller", t0, events)
                 fell_back = getattr(controller, "fallbacks", 0) > before
                 if fell_back and not in_fallback:
                     events.append(loop_event(t0, "fallback", name, R))
