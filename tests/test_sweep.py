@@ -274,14 +274,20 @@ def test_a_larger_runs_extends_a_finished_sweep_and_a_smaller_keeps_the_first(re
 def test_the_bench_sweep_figures_and_their_ceiling():
     # the speed-up cannot exceed the ceiling (the serial time over the parallel sweep's CPU
     # time per core) when every core has a worker, and the ceiling counts the workers' CPU
-    # time: without it, it would be many times the number of workers
-    from batchstill.bench import sweep_figures
+    # time: without it, it would be many times the number of workers (a loose bound: the
+    # other test processes may slow the serial sweeps down, never the CPU time counted)
+    from batchstill.bench import _cpu_s, sweep_figures
 
     workers = os.cpu_count() or 1
     r = sweep_figures(runs=4, workers=workers, repeat=1)
     assert r["sweep_workers"] == workers and r["sweep_runs_per_s"] > 0
     assert 0 < r["sweep_parallel_speedup"] <= 1.05 * r["sweep_parallel_ceiling"]
-    assert r["sweep_parallel_ceiling"] < 1.5 * workers
+    assert r["sweep_parallel_ceiling"] < 4 * workers
+    # the CPU time counted includes a finished child's
+    before = _cpu_s()
+    subprocess.run([PY, "-c", "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.5: pass"],
+                   check=True)
+    assert _cpu_s() - before >= 0.45
 
 
 _DYING = """
