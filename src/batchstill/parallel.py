@@ -46,8 +46,8 @@ def restore_mmap_threshold() -> bool:
     """Let large arrays come from the heap again where the process's environment pinned
     glibc's mmap threshold: Dask's nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_``
     set, and setting it turns off glibc's dynamic mmap threshold, so that every array above
-    128 KiB is mapped and unmapped (page faults at each use): a fig8 run then took 33-36 ms
-    instead of 27-28.  The mmap threshold is set to the value glibc's dynamic threshold
+    128 KiB is mapped and unmapped (page faults at each use, a run's time up by a sixth).  The
+    mmap threshold is set to the value glibc's dynamic threshold
     reaches by itself (the trim threshold, which returns memory to the system, is kept).  Left
     alone: a process whose environment sets ``MALLOC_MMAP_THRESHOLD_`` itself (a deliberate
     choice), or sets neither, and other C libraries.  Once a process; True if it acted."""

@@ -3,9 +3,9 @@ script's ``plt.show()`` and the documentation's gallery find them) and never sho
 
 The backend: one the user chose is kept — pyplot already imported (a script that shows
 figures, a notebook) or ``MPLBACKEND`` set; otherwise Agg, as batchstill's figures go to files
-(the command line, a process without a screen).  Importing this module used to switch every
-process to Agg, so ``plt.show()`` in the examples showed nothing, and a notebook's figures were
-closed."""
+(the command line, a process without a screen).  Importing this module never switches the
+backend of a process that chose one: ``plt.show()`` in a script still shows, and a notebook's
+figures stay open."""
 
 from __future__ import annotations
 

@@ -225,8 +225,7 @@ def jacobian(t, y, u, p, f0, J):
 
     Perturbing stage k's holdups changes only stage k's properties (bubble point, enthalpies,
     weir flow), so these are computed once and only that stage's are recomputed per column; the
-    cascades that follow need no power or exponential (112 trays: 0.5 ms a Jacobian, 1.7 ms when
-    every column recomputed every stage's vapour enthalpies and weir flows).  The receiver
+    cascades that follow need no power or exponential.  The receiver
     states do not feed back: their columns are zero.
     """
     n = y.shape[0]

@@ -32,8 +32,8 @@ equation couples neighbouring stages only: lower bandwidth :data:`LOWER` = 7, up
   solver order.
 
 Per unknown, a factorisation costs at most LOWER (UPPER + 1) multiply-adds and a solve at
-most LOWER + UPPER; measured at 112 trays in a compiled loop, 6.7 us and 2.1 us, against
-SUNDIALS' dense ~80 us (copy, scaling, LU, from a profile) and ~12 us.
+most LOWER + UPPER, O(n) for the column, where SUNDIALS' dense matrix costs O(n^2) a step in
+its copies, scaling, LU and triangular solves.
 :func:`kernel.jacobian`, the dense forward-difference Jacobian, is the check
 (``tests/test_structured.py``).
 """

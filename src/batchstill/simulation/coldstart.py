@@ -73,7 +73,7 @@ def in_cache(compiled) -> bool:
 
 
 #: plan name -> (module, function) giving its items (imported in the helper only as needed: the
-#: startup's helper does not import the closed loop's modules, ~0.25 s)
+#: startup's helper does not import the closed loop's modules)
 PLANS = {"startup": ("batchstill.simulation.sundials", "compile_plan"),
          "closed_loop": ("batchstill.simulation.compiled", "compile_plan")}
 

@@ -427,9 +427,8 @@ def _samples_frame(S, have_estimate: bool, sp_t, sp_v):
 
 def compile_plan() -> list:
     """What a first closed loop compiles besides the startup's kernels, in call order, split
-    between this process and the compile helper (:mod:`batchstill.simulation.coldstart`; the
-    comments give each item's compile time on the 2-core CI machine, including what numba links
-    into it).  :func:`production_loop` itself compiles when it is first called, after the last
+    between this process and the compile helper (:mod:`batchstill.simulation.coldstart`).
+    :func:`production_loop` itself compiles when it is first called, after the last
     item (``loop's callees``) has waited for the helper's share; the signatures are the ones the
     runs call with (``tests/test_coldstart.py`` checks it)."""
     from ..thermo import kernels as TK
@@ -438,25 +437,25 @@ def compile_plan() -> list:
 
     v, m, f, i, b = types.float64[::1], types.float64[:, ::1], types.float64, types.int64, types.boolean
     helper = [
-        d("ase_update", HELPER, EK.ase_update, (v, v, v, v)),  # 1.0 s
-        d("cascade_obs_update", HELPER, EK.cascade_obs_update, (v, v, v, v)),  # 1.6 s
-        d("gmc_update", HELPER, CK.gmc_update, (v, v, v, v, f, f)),  # 0.55 s
+        d("ase_update", HELPER, EK.ase_update, (v, v, v, v)),
+        d("cascade_obs_update", HELPER, EK.cascade_obs_update, (v, v, v, v)),
+        d("gmc_update", HELPER, CK.gmc_update, (v, v, v, v, f, f)),
     ]
     return [
-        d("bubble_point_1", MAIN, TK.bubble_point_1, (f, f, v)),  # 0.6 s
-        d("sensor reading", MAIN, _read, (v, i, f, f, v, v, f, f, f)),  # 1.3 s
+        d("bubble_point_1", MAIN, TK.bubble_point_1, (f, f, v)),
+        d("sensor reading", MAIN, _read, (v, i, f, f, v, v, f, f, f)),
         *helper,
-        d("pi_start", MAIN, CK.pi_start, (v, v, f, f, f)),  # 0.1 s
-        d("pi_update", MAIN, CK.pi_update, (v, v, f, f, f, f)),  # 0.25 s
-        d("ase_start", MAIN, EK.ase_start, (v, v, v, f, f, v)),  # 0.25 s
-        d("gmc_start", MAIN, CK.gmc_start, (v, v, v, f, f)),  # 0.1 s
-        d("cascade_update", MAIN, CK.cascade_update, (v, v, v, v, f, f)),  # 0.6 s
+        d("pi_start", MAIN, CK.pi_start, (v, v, f, f, f)),
+        d("pi_update", MAIN, CK.pi_update, (v, v, f, f, f, f)),
+        d("ase_start", MAIN, EK.ase_start, (v, v, v, f, f, v)),
+        d("gmc_start", MAIN, CK.gmc_start, (v, v, v, f, f)),
+        d("cascade_update", MAIN, CK.cascade_update, (v, v, v, v, f, f)),
         d("step_value", MAIN, step_value, (v, v, f, f)),
         d("read_instruments", MAIN, read_instruments, (f, v, i, f, f, v, m, v, v, f, f, f), ("sensor reading",)),
         d("_measure", MAIN, _measure, (f, v, i, v, f, f, f, f, f, m, f, f, b, m, v, f, f, f, f, v),
           ("read_instruments",)),
-        d("_flows", MAIN, _flows, (f, v, v, v, i, i)),  # 0.2 s
+        d("_flows", MAIN, _flows, (f, v, v, v, i, i)),
         Item("loop's callees", MAIN, lambda: None, lambda: False, tuple(it.name for it in helper)),
-        d("cascade_obs_start", HELPER, EK.cascade_obs_start, (v, v, v, v)),  # 0.5 s
-        d("cascade_start", HELPER, CK.cascade_start, (v, v, v, f, f)),  # 0.1 s
+        d("cascade_obs_start", HELPER, EK.cascade_obs_start, (v, v, v, v)),
+        d("cascade_start", HELPER, CK.cascade_start, (v, v, v, f, f)),
     ]

@@ -44,7 +44,7 @@ def _library_paths() -> list[str]:
     """The SUNDIALS shared libraries: scikit-sundae's own copies, else the system's."""
     import importlib.util
 
-    # located without importing scikit-sundae (its import pulls in scipy.optimize: 0.4 s)
+    # located without importing scikit-sundae (its import pulls in scipy.optimize)
     spec = importlib.util.find_spec("sksundae")
     if spec is not None and spec.origin:
         libdir = os.path.join(os.path.dirname(os.path.dirname(spec.origin)), "scikit_sundae.libs")
@@ -330,12 +330,9 @@ def callback_addresses() -> tuple[int, int, int, int, int]:
 
 def compile_plan() -> list:
     """What a first startup compiles, in call order, split between this process and the
-    compile helper (:func:`batchstill.simulation.coldstart.share`).  The comments give each
-    item's compile time on the 2-core CI machine on a quiet hour, alone (a function's includes
-    re-optimising what it calls, which numba links into it; side by side both processes are
-    ~1.3x slower).  The split balances the two: each finishes its share ~4.4-4.8 s after the
-    start on a quiet hour (when the helper also compiled ``solve``, this process waited ~1 s for
-    it at the end).  The signatures are the ones the solver calls with
+    compile helper (:func:`batchstill.simulation.coldstart.share`), so that the two finish their
+    shares at about the same time (a function's compilation includes re-optimising what it
+    calls, which numba links into it).  The signatures are the ones the solver calls with
     (``tests/test_coldstart.py`` checks it: a mismatch would compile twice)."""
     from .coldstart import HELPER, MAIN, Item, in_cache
     from .coldstart import dispatcher_item as d
@@ -351,22 +348,22 @@ def compile_plan() -> list:
         d("to_solver", MAIN, to_solver, (v, v)),
         d("from_solver", MAIN, from_solver, (v, v)),
         d("flows", MAIN, K.flows, (f64, v, v, v, m, v)),  # 0.8-1.2 s (with demanded_flows)
-        d("rhs_from_internals", MAIN, K.rhs_from_internals, (v, v, m, v, v)),  # 0.2 s
+        d("rhs_from_internals", MAIN, K.rhs_from_internals, (v, v, m, v, v)),
         d("stage_properties", HELPER, K.stage_properties, (v, v, v, m, v, i64)),  # 1.45 s (with the thermodynamics)
-        d("internals", HELPER, K.internals, (f64, v, v, v, m, v), ("stage_properties", "flows")),  # 0.2 s
-        d("stop_events", MAIN, K.stop_events, (v, v, v)),  # 0.1 s
-        d("segment", MAIN, segment, (types.int64[::1], v, f64, v, v, b, m, v), ("to_solver", "from_solver")),  # 0.25 s
+        d("internals", HELPER, K.internals, (f64, v, v, v, m, v), ("stage_properties", "flows")),
+        d("stop_events", MAIN, K.stop_events, (v, v, v)),
+        d("segment", MAIN, segment, (types.int64[::1], v, f64, v, v, b, m, v), ("to_solver", "from_solver")),
         d("internals_rows", MAIN, K.internals_rows, (v, m, m, v, types.float64[:, :, ::1], m),
-          ("internals",)),  # 0.2 s
-        cb("rhs", ("to_solver", "from_solver", "internals", "rhs_from_internals")),  # 0.45 s
-        cb("events", ("from_solver", "stop_events")),  # 0.1 s
+          ("internals",)),
+        cb("rhs", ("to_solver", "from_solver", "internals", "rhs_from_internals")),
+        cb("events", ("from_solver", "stop_events")),
         d("augmented_jacobian", HELPER, St.augmented_jacobian, (f64, v, v, v, m, types.float64[:, :, ::1], m, v, m),
-          ("stage_properties", "internals")),  # 1.45 s
-        cb("jacobian", ("from_solver", "augmented_jacobian"), HELPER),  # 0.55 s
-        d("factorise", MAIN, St.factorise, (m, f64, m)),  # 0.45 s
+          ("stage_properties", "internals")),
+        cb("jacobian", ("from_solver", "augmented_jacobian"), HELPER),
+        d("factorise", MAIN, St.factorise, (m, f64, m)),
         d("solve", MAIN, St.solve, (m, v, v, v)),  # 0.4-0.5 s
-        cb("lsetup", ("factorise",)),  # 0.25 s
-        cb("lsolve", ("solve",)),  # 0.3 s
+        cb("lsetup", ("factorise",)),
+        cb("lsolve", ("solve",)),
         Item("solver's callbacks", MAIN, lambda: None, lambda: False,
              ("jacobian callback", "lsetup callback", "lsolve callback")),  # then loaded
     ]

@@ -133,8 +133,7 @@ class WorkerLost(UserWarning):
 
 def _run_local(workers, sd, bt, plan, todo, chunk_file, save, code, tick=None):
     """Run the chunks ``todo`` on ``workers`` local processes (in this process for one; never
-    more processes than chunks left: a forked pool starts all its processes at once, and 512 of
-    them took 31 s to start for a 4-run sweep that takes 5 s on two).  A worker that dies breaks
+    more processes than chunks left: a forked pool starts all its processes at once).  A worker that dies breaks
     the pool (``concurrent.futures`` cannot tell which chunk it held): the chunks not yet
     finished go to a new pool, at most :data:`LOCAL_RESTARTS` times."""
     import warnings
