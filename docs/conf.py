@@ -37,8 +37,12 @@ suppress_warnings = ["myst.xref_missing", "autodoc.import_object"]
 nitpicky = False
 html_theme = "alabaster"
 html_title = f"batchstill {release}"
+from sphinx_gallery.sorting import ExplicitOrder  # noqa: E402
+
 sphinx_gallery_conf = {
     "examples_dirs": str(ROOT / "examples"),
+    # the paper's figures first (the gallery's top level), then by topic
+    "subsection_order": ExplicitOrder([f"../examples/{d}" for d in ("plant", "column", "control", "sweep")]),
     "gallery_dirs": "auto_examples",
     "filename_pattern": r".*\.py",  # every example is executed
     "download_all_examples": False,

@@ -21,15 +21,14 @@ def test_the_docs_build_with_warnings_as_errors(tmp_path):
     r = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", str(ROOT / "docs"),
                         str(out)], capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
-    examples = sorted(p.stem for p in (ROOT / "examples").glob("*.py"))
-    assert len(examples) >= 15
+    examples = sorted(p.relative_to(ROOT / "examples").with_suffix("") for p in (ROOT / "examples").rglob("*.py"))
+    assert len(examples) >= 20
+    assert {e.parts[0] for e in examples if len(e.parts) > 1} >= {"plant", "column", "control", "sweep"}  # by topic
     for name in examples:
-        page = (out / "auto_examples" / f"{name}.html").read_text()
+        page = (out / "auto_examples" / name.with_suffix(".html")).read_text()
         assert "Traceback" not in page, name
-    # every example that draws a figure shows it
-    for name in examples:
-        if name.startswith("plot_"):
-            assert "sphx-glr-single-img" in (out / "auto_examples" / f"{name}.html").read_text(), name
+        if name.name.startswith("plot_"):  # every example that draws a figure shows it
+            assert "sphx-glr-single-img" in page or "sphx-glr-multi-img" in page, name
     assert (out / "api.html").exists() and "BatchDistillationEnv" in (out / "api.html").read_text()
     # the generated references: every command, every table of a scenario file, the measured speed
     cli, config = (out / "cli.html").read_text(), (out / "configuration.html").read_text()

@@ -248,7 +248,7 @@ def test_user_controller_and_estimator_run_on_fig8():
     import importlib.util
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "examples" / "custom_controller.py"
+    path = Path(__file__).resolve().parents[1] / "examples" / "control" / "custom_controller.py"
     spec = importlib.util.spec_from_file_location("custom_controller", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)

@@ -308,101 +308,113 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
     """The loop of :func:`~batchstill.simulation.simulator.run_closed_loop` in compiled code:
     ``sim`` is at t_p with the estimator and the controller started (``est0`` the estimate
     the estimator started with).  Leaves ``sim``, its plant and the controller exactly as the
-    Python lane would."""
+    Python lane would; returns the solver's error, if it failed."""
     from ..column.layout import N_INPUTS as NI
-    from ..signals import Measurement, estimate_array, estimate_from_array, measurement_array
-    from .integrators import IntegrationError, STOP_REASONS
-    from .events import Event, loop_event
+    from ..signals import estimate_array, measurement_array
 
     plant, st, sched = sim.plant, sim.settings, sim.schedule
     col, op = sim.column, sim.operation
     ctl_kind, ctl_st, ctl_par, ceiling = _controller_kind(controller)
     est_kind, est_st, est_par = _estimator_kind(estimator)
     integ = plant.integrator
-    solver = integ.solver
     n = sim.n_samples
     changes = np.asarray(sim.change_times, dtype=float)
     sensors = sim.sensors
     noise = sensors.noise
     draws, noise_t0 = sensors.noise_table(st.t_end + 2 * noise.interval)
     faults, stuck = sensors.fault_table, sensors.frozen  # the loop updates the frozen readings in place
-    model = sensors.model
     T_lo, T_hi = sensors.temperature_ends
+    # the loop's outputs: plant rows (times, states, inputs, internal flows), samples, events
     m_rows = n + len(changes) + 2
-    ny = plant.y.shape[0]
-    T_rows, Y_rows = np.empty(m_rows), np.empty((m_rows, ny))
+    T_rows, Y_rows = np.empty(m_rows), np.empty((m_rows, plant.y.shape[0]))
     U_rows, S_rows = np.empty((m_rows, NI)), np.empty((n + 1, N_MEAS + N_EST + 2))
     I_rows, C_rows = np.empty((m_rows, N_INTERNAL_ROWS, col.n_stages)), np.empty((m_rows, 4))
     E_rows = np.full((4 * (n + 1), 4), np.nan)
     counts, stop_info = np.zeros(4, dtype=np.int64), np.zeros(3)
     t_last = integ.continues_from if integ.continues_from is not None else np.nan
-
-    def steps(s, default):
-        return (np.array([t for t, _ in s], dtype=float), np.array([v for _, v in s], dtype=float), float(default))
-
-    sp_t, sp_v, _ = steps(sched.setpoint, np.nan)
-    heat_t, heat_v, heat0 = steps(sched.heat_input, op.heat_input)
-    eff_t, eff_v, eff0 = steps(sched.efficiency, col.murphree_efficiency)
-    pr_t, pr_v, pr0 = steps(sched.pressure, col.pressure)
-    m0 = measurement_array(sim.measurement)
+    sp, heat, eff, pr = sim.step_signals
     e0 = estimate_array(est0) if est_kind != EST_NONE else np.full(N_EST, np.nan)
     lev = sim.level
-    y_end, t_last = production_loop(
-        solver.h, solver.ud, plant.params, col.n_stages, col.n_trays, plant.y.copy(), sim.t_p, st.dt, n, st.t_end,
-        t_last, sp_t, sp_v, heat_t, heat_v, heat0, eff_t, eff_v, eff0, pr_t, pr_v, pr0, changes,
+    _, t_last = production_loop(
+        integ.solver.h, integ.solver.ud, plant.params, col.n_stages, col.n_trays, plant.y.copy(), sim.t_p, st.dt, n,
+        st.t_end, t_last, sp.times, sp.values, heat.times, heat.values, heat.default, eff.times, eff.values,
+        eff.default, pr.times, pr.values, pr.default, changes,
         bool(sched.heat_input_told), float(op.heat_input), float(op.distillate_flow), float(col.pressure),
-        sensors.packed, float(model.x_top), float(T_lo), float(T_hi), draws, noise_t0, float(noise.interval),
-        bool(noise.active), faults, stuck, m0, lev.state, lev.par, float(sim.level_setpoint),
+        sensors.packed, float(sensors.model.x_top), float(T_lo), float(T_hi), draws, noise_t0,
+        float(noise.interval), bool(noise.active), faults, stuck, measurement_array(sim.measurement), lev.state,
+        lev.par, float(sim.level_setpoint),
         ctl_kind, ctl_st, ctl_par, bool(ceiling), float(open_loop_reflux if open_loop_reflux is not None else 0.0),
         est_kind, est_st, est_par, e0, bool(st.reflux_ceiling), bool(st.level_feedforward), st.actuation == "ramp",
         np.array(plant.inputs, dtype=float), T_rows, Y_rows, U_rows, I_rows, C_rows, S_rows, E_rows, counts,
         stop_info)
     n_rows, n_samp, n_ev, restarts = (int(c) for c in counts)
     integ.restarts += restarts
-    # the plant's record, as the Python lane leaves it
-    if n_rows:
+    if n_rows:  # the plant's record, as the Python lane leaves it
         plant.append_record(T_rows[:n_rows].copy(), Y_rows[:n_rows].copy(), U_rows[:n_rows].copy(),
                             (I_rows[:n_rows].copy(), C_rows[:n_rows].copy()))
-    events = sim.events
-    name = getattr(controller, "name", "controller")
-    for t, code, value, fb in E_rows[:n_ev]:
+    _take_events(sim, getattr(controller, "name", "controller"), E_rows[:n_ev])
+    error = _take_end(sim, stop_info, t_last)
+    _take_samples(sim, S_rows[:n_samp], est_kind != EST_NONE, sp)
+    return error
+
+
+def _take_events(sim, name: str, rows) -> None:
+    """The loop's event rows ``(t, code, value, fallback)`` as the simulator's events, worded as
+    the Python lane words them (``name``: the controller's)."""
+    from .events import loop_event
+
+    for t, code, value, fb in rows:
         code = int(code)
         who = {EV_INVALID: "estimator", EV_VALID: "estimator", EV_LEVEL_NAN: "level controller",
                EV_REFLUX_NAN: "reflux controller"}.get(code, name)
-        events.append(loop_event(float(t), _EVENT_KIND[code], who, float(value), float(fb)))
+        sim.events.append(loop_event(float(t), _EVENT_KIND[code], who, float(value), float(fb)))
+
+
+def _take_end(sim, stop_info, t_last):
+    """How the loop ended (``stop_info``: none, a stop event, a solver failure) recorded on the
+    simulator, its plant and integrator; the solver's error, if it failed."""
+    from .events import Event
+    from .integrators import STOP_REASONS, IntegrationError
+
+    plant, integ = sim.plant, sim.plant.integrator
     stop_kind = int(stop_info[0])
-    error = None
     if stop_kind == 1:
         plant.stop_time = plant.t
         plant.stop_reason = STOP_REASONS[int(stop_info[1])]
         sim.message = f"batch stopped at t = {plant.t:.3f} min: {plant.stop_reason}"
-        events.append(Event(plant.t, "stopped", "plant", sim.message))
+        sim.events.append(Event(plant.t, "stopped", "plant", sim.message))
         integ.carried_on_to(None)
-    elif stop_kind == 2:
+        return None
+    if stop_kind == 2:
         from .sundials import flag_message
 
         tl = float(stop_info[2])
         msg = f"CVODE failed after t = {tl:.4f} min: {flag_message(int(stop_info[1]))}"
         plant.stop_time, plant.stop_reason = tl, msg
         sim.message = msg
-        events.append(Event(tl, "failed", "solver", msg))
+        sim.events.append(Event(tl, "failed", "solver", msg))
         integ.carried_on_to(None)
-        error = IntegrationError(msg, tl, plant.y.copy())
-    else:
-        integ.carried_on_to(float(t_last))
-    # the simulator's sample records
+        return IntegrationError(msg, tl, plant.y.copy())
+    integ.carried_on_to(float(t_last))
+    return None
+
+
+def _take_samples(sim, S, have_estimate: bool, setpoint) -> None:
+    """The loop's sample rows ``S`` as the simulator's records (made when first asked for)."""
+    from ..signals import Measurement, estimate_from_array
+
     def row(i):
-        r = S_rows[i]
+        r = S[i]
         meas = Measurement(*(float(v) for v in r[:N_MEAS]))
         e = r[N_MEAS:N_MEAS + N_EST]
-        est = None if est_kind == EST_NONE or np.isnan(e[E_T]) else estimate_from_array(e)
+        est = None if not have_estimate or np.isnan(e[E_T]) else estimate_from_array(e)
         return meas, est, (float(r[N_MEAS + N_EST]), float(r[N_MEAS + N_EST + 1]))
 
-    r = S_rows[n_samp - 2] if n_samp > 1 else None
-    sim.take_samples(row(n_samp - 1), lambda: [row(i) for i in range(n_samp - 1)],
+    n = len(S)
+    r = S[n - 2] if n > 1 else None
+    sim.take_samples(row(n - 1), lambda: [row(i) for i in range(n - 1)],
                      None if r is None else (float(r[N_MEAS + N_EST]), float(r[N_MEAS + N_EST + 1])),
-                     _samples_frame(S_rows[:n_samp], est_kind != EST_NONE, sp_t, sp_v))
-    return error
+                     _samples_frame(S, have_estimate, setpoint.times, setpoint.values))
 
 
 def _samples_frame(S, have_estimate: bool, sp_t, sp_v):

@@ -203,6 +203,12 @@ class Simulator:
         return self._sp.at(self.t)
 
     @property
+    def step_signals(self) -> tuple[StepSignal, StepSignal, StepSignal, StepSignal]:
+        """The schedule's set point, heat input, efficiency and pressure as step signals (each
+        with its value before its first step)."""
+        return self._sp, self._heat, self._eff, self._press
+
+    @property
     def at_start(self) -> bool:
         """True right after :meth:`reset`: at t_p, no sample taken yet."""
         return self.plant is not None and self.k == 0 and not self._rows

@@ -4,7 +4,7 @@ Your own controller and estimator
 
 Plug your own controller and estimator into a paper scenario (here fig8, the servo test).
 
-Run:  ``python examples/custom_controller.py``
+Run:  ``python examples/control/custom_controller.py``
 
 Both classes follow the interfaces every built-in uses (batchstill.control.base.Controller and
 batchstill.estimation.base.Estimator): they see only the instruments (a Measurement) and the
