@@ -245,7 +245,22 @@ def run_benchmarks(repeat: int = 5, *, full: bool = True) -> dict:
         "bubble_point_us_per_stage": round(bubble_point_us_per_stage(), 4),
         "repeat": repeat,
     }
-    out["startup_ms_112_trays"] = round(startup_ms_trays(112, max(1, repeat // 2)), 3)
+    out.update(_column_height(startup, repeat))
+    if full:
+        out.update(_closed_loops(repeat))
+        reproduce_s(1)  # warm-up: first figures and file writes
+        out["reproduce_s"] = round(reproduce_s(1), 3)
+        out["reproduce_serial_s"] = round(reproduce_s(1, workers=1), 3)
+        out["reproduce_speedup"] = round(out["reproduce_serial_s"] / out["reproduce_s"], 3)
+        out.update(sweep_figures())
+        out["first_run_s"] = round(first_run_s(), 2)
+    return out
+
+
+def _column_height(startup: float, repeat: int) -> dict:
+    """The startup's cost with the column's height (:func:`run_benchmarks`' 112-tray and
+    over-weir figures); ``startup`` the 14-tray startup [ms]."""
+    out = {"startup_ms": round(startup, 3), "startup_ms_112_trays": round(startup_ms_trays(112, max(1, repeat // 2)), 3)}
     out["trays_112_over_14"] = round(out["startup_ms_112_trays"] / startup, 2)
     # the ratio is (steps 112 / steps 14) x (cost of a step 112 / 14)
     for key, n in (("", Column().n_trays), ("_112_trays", 112)):
@@ -263,16 +278,15 @@ def run_benchmarks(repeat: int = 5, *, full: bool = True) -> dict:
                                                / out["startup_ms_over_weir"], 2)
     out["front_steps_per_tray"] = round((out["startup_steps_112_trays"] - out["startup_steps_112_trays_over_weir"])
                                         / 112, 1)
-    if full:
-        out["closed_loop_ms"] = round(closed_loop_ms(repeat), 3)
-        out["closed_loop_pi_ms"] = round(closed_loop_ms(repeat, "pi"), 3)
-        out["per_sample_us"] = round(per_sample_us(repeat), 2)
-        out["closed_loop_cgmc_ms"] = round(closed_loop_ms(repeat, "cgmc_ase"), 3)
-        out["cgmc_over_gmc"] = round(out["closed_loop_cgmc_ms"] / out["closed_loop_ms"], 3)
-        reproduce_s(1)  # warm-up: first figures and file writes
-        out["reproduce_s"] = round(reproduce_s(1), 3)
-        out["reproduce_serial_s"] = round(reproduce_s(1, workers=1), 3)
-        out["reproduce_speedup"] = round(out["reproduce_serial_s"] / out["reproduce_s"], 3)
-        out.update(sweep_figures())
-        out["first_run_s"] = round(first_run_s(), 2)
+    del out["startup_ms"]
+    return out
+
+
+def _closed_loops(repeat: int) -> dict:
+    """:func:`run_benchmarks`' closed-loop figures (fig8's batch with each controller)."""
+    out = {"closed_loop_ms": round(closed_loop_ms(repeat), 3),
+           "closed_loop_pi_ms": round(closed_loop_ms(repeat, "pi"), 3),
+           "per_sample_us": round(per_sample_us(repeat), 2),
+           "closed_loop_cgmc_ms": round(closed_loop_ms(repeat, "cgmc_ase"), 3)}
+    out["cgmc_over_gmc"] = round(out["closed_loop_cgmc_ms"] / out["closed_loop_ms"], 3)
     return out

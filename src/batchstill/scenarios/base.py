@@ -191,6 +191,18 @@ class Scenario:
         if self.kind == "startup":
             self._check_startup()
             return
+        self._check_production_times()
+        self._check_runs()
+        self._check_production_schedule()
+        if self.estimator_initial is not None:
+            if len(self.estimator_initial) != 2:
+                raise ValueError("Scenario.estimator_initial must be (V_NT·y_NT [mol/min], k_B [-])")
+            _positive("Scenario.estimator_initial[0] (V_NT·y_NT)", self.estimator_initial[0], 1e6)
+            _positive("Scenario.estimator_initial[1] (k_B)", self.estimator_initial[1], 1e3)
+        self._check_physics()
+
+    def _check_production_times(self) -> None:
+        """The control interval, the end and the start of the assessment, in whole samples."""
         t_p = self.operation.production_start
         if not (isinstance(self.control_interval, (int, float)) and 0.001 <= self.control_interval <= 1.0):
             raise ValueError(f"Scenario.control_interval = {self.control_interval!r} min is outside [0.001, 1]")
@@ -208,6 +220,9 @@ class Scenario:
                 isinstance(self.assessment_start, (int, float)) and t_p <= self.assessment_start < self.t_end):
             raise ValueError(f"Scenario.assessment_start = {self.assessment_start!r} min must lie in "
                              f"[production_start, t_end) = [{t_p}, {self.t_end}) min")
+
+    def _check_runs(self) -> None:
+        """The runs to make: known for the scenario's kind, each once."""
         allowed = ("open_loop",) if self.kind == "estimator" else CONTROLLERS
         if not self.controllers:
             raise ValueError(f"Scenario.controllers is empty; choose from {allowed}")
@@ -217,12 +232,9 @@ class Scenario:
         dup = sorted({c for c in self.controllers if self.controllers.count(c) > 1})
         if dup:
             raise ValueError(f"Scenario.controllers lists {', '.join(dup)} more than once (each run is made once)")
-        self._check_production_schedule()
-        if self.estimator_initial is not None:
-            if len(self.estimator_initial) != 2:
-                raise ValueError("Scenario.estimator_initial must be (V_NT·y_NT [mol/min], k_B [-])")
-            _positive("Scenario.estimator_initial[0] (V_NT·y_NT)", self.estimator_initial[0], 1e6)
-            _positive("Scenario.estimator_initial[1] (k_B)", self.estimator_initial[1], 1e3)
+
+    def _check_physics(self) -> None:
+        """A bubble point at every scheduled pressure, and set points below the azeotrope."""
         from ..thermo.vle import check_mixture
 
         for t, P in self.schedule.pressure:

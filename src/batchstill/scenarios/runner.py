@@ -304,11 +304,9 @@ def builtin_run(name: str, ctx: RunContext):
 def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bool,
                     extra: dict, progress=None, startup_cache: dict | None = None,
                     keep_series: bool = True) -> ScenarioOutcome:
-    from ..metrics import estimator_metrics, run_metrics
-    from ..simulation.simulator import Simulator, run_closed_loop
+    from ..simulation.simulator import Simulator
 
-    col, op = scn.column, scn.operation
-    t_p = op.production_start
+    op = scn.operation
     sim = Simulator(scn, integrator=integrator, tolerances=tol)
     metrics = {"meta": _meta(scn, integrator, tol), "runs": {}}
     metrics["meta"]["schedule"] = describe(scn.schedule)
@@ -325,20 +323,7 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
         if startup_cache is not None:
             startup_cache[key] = base
     except (BatchStopped, IntegrationError, _NoVapourAtTop) as err:
-        # the startup did not reach t_p: keep its time series and figure up to the event
-        metrics.update(completed=False, message=f"startup: {err}")
-        partial = sim.startup_record
-        files, figs = {}, {}
-        if partial is not None:
-            res = partial.result()
-            metrics["conservation"] = res.conservation()
-            files["timeseries_startup.csv"] = res.timeseries
-            if figures:
-                from ..plots import startup_figure
-
-                figs[f"{scn.id}.png"] = startup_figure(res.timeseries, n_stages=col.n_stages, t_p=t_p,
-                                                       steady_state_min=None, title=_title(scn) + " (startup only)")
-        return ScenarioOutcome(scn, files, metrics, figs, metrics["message"])
+        return _startup_stopped(scn, sim, metrics, err, figures)
     R_s = float(start["V_NT"]) - op.distillate_flow
     Vy0, kB0 = scn.estimator_initial or (float(start["Vy"]), float(start["k_B"]))
     ctx = RunContext(scn, R_s, float(start["Vy"]), float(start["k_B"]), Vy0, kB0)
@@ -350,29 +335,12 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
         controller, estimator = _plugin_run(name, extra[name], ctx) if name in extra else builtin_run(name, ctx)
         tick = None if progress is None else (
             lambda f, i=i, name=name: progress(name, (i + f) / len(names)))
-        sim.reset()
-        out = run_closed_loop(sim, controller=controller, estimator=estimator, open_loop_reflux=R_s, progress=tick)
-        plant = out.plant
-        ts = out.timeseries() if keep_series else out.columns()
+        run, ts, message = _one_run(scn, sim, controller, estimator, R_s, tick, keep_series)
         if keep_series:
             series[name] = ts
-        run = {"completed": out.message is None, "message": out.message,
-               "controller_fallbacks": out.controller_fallbacks, "events": [str(e) for e in out.events[:200]]}
-        run.update(run_metrics(ts, drum=col.drum, t_p=t_p, dt=scn.control_interval,
-                               reflux_bounds=(0.0, op.reflux_max), m_D_ref=col.drum_holdup,
-                               t_assess=scn.assessment_start))
-        c = plant.conservation()
-        run["conservation_total_rel_error"] = c["total_rel_error"]
-        run["conservation_ethanol_rel_error"] = c["ethanol_rel_error"]
-        if estimator is not None:
-            production = np.asarray(ts["t_min"], dtype=float) >= t_p - 1e-9
-            run["estimator"] = estimator_metrics(
-                *(np.asarray(ts[c], dtype=float)[production] for c in ("t_min", "Vy_hat", "Vy", "kB_hat", "k_B")), t_p=t_p,
-                change_times=[t for t, _ in scn.schedule.heat_input + scn.schedule.efficiency
-                              + scn.schedule.pressure + scn.schedule.setpoint[1:]])
         metrics["runs"][name] = run
-        if out.message:
-            messages.append(f"{name}: {out.message}")
+        if message:
+            messages.append(f"{name}: {message}")
     metrics["completed"] = not messages
     metrics["message"] = "; ".join(messages) or None
     if not keep_series:
@@ -381,15 +349,63 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
         files = {"timeseries.csv": series[names[0]]}
     else:
         files = {f"timeseries_{n}.csv": series[n] for n in names}
-    figs = {}
-    if figures:
-        from ..plots import comparison_figure, estimator_figure
-
-        title = _title(scn)
-        if scn.kind == "estimator":
-            figs[f"{scn.id}.png"] = estimator_figure(series[names[0]], drum=col.drum, t_p=t_p, title=title,
-                                                     schedule=scn.schedule)
-        else:
-            figs[f"{scn.id}.png"] = comparison_figure(series, drum=col.drum, t_p=t_p, title=title,
-                                                      reflux_max=op.reflux_max, noisy=scn.schedule.noise.active)
+    figs = _production_figures(scn, series, names) if figures else {}
     return ScenarioOutcome(scn, files, metrics, figs, metrics["message"])
+
+
+def _startup_stopped(scn: Scenario, sim, metrics: dict, err, figures: bool) -> ScenarioOutcome:
+    """The outcome of a production scenario whose startup did not reach t_p: its time series
+    and figure up to the event."""
+    metrics.update(completed=False, message=f"startup: {err}")
+    partial = sim.startup_record
+    files, figs = {}, {}
+    if partial is not None:
+        res = partial.result()
+        metrics["conservation"] = res.conservation()
+        files["timeseries_startup.csv"] = res.timeseries
+        if figures:
+            from ..plots import startup_figure
+
+            figs[f"{scn.id}.png"] = startup_figure(res.timeseries, n_stages=scn.column.n_stages,
+                                                   t_p=scn.operation.production_start, steady_state_min=None,
+                                                   title=_title(scn) + " (startup only)")
+    return ScenarioOutcome(scn, files, metrics, figs, metrics["message"])
+
+
+def _one_run(scn: Scenario, sim, controller, estimator, R_s: float, tick, keep_series: bool):
+    """``(metrics, series, message)`` of one run of a production scenario from the simulator's
+    startup (the series a table, or the columns without one)."""
+    from ..metrics import estimator_metrics, run_metrics
+    from ..simulation.simulator import run_closed_loop
+
+    col, op, t_p = scn.column, scn.operation, scn.operation.production_start
+    sim.reset()
+    out = run_closed_loop(sim, controller=controller, estimator=estimator, open_loop_reflux=R_s, progress=tick)
+    ts = out.timeseries() if keep_series else out.columns()
+    run = {"completed": out.message is None, "message": out.message,
+           "controller_fallbacks": out.controller_fallbacks, "events": [str(e) for e in out.events[:200]]}
+    run.update(run_metrics(ts, drum=col.drum, t_p=t_p, dt=scn.control_interval,
+                           reflux_bounds=(0.0, op.reflux_max), m_D_ref=col.drum_holdup,
+                           t_assess=scn.assessment_start))
+    c = out.plant.conservation()
+    run["conservation_total_rel_error"] = c["total_rel_error"]
+    run["conservation_ethanol_rel_error"] = c["ethanol_rel_error"]
+    if estimator is not None:
+        production = np.asarray(ts["t_min"], dtype=float) >= t_p - 1e-9
+        run["estimator"] = estimator_metrics(
+            *(np.asarray(ts[c], dtype=float)[production] for c in ("t_min", "Vy_hat", "Vy", "kB_hat", "k_B")), t_p=t_p,
+            change_times=[t for t, _ in scn.schedule.heat_input + scn.schedule.efficiency
+                          + scn.schedule.pressure + scn.schedule.setpoint[1:]])
+    return run, ts, out.message
+
+
+def _production_figures(scn: Scenario, series: dict, names: list) -> dict:
+    """The scenario's figure: the estimator's, or the runs side by side."""
+    from ..plots import comparison_figure, estimator_figure
+
+    col, op, title = scn.column, scn.operation, _title(scn)
+    if scn.kind == "estimator":
+        return {f"{scn.id}.png": estimator_figure(series[names[0]], drum=col.drum, t_p=op.production_start,
+                                                  title=title, schedule=scn.schedule)}
+    return {f"{scn.id}.png": comparison_figure(series, drum=col.drum, t_p=op.production_start, title=title,
+                                               reflux_max=op.reflux_max, noisy=scn.schedule.noise.active)}

@@ -104,9 +104,6 @@ def sweep_figure(df, sweep: Sweep, path: str | None = None):
     ``savefig``): it leaves the caller's backend and pyplot's figures alone, and the sweep's
     forked workers never start a window system that their parent may hold."""
     from matplotlib.figure import Figure
-    from matplotlib.ticker import FormatStrFormatter, MaxNLocator
-
-    plain = FormatStrFormatter("%g")  # each label whole: no offset or multiplier over the title
 
     ok = df[df.status == "ok"]
     rows = -(-len(METRICS) // _PANEL_COLUMNS)
@@ -115,36 +112,7 @@ def sweep_figure(df, sweep: Sweep, path: str | None = None):
     for ax in axes.flat[len(METRICS):]:
         ax.set_visible(False)
     for ax, m in zip(axes.flat, METRICS):
-        ax.set_title(m, fontsize=8, y=1.0)  # a fixed position: no bounding-box search per title
-        ax.tick_params(labelsize=7)
-        v = ok[m].to_numpy(dtype=float) if m in ok else np.array([])
-        if not np.isfinite(v).any():
-            ax.text(0.5, 0.5, "no finite value", ha="center", va="center", fontsize=8, color="0.4",
-                    transform=ax.transAxes)
-            ax.set_xticks([])
-            ax.set_yticks([])
-            continue
-        if path is None:
-            data = [ok.loc[ok.controller == c, m].to_numpy(dtype=float) for c in sweep.controllers]
-            data = [d[np.isfinite(d)] for d in data]
-            ax.boxplot([d if len(d) else [np.nan] for d in data], showfliers=True)
-            ax.set_xticks(range(1, len(sweep.controllers) + 1), sweep.controllers, fontsize=7)
-        else:
-            for c in sweep.controllers:
-                s = ok[ok.controller == c]
-                ax.plot(s[path], s[m], ".", ms=3, label=c)
-            ax.xaxis.set_major_locator(MaxNLocator(4))
-            ax.xaxis.set_major_formatter(plain)
-            ax.set_xlabel(path, fontsize=7, labelpad=1)
-        if m in ("ise", "iae") and (v[np.isfinite(v)] > 0).all():
-            ax.set_yscale("log")
-        else:
-            ax.yaxis.set_major_locator(MaxNLocator(5, integer=m == "controller_fallbacks"))
-            ax.yaxis.set_major_formatter(plain)
-            finite = v[np.isfinite(v)]
-            if m == "controller_fallbacks" and finite.min() == finite.max():  # one count: ticks a count apart
-                ax.set_ylim(finite.min() - 1, finite.max() + 1)
-        ax.grid(alpha=0.3)
+        _panel(ax, ok, m, sweep, path)
     if path is not None:  # one legend for every panel, beside the title: no panel's points hidden
         handles, labels = axes.flat[0].get_legend_handles_labels()
         fig.legend(handles, labels, loc="upper right", ncol=len(labels), fontsize=8, frameon=False,
@@ -154,3 +122,41 @@ def sweep_figure(df, sweep: Sweep, path: str | None = None):
                  fontsize=10)
     fig.subplots_adjust(**_GRID)  # fixed margins: tight_layout takes a third of a second per figure
     return fig
+
+
+def _panel(ax, ok, m: str, sweep: Sweep, path: str | None) -> None:
+    """One panel of :func:`sweep_figure`: metric ``m`` of the results ``ok`` per controller, or
+    against the parameter ``path``."""
+    from matplotlib.ticker import FormatStrFormatter, MaxNLocator
+
+    plain = FormatStrFormatter("%g")  # each label whole: no offset or multiplier over the title
+    ax.set_title(m, fontsize=8, y=1.0)  # a fixed position: no bounding-box search per title
+    ax.tick_params(labelsize=7)
+    v = ok[m].to_numpy(dtype=float) if m in ok else np.array([])
+    if not np.isfinite(v).any():
+        ax.text(0.5, 0.5, "no finite value", ha="center", va="center", fontsize=8, color="0.4",
+                transform=ax.transAxes)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        return
+    if path is None:
+        data = [ok.loc[ok.controller == c, m].to_numpy(dtype=float) for c in sweep.controllers]
+        data = [d[np.isfinite(d)] for d in data]
+        ax.boxplot([d if len(d) else [np.nan] for d in data], showfliers=True)
+        ax.set_xticks(range(1, len(sweep.controllers) + 1), sweep.controllers, fontsize=7)
+    else:
+        for c in sweep.controllers:
+            s = ok[ok.controller == c]
+            ax.plot(s[path], s[m], ".", ms=3, label=c)
+        ax.xaxis.set_major_locator(MaxNLocator(4))
+        ax.xaxis.set_major_formatter(plain)
+        ax.set_xlabel(path, fontsize=7, labelpad=1)
+    if m in ("ise", "iae") and (v[np.isfinite(v)] > 0).all():
+        ax.set_yscale("log")
+    else:
+        ax.yaxis.set_major_locator(MaxNLocator(5, integer=m == "controller_fallbacks"))
+        ax.yaxis.set_major_formatter(plain)
+        finite = v[np.isfinite(v)]
+        if m == "controller_fallbacks" and finite.min() == finite.max():  # one count: ticks a count apart
+            ax.set_ylim(finite.min() - 1, finite.max() + 1)
+    ax.grid(alpha=0.3)
