@@ -123,3 +123,54 @@ def test_the_guides_python_snippets_run_as_written(tmp_path, monkeypatch, capsys
     out = capsys.readouterr().out
     assert "random policy: return" in out and "x_D_sp" in out
     assert (tmp_path / "out" / "my_servo" / "manifest.json").exists()
+
+
+def _import_graph():
+    """Module -> the package's modules it imports at its top level (``if``/``try`` blocks
+    included, function bodies not), from the source."""
+    import ast
+
+    root = ROOT / "src" / "batchstill"
+    mods = {}
+    for p in root.rglob("*.py"):
+        parts = p.relative_to(root.parent).with_suffix("").parts
+        mods[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = p
+    graph = {}
+    for name, p in mods.items():
+        pkg = name if p.name == "__init__.py" else name.rsplit(".", 1)[0]
+        body, nodes = list(ast.parse(p.read_text()).body), []
+        while body:
+            n = body.pop()
+            nodes.append(n)
+            if isinstance(n, (ast.If, ast.Try)):
+                body += n.body + n.orelse + getattr(n, "finalbody", []) + [s for h in getattr(n, "handlers", [])
+                                                                         for s in h.body]
+        targets = set()
+        for n in nodes:
+            if isinstance(n, ast.Import):
+                targets |= {a.name for a in n.names}
+            elif isinstance(n, ast.ImportFrom):
+                base = pkg.split(".")[: len(pkg.split(".")) - n.level + 1] if n.level else []
+                mod = ".".join(base + ([n.module] if n.module else []))
+                subs = {f"{mod}.{a.name}" for a in n.names} & set(mods)
+                targets |= subs or {mod}
+        graph[name] = {t for t in targets if t in mods and t != name}
+    return graph
+
+
+def test_the_import_graph_has_no_cycle_and_at_most_ten_levels():
+    graph = _import_graph()
+    levels, active = {}, []
+
+    def level(name):  # 1 + the deepest module it imports; a module met again on the path is a cycle
+        if name in active:
+            raise AssertionError("import cycle: " + " -> ".join(active[active.index(name):] + [name]))
+        if name not in levels:
+            active.append(name)
+            levels[name] = 1 + max((level(m) for m in graph[name]), default=0)
+            active.pop()
+        return levels[name]
+
+    deepest = max(graph, key=level)
+    assert levels[deepest] <= 10, (deepest, levels[deepest])
+    assert levels["batchstill.validation"] == 1 and levels["batchstill.thermo.mixture"] == 2

@@ -9,10 +9,13 @@ from typing import Literal
 from ..column.config import Charge, Column, Operation
 from ..control.cascade import CascadeTuning
 from ..estimation.ase import ASETuning
-from ..simulation.closed_loop import ACTUATIONS
-from ..simulation.schedule import Schedule
+from ..simulation.schedule import ACTUATIONS, Schedule
 from ..thermo.sensor import SensorModel
 from ..validation import check_range, check_types, is_finite
+
+#: The set-point steps of the paper's Fig. 8 (x_Dsp 0.87 -> 0.85 at 155 min -> 0.83 at 170 min),
+#: shared by the servo scenarios of the paper and of the benchmark.
+SERVO = ((140.0, 0.87), (155.0, 0.85), (170.0, 0.83))
 
 ScenarioKind = Literal["startup", "estimator", "control"]
 KINDS = ("startup", "estimator", "control")

@@ -20,8 +20,7 @@ their error metrics start at 155 min, after the approach from the startup's 0.86
 """
 
 from ..simulation.schedule import Noise, Schedule
-from .base import CONTROLLERS, ControlSettings, Scenario
-from .control_figs import SERVO
+from .base import CONTROLLERS, SERVO, ControlSettings, Scenario
 
 #: Level PI that holds the drum and the reflux ceiling at the condensate.
 HELD_DRUM = ControlSettings(level="retuned", level_gain=1.0, level_integral_time=5.0, reflux_ceiling="condensate",

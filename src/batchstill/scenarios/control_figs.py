@@ -7,9 +7,8 @@ runs out soon after at D = 60 mol/min).
 """
 
 from ..simulation.schedule import Noise, Schedule
-from .base import Scenario
+from .base import SERVO, Scenario
 
-SERVO = ((140.0, 0.87), (155.0, 0.85), (170.0, 0.83))
 _BOTH = ("gmc_ase", "pi")
 
 FIG8 = Scenario(

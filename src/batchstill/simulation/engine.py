@@ -166,12 +166,11 @@ class Plant:
         t = np.concatenate(self._t)
         y = np.vstack(self._y)
         u = np.vstack(self._u) if self._u else np.zeros((len(t), N_INPUTS))
-        internals = None
-        if any(i is not None for i in self._int):  # reuse what the compiled loop computed
-            from ..column import kernel
-            from ..column.layout import N_INTERNAL_ROWS
+        from ..column import kernel
+        from ..column.layout import N_INTERNAL_ROWS
 
-            out, scal = np.empty((len(t), N_INTERNAL_ROWS, self.column.n_stages)), np.empty((len(t), 4))
+        out, scal = np.empty((len(t), N_INTERNAL_ROWS, self.column.n_stages)), np.empty((len(t), 4))
+        if any(i is not None for i in self._int):  # reuse what the compiled loop computed
             r = 0
             for tt, yy, uu, done in zip(self._t, self._y, self._u, self._int):
                 k = len(tt)
@@ -180,7 +179,10 @@ class Plant:
                 else:
                     out[r:r + k], scal[r:r + k] = done
                 r += k
-            internals = (out, scal)
+        else:
+            kernel.internals_rows(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(y, dtype=float),
+                                  np.ascontiguousarray(u, dtype=float), self._params, out, scal)
+        internals = (out, scal)
         return algebraic_block(self.column, t, y, u, internals), y
 
     def result(self, meta: dict | None = None) -> SimulationResult:

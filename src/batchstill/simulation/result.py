@@ -7,10 +7,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from ..column import kernel
 from ..column.config import Charge, Column
-from ..column.layout import (I_L, I_T, I_V, I_X, I_Y, N_INTERNAL_ROWS, S_D, S_DRUM_LIMIT, S_KB,
-                             S_R, U_EFF, U_P, U_QR, pack_parameters)
+from ..column.layout import (I_L, I_T, I_V, I_X, I_Y, S_D, S_DRUM_LIMIT, S_KB,
+                             S_R, U_EFF, U_P, U_QR)
 
 
 def table_names(column: Column) -> list[str]:
@@ -21,18 +20,13 @@ def table_names(column: Column) -> list[str]:
                "receiver_mol", "receiver_x", "ethanol_mol"])
 
 
-def algebraic_block(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray, internals=None) -> np.ndarray:
+def algebraic_block(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray, internals) -> np.ndarray:
     """The values of :func:`algebraic_table` as one float array (rows x :func:`table_names`),
     without the table: what a caller that only reads a few columns needs."""
     ns, nt = column.n_stages, column.n_trays
     n = len(t)
     u = np.asarray(u, dtype=float)
-    if internals is None:
-        out, scal = np.empty((n, N_INTERNAL_ROWS, ns)), np.empty((n, 4))
-        kernel.internals_rows(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(y, dtype=float),
-                              np.ascontiguousarray(u, dtype=float), pack_parameters(column), out, scal)
-    else:  # kernel.internals of every row, already made (by the compiled loop)
-        out, scal = internals
+    out, scal = internals
     # one float block (faster to build and to read than a column-by-column frame)
     block = np.empty((n, 1 + 3 * ns + 15))
     block[:, 0] = t
@@ -50,14 +44,15 @@ def algebraic_block(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray,
     return block
 
 
-def algebraic_table(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray, internals=None) -> pd.DataFrame:
+def algebraic_table(column: Column, t: np.ndarray, y: np.ndarray, u: np.ndarray, internals) -> pd.DataFrame:
     """The output columns for states ``y`` (rows) at times ``t`` with inputs ``u`` (rows).
 
     Columns: ``t_min``; per stage k = 0..NT+1 ``m_k`` [mol], ``x_k``, ``T_k`` [K]; ``R``, ``D``
     [mol/min], ``Q_R`` [kJ/min], ``P_Pa``, ``efficiency``, ``V_NT`` [mol/min], ``y_NT``,
     ``Vy`` [mol/min], ``V_B`` [mol/min], ``L_1`` [mol/min], ``k_B``, ``drum_limit``,
     ``receiver_mol``, ``receiver_x``, ``ethanol_mol``.  ``internals``: ``(out, scal)`` of
-    :func:`batchstill.column.kernel.internals_rows` for these rows if already computed.
+    :func:`batchstill.column.kernel.internals_rows` for these rows
+    (:meth:`batchstill.simulation.engine.Plant.table` computes them).
     """
     return pd.DataFrame(algebraic_block(column, t, y, u, internals), columns=table_names(column))
 

@@ -18,6 +18,10 @@ from ..validation import check_range, check_types, is_finite, is_integer
 
 Steps = tuple[tuple[float, float], ...]
 
+#: How a new flow demand is applied over a sample: ``"ramp"`` (linearly from the last one) or
+#: ``"hold"`` (at once, held to the next sample).
+ACTUATIONS = ("ramp", "hold")
+
 #: The temperature sensors: reflux drum, still pot, tray 1, top tray (stage n_trays).
 SENSORS = ("T_D", "T_B", "T_1", "T_NT")
 

@@ -37,10 +37,9 @@ from ..validation import is_finite, is_integer, is_real
 from .engine import BatchStopped, Plant, startup_inputs
 from .events import SAMPLE_COLUMNS, Event, loop_event
 from .integrators import IntegrationError, Tolerances
-from .schedule import StepSignal
+from .schedule import ACTUATIONS, StepSignal
 from .sensors import Sensors
 
-ACTUATIONS = ("ramp", "hold")
 #: the columns of :meth:`Simulator.samples`
 _SAMPLES_FRAME = ("t_min",) + SAMPLE_COLUMNS
 
