@@ -19,7 +19,7 @@ project = "batchstill"
 author = "batchstill developers"
 release = version = batchstill.__version__
 extensions = ["sphinx.ext.autodoc", "sphinx.ext.napoleon", "sphinx.ext.viewcode", "sphinx_gallery.gen_gallery",
-              "myst_parser", "batchstill_reference"]
+              "myst_parser", "sphinx-mathjax-offline", "batchstill_reference"]
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 exclude_patterns = ["_build", "_generated", "make_performance.py", "auto_examples/*.ipynb", "auto_examples/*.py", "auto_examples/*.zip",
                     "auto_examples/*.json", "auto_examples/*.md5", "sg_execution_times.rst"]

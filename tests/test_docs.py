@@ -37,4 +37,8 @@ def test_the_docs_build_with_warnings_as_errors(tmp_path):
     for table in ("[scenario]", "[column.trays]", "[controller.cgmc]", "[measurement.noise]", "[schedule]"):
         assert table in config, table
     assert "startup_reference_ms" in (out / "performance.html").read_text()
+    # equations are maths, rendered by the MathJax shipped with the site (no network needed)
+    cgmc = (out / "cgmc.html").read_text()
+    assert 'id="equation-eq-reflux"' in cgmc and "_static/mathjax/tex-chtml.js" in cgmc
+    assert (out / "_static" / "mathjax" / "tex-chtml.js").exists()
     shutil.rmtree(out)

@@ -64,7 +64,7 @@ def test_the_configuration_reference_lists_every_key_of_every_scenario_file():
     tables = {}
     for block in text.split("## `[")[1:]:
         name, rows = block.split("]`", 1)
-        tables[name] = {r.split("`")[1] for r in rows.splitlines() if r.startswith("| `")}
+        tables[name.strip("[]")] = {r.split("`")[1] for r in rows.splitlines() if r.startswith("| `")}
 
     def keys(doc, prefix=""):
         for k, v in doc.items():
@@ -174,3 +174,49 @@ def test_the_import_graph_has_no_cycle_and_at_most_ten_levels():
     deepest = max(graph, key=level)
     assert levels[deepest] <= 10, (deepest, levels[deepest])
     assert levels["batchstill.validation"] == 1 and levels["batchstill.thermo.mixture"] == 2
+
+
+def _api_reference():
+    """The objects ``docs/api.rst`` documents: ``(name, object)`` for every auto-directive, and
+    the methods its ``:members:`` lists."""
+    import importlib
+    import re
+
+    text = (ROOT / "docs" / "api.rst").read_text()
+    out = []
+    for kind, path, members in re.findall(r"\.\. auto(class|function|exception):: (\S+)\n(?:   :members:(.*)\n)?", text):
+        mod, name = path.rsplit(".", 1)
+        obj = getattr(importlib.import_module(mod), name)
+        out.append((path, obj))
+        for m in (members or "").replace(",", " ").split():
+            out.append((f"{path}.{m}", getattr(obj, m)))
+    return out
+
+
+def test_every_name_of_the_api_reference_documents_its_parameters_and_returns():
+    import enum
+    import inspect
+    import re
+
+    api = _api_reference()
+    assert len(api) >= 90
+    lacking = []
+    for path, obj in api:
+        target = obj.fget if isinstance(obj, property) else obj
+        doc = inspect.getdoc(target) or ""
+        if not doc:
+            lacking.append(f"{path}: no docstring")
+            continue
+        if isinstance(obj, property) or (inspect.isclass(obj) and issubclass(obj, enum.Enum)):
+            continue
+        try:
+            sig = inspect.signature(obj)
+        except (TypeError, ValueError):
+            continue
+        params = [p for p in sig.parameters.values() if p.name != "self" and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+        if params and not ({"Parameters", "Attributes"} & set(re.findall(r"^(\w+)\n-{3,}$", doc, re.M))):
+            lacking.append(f"{path}: no Parameters (or Attributes) section")
+        if not inspect.isclass(obj) and sig.return_annotation not in (None, "None", inspect.Signature.empty) \
+                and not re.search(r"^(Returns|Yields)\n-{3,}$", doc, re.M):
+            lacking.append(f"{path}: no Returns section")
+    assert not lacking, "\n".join(lacking)

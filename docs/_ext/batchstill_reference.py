@@ -39,8 +39,8 @@ def configuration_reference(scenario_ids=("fig8", "fig2")) -> str:
     for sid in scenario_ids:
         table = None
         for line in scenario_to_toml(get_scenario(sid)).splitlines():
-            if m := re.match(r"^\[\[?([\w.]+)\]\]?$", line):
-                table = m.group(1)
+            if m := re.match(r"^(?:#\s*)?(\[\[?)([\w.]+)\]\]?(\s|$)", line):  # a table, or an array of tables
+                table = f"[{m.group(2)}]" if m.group(1) == "[[" else m.group(2)
                 tables.setdefault(table, {})
             elif table and (m := re.match(r"^(#\s*)?(\w+) = (.*?)\s{3}#\s(.*)$", line)):
                 commented, key, value, doc = m.groups()

@@ -149,7 +149,13 @@ def _key_paths(message: str) -> str:
 
 
 class ConfigError(ValueError):
-    """Every problem found in a configuration file, one per line."""
+    """Every problem found in a configuration file, one per line.
+
+    Parameters
+    ----------
+    problems : list of str
+        One message a problem, each naming the key path, the value and what is allowed.
+    """
 
     def __init__(self, problems: list[str]):
         self.problems = [_key_paths(p) for p in problems]
@@ -205,7 +211,18 @@ def _table(name: str, obj, skip=(), lines=None) -> list[str]:
 
 
 def scenario_to_toml(scn: Scenario) -> str:
-    """The complete, commented TOML of ``scn`` (every parameter with its unit)."""
+    """The complete, commented TOML of ``scn`` (every parameter with its unit).
+
+    Parameters
+    ----------
+    scn : Scenario
+        Any scenario, built-in or not.
+
+    Returns
+    -------
+    str
+        TOML that :func:`load_scenario` reads back to an equal scenario.
+    """
     from . import __version__
 
     lines = [f"# batchstill {__version__} scenario configuration: {scn.id} ({scn.figure})",
@@ -409,7 +426,20 @@ def _faults(items, path: str, problems: list[str]) -> tuple[SensorFault, ...]:
 
 
 def scenario_from_dict(data: dict, *, source: str = "<config>") -> Scenario:
-    """A validated :class:`Scenario` from parsed TOML; raises :class:`ConfigError`."""
+    """A validated :class:`Scenario` from parsed TOML; raises :class:`ConfigError`.
+
+    Parameters
+    ----------
+    data : dict
+        The tables of a scenario file, as :mod:`tomllib` reads them.
+    source : str
+        What the data came from, for the messages.
+
+    Returns
+    -------
+    Scenario
+        The scenario the tables declare.
+    """
     from .scenarios import SCENARIOS
 
     problems: list[str] = []
@@ -481,7 +511,19 @@ def _default_scenario(kind) -> Scenario:
 
 def load_scenario(path) -> Scenario:
     """Read and validate a scenario TOML file; raises :class:`ConfigError` listing every problem
-    (malformed TOML: the line and column)."""
+    (malformed TOML: the line and column).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The scenario file (as ``batchstill config`` writes it; a missing key takes the built-in
+        scenario's value).
+
+    Returns
+    -------
+    Scenario
+        The scenario the file declares.
+    """
     p = Path(path)
     if not p.is_file():
         raise ConfigError([f"{p}: {'is a directory, not a file' if p.is_dir() else 'no such file'}"])

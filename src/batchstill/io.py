@@ -289,7 +289,18 @@ def write_manifest(folder: Path, extra: dict | None = None) -> Path:
 
 
 def verify_folder(folder) -> list[str]:
-    """Problems of a finished output folder (empty list: complete and intact)."""
+    """Problems of a finished output folder (empty list: complete and intact).
+
+    Parameters
+    ----------
+    folder : str or path-like
+        A folder written by ``run``, ``reproduce`` or ``sweep``.
+
+    Returns
+    -------
+    list of str
+        Its problems: a file missing, changed or not in the manifest.
+    """
     folder = Path(folder)
     try:
         man = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
@@ -312,7 +323,22 @@ def verify_folder(folder) -> list[str]:
 def output_folder(out, *, lock: bool = True, extra: dict | None = None):
     """Build a run's files in a staging folder (yielded) and swap it in as ``out`` on success,
     with a manifest (see the module docstring).  On an exception (an interrupt included) the
-    staging folder is removed and ``out`` keeps its earlier contents."""
+    staging folder is removed and ``out`` keeps its earlier contents.
+
+    Parameters
+    ----------
+    out : str or path-like
+        The output folder.
+    lock : bool
+        Hold the folder's lock meanwhile (False when the caller holds it).
+    extra : dict, optional
+        Added to the manifest.
+
+    Yields
+    ------
+    pathlib.Path
+        The staging folder to write into.
+    """
     p = check_output_folder(out)
     cm = folder_lock(p) if lock else _nolock(p)
     with cm:

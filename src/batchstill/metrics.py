@@ -75,13 +75,38 @@ def ise(t, x, sp) -> float:
 
     >>> round(ise([0, 1, 2], [0.0, 0.0, 0.0], [1.0, 2.0, 2.0]), 6)
     5.0
+
+    Parameters
+    ----------
+    t : array_like
+        Times [min].
+    x, sp : array_like
+        The controlled variable and its set point at those times [-].
+
+    Returns
+    -------
+    float
+        ISE [min].
     """
     t, a, b = _interval_errors(t, x, sp)
     return float(np.sum(0.5 * (a**2 + b**2) * np.diff(t)))
 
 
 def iae(t, x, sp) -> float:
-    """Integral of the absolute error ``|sp - x|`` [min] (trapezoid, steps of sp respected)."""
+    """Integral of the absolute error ``|sp - x|`` [min] (trapezoid, steps of sp respected).
+
+    Parameters
+    ----------
+    t : array_like
+        Times [min].
+    x, sp : array_like
+        The controlled variable and its set point at those times [-].
+
+    Returns
+    -------
+    float
+        IAE [min].
+    """
     t, a, b = _interval_errors(t, x, sp)
     return float(np.sum(0.5 * (np.abs(a) + np.abs(b)) * np.diff(t)))
 
@@ -189,6 +214,28 @@ def run_metrics(ts, *, drum: int, t_p: float, dt: float, reflux_bounds: tuple[fl
     *true* distillate composition ``x_<drum>`` against ``x_D_sp``; the error metrics (``ise``,
     ``iae``, ``max_abs_error``, ``setpoint_settling``) are integrated from ``t_assess`` (default
     ``t_p``), everything else over the whole production.
+
+    Parameters
+    ----------
+    ts : pandas.DataFrame or mapping
+        The run's time series (or its columns by name).
+    drum : int
+        The drum's stage index.
+    t_p : float
+        Start of production [min].
+    dt : float
+        Control interval [min].
+    reflux_bounds : tuple of float
+        The reflux's bounds [mol/min].
+    m_D_ref : float
+        The drum's nominal holdup [mol].
+    t_assess : float, optional
+        Start of the error metrics [min] (default ``t_p``).
+
+    Returns
+    -------
+    dict
+        The metrics of ``metrics.json``'s runs (``docs/output.md``).
     """
     keep = np.asarray(ts["t_min"], dtype=float) >= t_p - 1e-9
 

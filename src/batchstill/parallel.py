@@ -276,7 +276,13 @@ def check_scheduler_address(address: str) -> None:
 def check_scheduler(address: str) -> None:
     """Raise :class:`SchedulerRefused` (a ``ValueError``) unless a Dask scheduler answers at
     ``address`` and its workers run this command's code (:func:`check_workers`).
-    :func:`run_sweep` makes the same check before it writes anything."""
+    :func:`run_sweep` makes the same check before it writes anything.
+
+    Parameters
+    ----------
+    address : str
+        The scheduler's address, ``[scheme://]host:port``.
+    """
     dask_client(address).close()
 
 

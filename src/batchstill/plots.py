@@ -29,7 +29,25 @@ def plain(text) -> str:
 
 
 def startup_figure(ts, *, n_stages: int, t_p: float, steady_state_min: float | None, title: str):
-    """Paper Fig. 2: x_D and x_B against time at total reflux, and the stage profile at t_p."""
+    """Paper Fig. 2: x_D and x_B against time at total reflux, and the stage profile at t_p.
+
+    Parameters
+    ----------
+    ts : pandas.DataFrame
+        The startup's time series.
+    n_stages : int
+        Stages of the column.
+    t_p : float
+        Start of production [min].
+    steady_state_min : float or None
+        When x_D settled [min], marked if given.
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), gridspec_kw=dict(width_ratios=[1.2, 1.2, 1]))
     t = ts["t_min"].to_numpy()
     drum = n_stages - 1
@@ -63,7 +81,23 @@ def startup_figure(ts, *, n_stages: int, t_p: float, steady_state_min: float | N
 
 
 def txy_figure(mixture, P: float, data=None, *, label: str = ""):
-    """T-x-y diagram of ``mixture`` at ``P`` [Pa], with measured points ``data`` (VLEData)."""
+    """T-x-y diagram of ``mixture`` at ``P`` [Pa], with measured points ``data`` (VLEData).
+
+    Parameters
+    ----------
+    mixture : Mixture
+        The binary.
+    P : float
+        Pressure [Pa].
+    data : VLEData, optional
+        Measured points.
+    label : str
+        The model's label.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     from .thermo.vle import azeotrope, bubble_point
 
     x = np.linspace(0.0, 1.0, 401)
@@ -95,7 +129,25 @@ def _mark_changes(ax, schedule):
 
 
 def estimator_figure(ts, *, drum: int, t_p: float, title: str, schedule=None):
-    """Paper Figs. 3-7: estimated against true V_NT·y_NT and k_B, and x_D, x_B (production)."""
+    """Paper Figs. 3-7: estimated against true V_NT·y_NT and k_B, and x_D, x_B (production).
+
+    Parameters
+    ----------
+    ts : pandas.DataFrame
+        The run's time series.
+    drum : int
+        The drum's stage index.
+    t_p : float
+        Start of production [min].
+    title : str
+        The figure's title.
+    schedule : Schedule, optional
+        Its changes are marked.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     pr = ts[ts["t_min"] >= t_p - 1e-9]
     t = pr["t_min"].to_numpy()
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
@@ -159,6 +211,27 @@ def comparison_figure(series: dict, *, drum: int, t_p: float, title: str, reflux
 
     ``noisy``: the measured x_D the controllers see is drawn under the true one, and the reflux
     panel shows each raw command pale with its ``average_window`` [min] moving average.
+
+    Parameters
+    ----------
+    series : dict of str to pandas.DataFrame
+        Each run's time series.
+    drum : int
+        The drum's stage index.
+    t_p : float
+        Start of production [min].
+    title : str
+        The figure's title.
+    reflux_max : float
+        The reflux's bound [mol/min], drawn.
+    noisy : bool
+        Draw the reflux's moving average too.
+    average_window : float
+        Its window [min].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     first = True

@@ -416,6 +416,31 @@ def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
     ``workers``: local processes that run the scenarios side by side (default: every core; 1:
     all in this process).  The report and every file are the same whatever the number (each
     scenario is computed alone, from its own configuration); see :func:`_run_plan`.
+
+    Parameters
+    ----------
+    out_dir : str or path-like
+        The output folder.
+    integrator : {"cvode", "scipy"}
+        The fast path or the reference.
+    progress : bool
+        Show progress bars.
+    scenario_ids : list of str, optional
+        The paper's scenarios to run (default: all).
+    supplements : bool
+        Also the report's further sections.
+    lock : bool
+        Take the folder's lock (False when the caller holds it).
+    figure_format : {"png", "svg", "pdf"}
+        The figures' format.
+    workers : int, optional
+        Local processes (default: every core).
+
+    Returns
+    -------
+    dict
+        The report's paths (``markdown``, ``html``), the scenarios that ``failed`` and the
+        evaluated ``claims``.
     """
     from .parallel import check_worker_count
 

@@ -77,6 +77,19 @@ class Estimate(NamedTuple):
     (the top tray's composition [-]), ``theta_drum`` (y_NT - x_NT [-], the vapour's enrichment
     over the top tray's liquid) and ``theta_tray`` (the top tray's lumped vapour terms over
     V_NT [-]).
+
+    Attributes
+    ----------
+    t : float
+        Time of the estimate [min].
+    Vy, k_B : float or None
+        V_NT·y_NT [mol/min] and the still's K-value y_B/x_B [-].
+    x_D, x_B : float or None
+        Estimated drum and still compositions [-].
+    valid : bool
+        False when the estimate must not be followed.
+    x_NT, theta_drum, theta_tray : float or None
+        The cascade observer's top-tray composition [-] and parameters [-].
     """
 
     t: float

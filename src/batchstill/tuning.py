@@ -108,7 +108,25 @@ def run_ise(scenario: Scenario, run: str, control=None) -> float:
 
 @dataclass
 class TuneResult:
-    """What :func:`tune` found."""
+    """What :func:`tune` found.
+
+    Attributes
+    ----------
+    controller : str
+        What was tuned.
+    scenarios, keys : tuple of str
+        The scenarios of the objective; the tuned constants' names.
+    start, best : dict
+        The constants at the start and at the best point.
+    objective_start, objective_best : float
+        The objective there.
+    ise_start, ise_best, reference_ise : dict
+        ISE per scenario at the start, at the best point, and of the reference PI [min].
+    evaluations : int
+        Evaluations made.
+    history : list of dict
+        Every evaluation.
+    """
 
     controller: str
     scenarios: tuple[str, ...]
@@ -199,6 +217,24 @@ def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
     every core, at most one a scenario; 1: all in this process).  They are forked from this
     process (the sweep's pool); where that is not possible (not Linux, another thread in this
     process) the scenarios run here.
+
+    Parameters
+    ----------
+    controller : {"pi_tuned", "cgmc_ase"}
+        What to tune.
+    scenarios : sequence
+        Built-in ids, TOML files or scenarios.
+    max_evals : int
+        Evaluations of the whole set at most, in [3, 10000].
+    progress : callable, optional
+        ``progress(done, total)``.
+    workers : int, optional
+        Local processes (default: every core).
+
+    Returns
+    -------
+    TuneResult
+        The start, the best constants and the search's history.
     """
     from .parallel import can_fork, check_worker_count, forked_pool
 
@@ -289,9 +325,24 @@ def check_tune_pi_request(scenario: Scenario, max_evals: int = 60) -> None:
 
 
 def tune_pi(scenario: Scenario, *, max_evals: int = 60, progress=None) -> dict:
-    """Minimise the PI's ISE over (log |K_c|, log tau_i) by Nelder-Mead from the paper's values.
+    """Minimise the PI's ISE over (log ``|K_c|``, log tau_i) by Nelder-Mead from the paper's values.
 
     Returns the paper's and the optimal settings with their ISE, and the evaluations made.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A control scenario with a PI run.
+    max_evals : int
+        Simulations at most.
+    progress : callable, optional
+        ``progress(done, total)``.
+
+    Returns
+    -------
+    dict
+        ``scenario``, ``paper`` and ``optimal`` constants with their ISE, ``evaluations``,
+        ``converged`` and the ``history``.
     """
     from scipy.optimize import minimize
 

@@ -26,15 +26,52 @@ class Controller(Protocol):
     name: str
 
     def start(self, measurement: Measurement, estimate: Estimate | None, setpoint: float, bias: float) -> None:
+        """Initialise at the first sample of production (bumplessly, from ``bias``).
+
+        Parameters
+        ----------
+        measurement : Measurement
+            The instruments' first reading.
+        estimate : Estimate or None
+            The estimator's first estimate (None without an estimator).
+        setpoint : float
+            The set point in force [-].
+        bias : float
+            The manipulated flow in force [mol/min].
+        """
         ...
 
     def update(self, measurement: Measurement, estimate: Estimate | None, setpoint: float, dt: float) -> float:
+        """The manipulated flow for the next control interval.
+
+        Parameters
+        ----------
+        measurement : Measurement
+            The instruments' reading now.
+        estimate : Estimate or None
+            The estimate now (None without an estimator).
+        setpoint : float
+            The set point in force [-].
+        dt : float
+            The control interval [min].
+
+        Returns
+        -------
+        float
+            The demanded flow [mol/min]; a value that is not a finite number is held by the loop.
+        """
         ...
 
 
 @dataclass(frozen=True)
 class OutputLimits:
-    """Bounds of a manipulated flow [mol/min]."""
+    """Bounds of a manipulated flow [mol/min].
+
+    Attributes
+    ----------
+    low, high : float
+        The flow's bounds [mol/min], ``low <= high``.
+    """
 
     low: float = 0.0
     high: float = 225.0

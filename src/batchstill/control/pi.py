@@ -96,6 +96,20 @@ def level_controller(*, gain: float, integral_time: float, limits: OutputLimits)
 
     The paper writes ``e_D = m_Dsp - m_D`` with ``K_cD > 0``, which would lower D when the drum
     is too full; we use the physically correct direction (see docs/deviations.md).
+
+    Parameters
+    ----------
+    gain : float
+        K_cD [mol/min per mol], its magnitude.
+    integral_time : float
+        tau_D [min].
+    limits : OutputLimits
+        Bounds of the distillate [mol/min].
+
+    Returns
+    -------
+    PIController
+        Measuring ``m_D`` and setting D.
     """
     return PIController(gain=gain, integral_time=integral_time, limits=limits, direction=-1,
                         measured="m_D", name="level")

@@ -52,6 +52,13 @@ class ASETuning:
     ``x_D dm_D/dt`` term (on a drum whose holdup moves, theta1 then settles on
     V_NT y_NT - x_D dm_D/dt); ``"holdup_corrected"`` adds it from the measured holdup,
     ``m_D x_D' = theta1 - (R + D) x_D - x_D dm_D/dt``, exact on a mass-consistent drum.
+
+    Attributes
+    ----------
+    alpha1, alpha2, alpha3, alpha4 : float
+        The observer gains [1/min].
+    drum_term : {"paper", "holdup_corrected"}
+        The drum predictor.
     """
 
     alpha1: float = 200.0

@@ -26,9 +26,31 @@ class Estimator(Protocol):
     name: str
 
     def start(self, measurement: Measurement) -> Estimate:
-        """Initialise at the first measurement of production; return the initial estimate."""
+        """Initialise at the first measurement of production.
+
+        Parameters
+        ----------
+        measurement : Measurement
+            The instruments' first reading.
+
+        Returns
+        -------
+        Estimate
+            The initial estimate.
+        """
         ...
 
     def update(self, measurement: Measurement) -> Estimate:
-        """Advance from the previous measurement to this one; return the estimate at its time."""
+        """Advance from the previous measurement to this one.
+
+        Parameters
+        ----------
+        measurement : Measurement
+            The instruments' reading now.
+
+        Returns
+        -------
+        Estimate
+            The estimate at the reading's time.
+        """
         ...

@@ -15,7 +15,18 @@ SCENARIOS: dict[str, Scenario] = {**PAPER_SCENARIOS, **{s.id: s for s in BENCHMA
 
 
 def get_scenario(scenario_id: str) -> Scenario:
-    """The scenario called ``scenario_id``; an unknown name raises with the list of known ones."""
+    """The scenario called ``scenario_id``; an unknown name raises with the list of known ones.
+
+    Parameters
+    ----------
+    scenario_id : str
+        A built-in scenario's id (``batchstill list``).
+
+    Returns
+    -------
+    Scenario
+        The declaration (immutable; vary it with :func:`dataclasses.replace`).
+    """
     try:
         return SCENARIOS[scenario_id]
     except KeyError:

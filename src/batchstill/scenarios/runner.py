@@ -40,7 +40,21 @@ def _versions() -> tuple:
 
 @dataclass
 class ScenarioOutcome:
-    """What a scenario produced: time series by file name, metrics, figures by file name."""
+    """What a scenario produced: time series by file name, metrics, figures by file name.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        What was run.
+    timeseries : dict of str to pandas.DataFrame
+        The time series by file name (``timeseries.csv``, ``timeseries_<run>.csv``).
+    metrics : dict
+        Everything ``metrics.json`` holds (``docs/output.md``).
+    figures : dict
+        Figures by file name.
+    message : str or None
+        Why a run ended early, if one did.
+    """
 
     scenario: Scenario
     timeseries: dict[str, pd.DataFrame]
@@ -56,6 +70,20 @@ class ScenarioOutcome:
         (:func:`batchstill.io.safe_name`): they never leave ``out_dir``.  ``lock=False`` when
         the caller already holds the folder's lock.  ``figure_format``: ``"png"``, ``"svg"`` or
         ``"pdf"``.
+
+        Parameters
+        ----------
+        out_dir : str or path-like
+            The output folder.
+        lock : bool
+            Take the folder's lock.
+        figure_format : {"png", "svg", "pdf"}
+            The figures' format.
+
+        Returns
+        -------
+        list of pathlib.Path
+            The files written.
         """
         out = Path(out_dir)
         names = []
@@ -104,6 +132,28 @@ def run_scenario(scenario: Scenario, *, integrator: str = "cvode",
     scenario's outcome keeps no time series (its ``timeseries`` holds none, and ``figures`` is
     ignored); the metrics are the same numbers, computed from the runs' arrays without building
     the tables -- what a sweep or a tuner needs, at less cost.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        What to run.
+    integrator : {"cvode", "scipy"}
+        The fast path (CVODE with the compiled model) or the reference (numpy and ``solve_ivp``).
+    tolerances : Tolerances
+        Integration accuracy.
+    figures, series : bool
+        Whether to draw the scenario's figure and keep the time series.
+    controllers : dict, optional
+        Run name -> factory ``f(context) -> (controller, estimator)``.
+    progress : callable, optional
+        ``progress(text, fraction)``.
+    startup_cache : dict, optional
+        Startups kept and reused between calls.
+
+    Returns
+    -------
+    ScenarioOutcome
+        The time series, the metrics, the figures and the message of an early end.
     """
     for name, flag in (("figures", figures), ("series", series)):
         if not isinstance(flag, (bool, np.bool_)):
@@ -276,7 +326,20 @@ class RunContext:
 
 
 def builtin_run(name: str, ctx: RunContext):
-    """``(controller, estimator)`` of a built-in run name (see :data:`~batchstill.scenarios.CONTROLLERS`)."""
+    """``(controller, estimator)`` of a built-in run name (see :data:`~batchstill.scenarios.CONTROLLERS`).
+
+    Parameters
+    ----------
+    name : str
+        A built-in run: ``open_loop``, ``gmc_ase``, ``cgmc_ase``, ``pi`` or ``pi_tuned``.
+    ctx : RunContext
+        The scenario and the state at t_p.
+
+    Returns
+    -------
+    tuple
+        The controller (None in open loop) and the estimator (None for a PI).
+    """
     from ..control import CascadeGMC, GMCController, OutputLimits, PIController
 
     scn = ctx.scenario

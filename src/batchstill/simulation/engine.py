@@ -37,7 +37,17 @@ class BatchStopped(Exception):
 
 
 class Plant:
-    """One batch of one column, advanced in segments of constant inputs."""
+    """One batch of one column, advanced in segments of constant inputs.
+
+    Parameters
+    ----------
+    column, charge : Column, Charge
+        The column and its charge (the state at t = 0: the charge at its bubble point).
+    integrator : {"cvode", "scipy"}
+        The fast path or the reference.
+    tolerances : Tolerances
+        Integration accuracy.
+    """
 
     def __init__(self, column: Column, charge: Charge, *, integrator: str = "cvode",
                  tolerances: Tolerances = Tolerances()):
@@ -208,6 +218,24 @@ def simulate_startup(column: Column = Column(), charge: Charge = Charge(),
     """Total-reflux startup from the charge at its bubble point to ``t_end`` (default t_p).
 
     A stop event ends the run early; the result then says why (``stop_reason``).
+
+    Parameters
+    ----------
+    column, charge, operation : Column, Charge, Operation
+        The column, what is charged and how it is heated.
+    t_end : float, optional
+        End of the simulation [min] (default: ``operation.production_start``).
+    output_interval : float
+        Time between rows of the time series [min].
+    integrator : {"cvode", "scipy"}
+        The fast path or the reference.
+    tolerances : Tolerances
+        Integration accuracy.
+
+    Returns
+    -------
+    SimulationResult
+        The time series, and where and why the run ended.
     """
     t_end = operation.production_start if t_end is None else t_end
     _check_time("t_end", t_end)

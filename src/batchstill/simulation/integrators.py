@@ -27,7 +27,15 @@ STOP_REASONS = ("a tray dried out", "the still ran dry")
 
 @dataclass(frozen=True)
 class Tolerances:
-    """Integration accuracy: relative tolerance [-] and absolute tolerance [mol]."""
+    """Integration accuracy: relative tolerance [-] and absolute tolerance [mol].
+
+    Attributes
+    ----------
+    rtol : float
+        Relative tolerance [-], in [1e-14, 1e-2].
+    atol : float
+        Absolute tolerance [mol], in [1e-14, 1e-2].
+    """
 
     rtol: float = 1e-6
     atol: float = 1e-6
@@ -54,7 +62,17 @@ class SegmentResult:
 
 
 class IntegrationError(RuntimeError):
-    """The solver failed; ``t`` and ``y`` are the last good time and state."""
+    """The solver failed; ``t`` and ``y`` are the last good time and state.
+
+    Parameters
+    ----------
+    message : str
+        What failed, with the time.
+    t : float
+        The last good time [min].
+    y : numpy.ndarray
+        The last good state.
+    """
 
     def __init__(self, message: str, t: float, y: np.ndarray):
         super().__init__(message)

@@ -74,7 +74,23 @@ def conservation_errors(column: Column, charge: Charge, y: np.ndarray) -> dict:
 
 @dataclass
 class SimulationResult:
-    """A simulated batch: the time series, where it ended and why, and the configuration."""
+    """A simulated batch: the time series, where it ended and why, and the configuration.
+
+    Attributes
+    ----------
+    column, charge : Column, Charge
+        What was simulated.
+    timeseries : pandas.DataFrame
+        One row per output time (``docs/output.md``).
+    states : numpy.ndarray
+        The state vector at each row.
+    stop_time : float or None
+        When a stop event ended the run [min].
+    stop_reason : str or None
+        Why.
+    meta : dict
+        Extra information.
+    """
 
     column: Column
     charge: Charge

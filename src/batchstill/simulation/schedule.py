@@ -96,6 +96,15 @@ class Noise:
     of ``interval`` [min] (held in between), so that changing the control interval samples the
     same noise.  The top-tray sensor draws from a stream of its own (same seed), so adding it
     leaves the other three sequences unchanged.
+
+    Attributes
+    ----------
+    T_D, T_B, T_1, T_NT : float
+        Standard deviation of each thermometer's noise [K], in [0, 10].
+    seed : int
+        Seed of the noise's random streams (non-negative).
+    interval : float
+        Time between two noise values [min], in [0.01, 10].
     """
 
     T_D: float = 0.0
@@ -137,6 +146,17 @@ class SensorFault:
 
     ``kind``: ``"stuck"`` (the reading freezes at its value when the fault starts),
     ``"missing"`` (no reading: NaN), ``"bias"`` (the reading is off by ``value`` [K]).
+
+    Attributes
+    ----------
+    sensor : {"T_D", "T_B", "T_1", "T_NT"}
+        The faulty thermometer.
+    kind : {"stuck", "missing", "bias"}
+        What the fault does (:class:`FaultKind`).
+    start, end : float
+        The fault lasts over ``[start, end)`` [min].
+    value : float
+        Offset of a ``"bias"`` fault [K], in [-100, 100].
     """
 
     sensor: str = "T_D"

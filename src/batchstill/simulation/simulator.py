@@ -128,7 +128,13 @@ class Simulator:
 
     # -- the startup and the start of production ---------------------------------------------------
     def startup(self) -> Plant:
-        """The plant at t_p after the total-reflux startup (computed once)."""
+        """The plant at t_p after the total-reflux startup (computed once).
+
+        Returns
+        -------
+        Plant
+            The startup's plant, at t_p (shared by every :meth:`reset`; do not advance it).
+        """
         if self._startup is None:
             plant = Plant(self.column, self.charge, integrator=self.integrator, tolerances=self.tolerances)
             self.startup_record = plant  # kept when the startup ends early (its rows up to the event)
@@ -144,6 +150,16 @@ class Simulator:
         Raises :class:`~batchstill.simulation.engine.BatchStopped` or
         :class:`~batchstill.simulation.integrators.IntegrationError` if the startup does not
         reach t_p.
+
+        Parameters
+        ----------
+        seed : int, optional
+            The noise's seed for this batch (default: the scenario's).
+
+        Returns
+        -------
+        Measurement
+            The first reading of production, at t_p.
         """
         if seed is not None and not (is_integer(seed) and seed >= 0):
             raise ValueError(f"seed = {seed!r} must be a non-negative integer")
@@ -243,7 +259,18 @@ class Simulator:
         self._samples_cache = (self.k, samples)
 
     def disturbances(self, t: float) -> tuple[float, float, float]:
-        """(heat input [kJ/min], efficiency [-], pressure [Pa]) in force at ``t``."""
+        """(heat input [kJ/min], efficiency [-], pressure [Pa]) in force at ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time [min].
+
+        Returns
+        -------
+        tuple of float
+            The heat input [kJ/min], the efficiency [-] and the pressure [Pa].
+        """
         return self._heat.at(t), self._eff.at(t), self._press.at(t)
 
     def _read(self, t: float, R: float, D: float, V: float) -> Measurement:
@@ -255,7 +282,18 @@ class Simulator:
     def level_demand(self, dt: float | None = None) -> float:
         """The distillate [mol/min] the level loop demands for the next interval (computed once
         per sample; what :meth:`step` applies when it is not given a distillate), before the
-        material-balance feedforward of a held drum."""
+        material-balance feedforward of a held drum.
+
+        Parameters
+        ----------
+        dt : float, optional
+            The interval the demand is for [min] (default: the control interval).
+
+        Returns
+        -------
+        float
+            The distillate demanded [mol/min].
+        """
         self._started("level_demand()")
         dt = self.settings.dt if dt is None else dt
         key = (self.k, dt)
@@ -272,6 +310,22 @@ class Simulator:
         ``estimate`` is recorded with this sample (the estimate the demand was computed from).
         A physical stop event ends the batch (:attr:`done`, :attr:`message`); a solver failure
         ends it and raises :class:`~batchstill.simulation.integrators.IntegrationError`.
+
+        Parameters
+        ----------
+        reflux : float
+            The reflux over the interval [mol/min].
+        distillate : float, optional
+            The distillate [mol/min] (default: the level loop's demand).
+        dt : float, optional
+            The interval [min] (default: the control interval).
+        estimate : Estimate, optional
+            Recorded with this sample.
+
+        Returns
+        -------
+        Measurement
+            The reading at the end of the interval.
         """
         self._started("step()")
         if self.done:
@@ -310,7 +364,13 @@ class Simulator:
         return self._rows
 
     def annotate(self, estimate: Estimate | None) -> None:
-        """Record ``estimate`` with the current (last) reading."""
+        """Record ``estimate`` with the current (last) reading.
+
+        Parameters
+        ----------
+        estimate : Estimate or None
+            The estimate to record.
+        """
         self._started("annotate()")
         self._row[1] = estimate
         self._samples_cache = None
@@ -358,7 +418,13 @@ class Simulator:
     # -- results ----------------------------------------------------------------------------------------
     def samples(self) -> pd.DataFrame:
         """One row per control sample: the set point, the readings, the estimate recorded with
-        it and the demands made from it (the last reading too, without demands)."""
+        it and the demands made from it (the last reading too, without demands).
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``t_min`` and :data:`~batchstill.simulation.events.SAMPLE_COLUMNS`.
+        """
         self._started("samples()")
         cache = getattr(self, "_samples_cache", None)
         if cache is not None and cache[0] == self.k:  # the compiled lane's table, already built
@@ -391,6 +457,11 @@ class Simulator:
         ``x_B``, ``m_D``, ``m_B``, ``R``, ``D``, ``V_NT`` [mol/min], ``Vy`` (V_NT·y_NT), ``k_B``,
         ``receiver_mol``, ``receiver_x``, ``drum_limit`` (1 = the outflows are not limited; below 1
         the drum is at its minimum holdup), ``state`` (the raw state vector).
+
+        Returns
+        -------
+        dict
+            The keys above.
         """
         self._started("true_state()")
         plant = self.plant
@@ -462,7 +533,23 @@ def join_samples(ts: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
 @dataclass
 class ProductionOutcome:
     """A production run: the plant (with every recorded row), the per-sample records and how
-    it ended."""
+    it ended.
+
+    Attributes
+    ----------
+    plant : Plant
+        The batch, with every row recorded from t = 0.
+    samples : pandas.DataFrame
+        One row per control sample (:data:`~batchstill.simulation.events.SAMPLE_COLUMNS`).
+    message : str or None
+        Why the batch ended early (a stop event, a failure); None if it reached its end.
+    controller_fallbacks : int
+        Samples at which the controller held a safe output, and demands that were not numbers.
+    events : list of Event
+        What happened, in time order.
+    meta : dict
+        Extra information about the run.
+    """
 
     plant: Plant
     samples: pd.DataFrame
@@ -472,12 +559,24 @@ class ProductionOutcome:
     meta: dict = field(default_factory=dict)
 
     def timeseries(self) -> pd.DataFrame:
-        """Plant rows with the sample columns joined on time (NaN before production)."""
+        """Plant rows with the sample columns joined on time (NaN before production).
+
+        Returns
+        -------
+        pandas.DataFrame
+            The columns of ``docs/output.md``, one row per plant output time.
+        """
         return join_samples(self.plant.result().timeseries, self.samples)
 
     def columns(self) -> dict[str, np.ndarray]:
         """The columns of :meth:`timeseries` as arrays (name -> values, the same numbers),
-        without building the table: for a caller that only computes metrics (a sweep's runs)."""
+        without building the table: for a caller that only computes metrics (a sweep's runs).
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            Column name -> values.
+        """
         from .result import table_names
 
         block, _ = self.plant.table()

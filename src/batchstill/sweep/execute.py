@@ -24,6 +24,24 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
     how many runs are finished (when a chunk finishes, and at least every half second while
     local workers run).  Bad arguments raise ``ValueError`` naming the argument, and a
     scheduler that cannot run the sweep :class:`SchedulerRefused`, before anything is written.
+
+    Parameters
+    ----------
+    sweep : Sweep
+        From :func:`load_sweep`.
+    out_dir : str or path-like
+        The output folder.
+    scheduler : str, optional
+        A Dask scheduler's address.
+    workers : int, optional
+        Local processes (default: every core).
+    progress : callable, optional
+        ``progress(done, total)``.
+
+    Returns
+    -------
+    dict
+        The summary (``summary.json``).
     """
     _check_run_arguments(sweep, out_dir, scheduler, workers, progress)
     workers = None if workers is None else int(workers)  # numpy's integers too

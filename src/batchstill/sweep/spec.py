@@ -30,7 +30,13 @@ _PATH = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\.[A-Za-z_][A-Za-z0-9_]*)*)((?
 
 
 class SweepError(ValueError):
-    """A sweep file that cannot run, with every problem (one per line)."""
+    """A sweep file that cannot run, with every problem (one per line).
+
+    Parameters
+    ----------
+    problems : list of str
+        One message a problem, each naming the file.
+    """
 
     def __init__(self, problems: list[str]):
         self.problems = problems
@@ -94,7 +100,25 @@ def _mass_within(distribution: str, args: dict) -> float:
 
 @dataclass(frozen=True)
 class Sweep:
-    """A sweep as read from its file (see the module docstring)."""
+    """A sweep as read from its file (see the module docstring).
+
+    Attributes
+    ----------
+    base : str
+        The base scenario (an id or a file).
+    base_toml : dict
+        Its tables.
+    controllers : tuple of str
+        The runs compared.
+    parameters : tuple of Parameter
+        What varies, and how.
+    runs, seed : int
+        Number of runs; the seed of their draws.
+    chunk : int or None
+        Runs per task.
+    source : str
+        The sweep file.
+    """
 
     base: str
     base_toml: dict = field(compare=False, hash=False, repr=False)

@@ -12,7 +12,20 @@ from .spec import METRICS, Sweep
 
 
 def summarize(df, sweep: Sweep) -> dict:
-    """Statistics per metric and controller, and who beats whom (see the module docstring)."""
+    """Statistics per metric and controller, and who beats whom (see the module docstring).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The rows of ``runs.parquet``.
+    sweep : Sweep
+        The sweep they belong to.
+
+    Returns
+    -------
+    dict
+        ``summary.json``: counts, per-metric statistics, and ``beats``.
+    """
     ok = df[df.status == "ok"]
     out = {"runs": sweep.runs, "controllers": list(sweep.controllers),
            "status": {c: {s: int(n) for s, n in df[df.controller == c].status.value_counts().items()}
@@ -102,7 +115,21 @@ def sweep_figure(df, sweep: Sweep, path: str | None = None):
 
     The figure is made without pyplot (a ``matplotlib.figure.Figure``, saved with
     ``savefig``): it leaves the caller's backend and pyplot's figures alone, and the sweep's
-    forked workers never start a window system that their parent may hold."""
+    forked workers never start a window system that their parent may hold.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The rows of ``runs.parquet``.
+    sweep : Sweep
+        The sweep they belong to.
+    path : str, optional
+        A varied parameter's key path.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     from matplotlib.figure import Figure
 
     ok = df[df.status == "ok"]

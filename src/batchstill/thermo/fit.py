@@ -41,6 +41,18 @@ def read_vle_csv(path, P: float = 101325.0) -> VLEData:
     """Read a CSV with columns ``T_C`` (or ``T_K``), ``x``, ``y``; ``#`` lines are the source.
 
     Raises ``ValueError`` naming the line and the problem on malformed input.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The CSV file.
+    P : float
+        The data's pressure [Pa].
+
+    Returns
+    -------
+    VLEData
+        The points and their source.
     """
     if isinstance(path, (str, Path)):
         p = Path(path)
@@ -86,7 +98,13 @@ def read_vle_csv(path, P: float = 101325.0) -> VLEData:
 
 
 def perry_ethanol_water() -> VLEData:
-    """The ethanol/water 1 atm table of Perry's Handbook (1963), shipped with the package."""
+    """The ethanol/water 1 atm table of Perry's Handbook (1963), shipped with the package.
+
+    Returns
+    -------
+    VLEData
+        The table's points at 101 325 Pa and their source.
+    """
     ref = resources.files("batchstill.thermo") / "data" / "ethanol_water_vle_1atm_perry.csv"
     with ref.open("r", encoding="utf-8") as fh:
         return read_vle_csv(fh)
@@ -126,6 +144,22 @@ def fit_wilson(mixture: Mixture, data: VLEData, *, scale_T: float = 1.0, scale_y
     Residuals are ``(T_calc - T_exp)/scale_T`` [K] and ``(y_calc - y_exp)/scale_y``; the pure
     component points (x = 0 or 1) carry no information on the binary parameters and are left
     out unless ``fit_pure_points``.  Returns the parameters and the fit statistics on all points.
+
+    Parameters
+    ----------
+    mixture : Mixture
+        The components (their Wilson parameters are the starting point).
+    data : VLEData
+        Isobaric T-x-y points.
+    scale_T, scale_y : float
+        Weights of the residuals [K] and [-].
+    fit_pure_points : bool
+        Whether the points at x = 0 and 1 count.
+
+    Returns
+    -------
+    tuple
+        The fitted :class:`~batchstill.thermo.mixture.WilsonParameters` and the fit statistics.
     """
     from scipy.optimize import least_squares
 

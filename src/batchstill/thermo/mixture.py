@@ -147,7 +147,15 @@ T_REF = 298.15
 
 @dataclass(frozen=True)
 class Mixture:
-    """A binary mixture: two components and their Wilson parameters."""
+    """A binary mixture: two components and their Wilson parameters.
+
+    Attributes
+    ----------
+    light, heavy : Component
+        The more volatile component (1) and the other (2).
+    wilson : WilsonParameters
+        The Wilson interaction energies [cal/mol] (and, optionally, the volume ratio).
+    """
 
     light: Component
     heavy: Component
@@ -237,7 +245,18 @@ WILSON_SETS = {"fitted": ETHANOL_WATER, "chemsep": ETHANOL_WATER_CHEMSEP}
 
 
 def ethanol_water(wilson: str = "fitted") -> Mixture:
-    """The ethanol/water mixture with the named Wilson set (``"fitted"`` or ``"chemsep"``)."""
+    """The ethanol/water mixture with the named Wilson set (``"fitted"`` or ``"chemsep"``).
+
+    Parameters
+    ----------
+    wilson : {"fitted", "chemsep"}
+        The Wilson set: fitted to Perry's 1 atm table, or ChemSep's.
+
+    Returns
+    -------
+    Mixture
+        Ethanol (light) and water (heavy) with that set.
+    """
     try:
         return WILSON_SETS[wilson]
     except KeyError:

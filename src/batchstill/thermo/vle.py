@@ -123,6 +123,26 @@ def bubble_point(mixture: Mixture, x, P, *, T_guess=None, tol: float = 1e-11,
     >>> bp = bubble_point(ethanol_water(), [0.0, 1.0], 101325.0)
     >>> [round(float(t) - 273.15, 2) for t in bp.T]
     [100.0, 78.2]
+
+    Parameters
+    ----------
+    mixture : Mixture
+        The binary.
+    x : float or array_like
+        Liquid mole fraction of the light component [-], in [0, 1].
+    P : float or array_like
+        Pressure [Pa].
+    T_guess : float or array_like, optional
+        Where Newton starts [K].
+    tol : float
+        Convergence on the temperature [K].
+    max_iter : int
+        Newton iterations at most.
+
+    Returns
+    -------
+    BubblePoint
+        The temperature, the vapour composition and their derivatives.
     """
     x = np.asarray(x, dtype=float)
     bad = ~((x >= -1e-9) & (x <= 1.0 + 1e-9))
@@ -172,7 +192,15 @@ def check_mixture(mixture: Mixture, P: float) -> None:
     """Raise ``ValueError`` unless the mixture's bubble point is physical at ``P`` [Pa]: finite,
     in (150, 1000) K and below both critical temperatures (where the Watson latent heats vanish)
     for x = 0, 0.5 and 1.  A pair that passed is remembered (a configuration is checked where it
-    is read, where its column is made and where its scenario is: three times a sweep's run)."""
+    is read, where its column is made and where its scenario is: three times a sweep's run).
+
+    Parameters
+    ----------
+    mixture : Mixture
+        The binary.
+    P : float
+        Pressure [Pa].
+    """
     _passed(mixture, float(P))
 
 
@@ -200,6 +228,20 @@ def azeotrope(mixture: Mixture, P: float = 101325.0, bracket=(0.3, 0.9999)):
     """Minimum-boiling azeotrope ``(x_az, T_az)`` at ``P`` [Pa], or ``None`` if there is none.
 
     Root of ``y(x) - x`` inside ``bracket``.
+
+    Parameters
+    ----------
+    mixture : Mixture
+        The binary.
+    P : float
+        Pressure [Pa].
+    bracket : tuple of float
+        Where to look for the root [-].
+
+    Returns
+    -------
+    tuple of float or None
+        ``(x_az [-], T_az [K])``, or None.
     """
     from scipy.optimize import brentq
 
