@@ -385,3 +385,30 @@ def test_the_integrator_restarts_at_each_input_jump_and_only_there():
                    controller=None, estimator=None, open_loop_reflux=68.0)
     # the switch to production, the two heat-input steps; the ramps in between carry on
     assert plant.integrator.restarts - before == 3
+
+
+def test_a_runs_status_is_typed_on_its_outcome():
+    # ok to its end; stopped at a physical event (the still runs dry); failed when a controller
+    # raises: the outcome says which, without reading the messages
+    from batchstill.simulation.events import RunStatus
+
+    oc = outcome("fig8")
+    assert oc.status is RunStatus.OK and oc.run_status == {"gmc_ase": RunStatus.OK, "pi": RunStatus.OK}
+    base = get_scenario("fig3")
+    dry = dataclasses.replace(base, t_end=240.0, operation=dataclasses.replace(
+        base.operation, distillate_flow=150.0, heat_input=12000.0))
+    oc = run_scenario(dry, figures=False, series=False)
+    assert oc.status is RunStatus.STOPPED and oc.run_status["open_loop"] is RunStatus.STOPPED
+    assert "ran dry" in oc.message
+
+    class Raising:
+        def start(self, *a):
+            pass
+
+        def update(self, *a):
+            raise ValueError("broken")
+
+    oc = run_scenario(get_scenario("fig8"), figures=False, series=False,
+                      controllers={"raising": lambda ctx: (Raising(), None)})
+    assert oc.run_status == {"gmc_ase": RunStatus.OK, "pi": RunStatus.OK, "raising": RunStatus.FAILED}
+    assert oc.status is RunStatus.FAILED and RunStatus.worst([]) is RunStatus.OK

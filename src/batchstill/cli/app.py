@@ -144,7 +144,8 @@ def run(scenario: Optional[str] = typer.Argument(None, metavar="SCENARIO", help=
     from ..configfile import load_scenario
     from ..scenarios import get_scenario
     from ..scenarios.runner import run_scenario
-    from ..simulation.integrators import STOP_REASONS, Tolerances
+    from ..simulation.events import RunStatus
+    from ..simulation.integrators import Tolerances
 
     if (scenario is None) == (config is None):
         raise UserError("give either a scenario id or --config FILE.toml (not both)")
@@ -169,10 +170,10 @@ def run(scenario: Optional[str] = typer.Argument(None, metavar="SCENARIO", help=
             for ev in r.get("events", [])[:5]:
                 typer.echo(f"note: {name}: {ev}", err=True)
     if outcome.message:
-        physical = all(any(reason in part for reason in STOP_REASONS) for part in outcome.message.split("; "))
-        kind = "warning" if physical else "error"
-        typer.echo(f"{kind}: {outcome.message} (everything up to then is written)", err=True)
-        if not physical:
+        failed = outcome.status is RunStatus.FAILED
+        typer.echo(f"{'error' if failed else 'warning'}: {outcome.message} (everything up to then is written)",
+                   err=True)
+        if failed:
             raise typer.Exit(1)
 
 

@@ -16,6 +16,7 @@ from ..column.config import describe
 from ..io import output_folder, safe_name, save_figure, write_csv, write_json
 from ..metrics import startup_metrics
 from ..simulation.engine import BatchStopped, Plant, startup_inputs
+from ..simulation.events import RunStatus
 from ..simulation.integrators import IntegrationError, Tolerances
 from .base import CONTROLLERS, Scenario
 
@@ -54,6 +55,10 @@ class ScenarioOutcome:
         Figures by file name.
     message : str or None
         Why a run ended early, if one did.
+    status : RunStatus
+        How the scenario ended: the worst of its runs' (or the startup's, if it stopped).
+    run_status : dict of str to RunStatus
+        How each production run ended.
     """
 
     scenario: Scenario
@@ -61,6 +66,8 @@ class ScenarioOutcome:
     metrics: dict
     figures: dict = field(default_factory=dict)
     message: str | None = None
+    status: RunStatus = RunStatus.OK
+    run_status: dict = field(default_factory=dict)
 
     def write(self, out_dir, *, lock: bool = True, figure_format: str = "png") -> list[Path]:
         """Write every file into ``out_dir`` as one folder (built aside and swapped in with a
@@ -258,13 +265,13 @@ def _run_startup(scn: Scenario, integrator: str, tol: Tolerances, figures: bool)
     t_p = op.production_start
     plant = Plant(col, scn.charge, integrator=integrator, tolerances=tol)
     u = startup_inputs(col, op)
-    message = None
+    message, status = None, RunStatus.OK
     try:
         plant.advance(t_p, u, scn.output_interval)
     except BatchStopped as err:
-        message = str(err)
+        message, status = str(err), RunStatus.STOPPED
     except IntegrationError as err:
-        message = str(err)
+        message, status = str(err), RunStatus.FAILED
     result = plant.result()
     ts = result.timeseries
     drum = col.drum
@@ -292,7 +299,7 @@ def _run_startup(scn: Scenario, integrator: str, tol: Tolerances, figures: bool)
         ss = metrics.get("startup", {}).get("steady_state_min")
         figs[f"{scn.id}.png"] = startup_figure(ts, n_stages=col.n_stages, t_p=t_p, steady_state_min=ss,
                                                title=_title(scn))
-    return ScenarioOutcome(scn, {"timeseries.csv": ts}, metrics, figs, message)
+    return ScenarioOutcome(scn, {"timeseries.csv": ts}, metrics, figs, message, status)
 
 
 @dataclass(frozen=True)
@@ -386,19 +393,20 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
         if startup_cache is not None:
             startup_cache[key] = base
     except (BatchStopped, IntegrationError, _NoVapourAtTop) as err:
-        return _startup_stopped(scn, sim, metrics, err, figures)
+        return _startup_stopped(scn, sim, metrics, err, figures,
+                                RunStatus.STOPPED if isinstance(err, BatchStopped) else RunStatus.FAILED)
     R_s = float(start["V_NT"]) - op.distillate_flow
     Vy0, kB0 = scn.estimator_initial or (float(start["Vy"]), float(start["k_B"]))
     ctx = RunContext(scn, R_s, float(start["Vy"]), float(start["k_B"]), Vy0, kB0)
     metrics["meta"]["at_t_p"] = {"reflux_bias": R_s, "true_Vy": ctx.true_Vy, "true_kB": ctx.true_kB,
                                  "Vy0": Vy0, "kB0": kB0}
     names = list(scn.controllers) + [n for n in extra if n not in scn.controllers]
-    series, messages = {}, []
+    series, messages, statuses = {}, [], {}
     for i, name in enumerate(names):
         controller, estimator = _plugin_run(name, extra[name], ctx) if name in extra else builtin_run(name, ctx)
         tick = None if progress is None else (
             lambda f, i=i, name=name: progress(name, (i + f) / len(names)))
-        run, ts, message = _one_run(scn, sim, controller, estimator, R_s, tick, keep_series)
+        run, ts, message, statuses[name] = _one_run(scn, sim, controller, estimator, R_s, tick, keep_series)
         if keep_series:
             series[name] = ts
         metrics["runs"][name] = run
@@ -413,10 +421,11 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
     else:
         files = {f"timeseries_{n}.csv": series[n] for n in names}
     figs = _production_figures(scn, series, names) if figures else {}
-    return ScenarioOutcome(scn, files, metrics, figs, metrics["message"])
+    return ScenarioOutcome(scn, files, metrics, figs, metrics["message"], RunStatus.worst(statuses.values()),
+                           statuses)
 
 
-def _startup_stopped(scn: Scenario, sim, metrics: dict, err, figures: bool) -> ScenarioOutcome:
+def _startup_stopped(scn: Scenario, sim, metrics: dict, err, figures: bool, status: RunStatus) -> ScenarioOutcome:
     """The outcome of a production scenario whose startup did not reach t_p: its time series
     and figure up to the event."""
     metrics.update(completed=False, message=f"startup: {err}")
@@ -432,12 +441,12 @@ def _startup_stopped(scn: Scenario, sim, metrics: dict, err, figures: bool) -> S
             figs[f"{scn.id}.png"] = startup_figure(res.timeseries, n_stages=scn.column.n_stages,
                                                    t_p=scn.operation.production_start, steady_state_min=None,
                                                    title=_title(scn) + " (startup only)")
-    return ScenarioOutcome(scn, files, metrics, figs, metrics["message"])
+    return ScenarioOutcome(scn, files, metrics, figs, metrics["message"], status)
 
 
 def _one_run(scn: Scenario, sim, controller, estimator, R_s: float, tick, keep_series: bool):
-    """``(metrics, series, message)`` of one run of a production scenario from the simulator's
-    startup (the series a table, or the columns without one)."""
+    """``(metrics, series, message, status)`` of one run of a production scenario from the
+    simulator's startup (the series a table, or the columns without one)."""
     from ..metrics import estimator_metrics, run_metrics
     from ..simulation.simulator import run_closed_loop
 
@@ -459,7 +468,7 @@ def _one_run(scn: Scenario, sim, controller, estimator, R_s: float, tick, keep_s
             *(np.asarray(ts[c], dtype=float)[production] for c in ("t_min", "Vy_hat", "Vy", "kB_hat", "k_B")), t_p=t_p,
             change_times=[t for t, _ in scn.schedule.heat_input + scn.schedule.efficiency
                           + scn.schedule.pressure + scn.schedule.setpoint[1:]])
-    return run, ts, out.message
+    return run, ts, out.message, out.status
 
 
 def _production_figures(scn: Scenario, series: dict, names: list) -> dict:

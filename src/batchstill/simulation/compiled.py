@@ -373,7 +373,7 @@ def _take_events(sim, name: str, rows) -> None:
 def _take_end(sim, stop_info, t_last):
     """How the loop ended (``stop_info``: none, a stop event, a solver failure) recorded on the
     simulator, its plant and integrator; the solver's error, if it failed."""
-    from .events import Event
+    from .events import Event, RunStatus
     from .integrators import STOP_REASONS, IntegrationError
 
     plant, integ = sim.plant, sim.plant.integrator
@@ -381,7 +381,7 @@ def _take_end(sim, stop_info, t_last):
     if stop_kind == 1:
         plant.stop_time = plant.t
         plant.stop_reason = STOP_REASONS[int(stop_info[1])]
-        sim.message = f"batch stopped at t = {plant.t:.3f} min: {plant.stop_reason}"
+        sim.message, sim.status = f"batch stopped at t = {plant.t:.3f} min: {plant.stop_reason}", RunStatus.STOPPED
         sim.events.append(Event(plant.t, "stopped", "plant", sim.message))
         integ.carried_on_to(None)
         return None
@@ -391,7 +391,7 @@ def _take_end(sim, stop_info, t_last):
         tl = float(stop_info[2])
         msg = f"CVODE failed after t = {tl:.4f} min: {flag_message(int(stop_info[1]))}"
         plant.stop_time, plant.stop_reason = tl, msg
-        sim.message = msg
+        sim.message, sim.status = msg, RunStatus.FAILED
         sim.events.append(Event(tl, "failed", "solver", msg))
         integ.carried_on_to(None)
         return IntegrationError(msg, tl, plant.y.copy())

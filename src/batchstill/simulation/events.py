@@ -3,7 +3,35 @@ Python lane and the compiled one."""
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
+
+
+class RunStatus(str, enum.Enum):
+    """How a run ended: ``ok`` (to its end), ``stopped`` (a physical stop event ended the batch:
+    a tray dried out, the still ran dry; a result) or ``failed`` (the solver, an estimator or a
+    controller failed, or the startup reached t_p with no vapour at the top)."""
+
+    OK = "ok"
+    STOPPED = "stopped"
+    FAILED = "failed"
+
+    @staticmethod
+    def worst(statuses) -> "RunStatus":
+        """``failed`` over ``stopped`` over ``ok`` (``ok`` for none).
+
+        Parameters
+        ----------
+        statuses : iterable of RunStatus
+            The runs' statuses.
+
+        Returns
+        -------
+        RunStatus
+            The worst of them.
+        """
+        order = (RunStatus.OK, RunStatus.STOPPED, RunStatus.FAILED)
+        return max(statuses, key=order.index, default=RunStatus.OK)
 
 #: The per-sample columns of the time series (besides the plant's).
 SAMPLE_COLUMNS = ("x_D_sp", "x_D_meas", "x_B_meas", "x_1_meas", "x_NT_meas", "T_D_meas_K", "T_B_meas_K",
@@ -19,6 +47,17 @@ class Event:
     safe output), ``"recovered"`` (it is back on its law), ``"not_finite"`` (a demand that is
     not a number was held), ``"stopped"`` (a physical stop event ended the batch) or
     ``"failed"`` (the solver failed).
+
+    Attributes
+    ----------
+    t : float
+        When [min].
+    kind : str
+        What (above).
+    source : str
+        Who: ``"estimator"``, the controller's name, ``"plant"``, ``"solver"``.
+    message : str
+        In words.
     """
 
     t: float

@@ -35,7 +35,7 @@ from ..column.layout import I_V, I_X, I_Y, S_D, S_DRUM_LIMIT, S_KB, S_R, make_in
 from ..signals import Estimate, Measurement
 from ..validation import is_finite, is_integer, is_real
 from .engine import BatchStopped, Plant, startup_inputs
-from .events import SAMPLE_COLUMNS, Event, loop_event
+from .events import SAMPLE_COLUMNS, Event, RunStatus, loop_event
 from .integrators import IntegrationError, Tolerances
 from .schedule import ACTUATIONS, StepSignal
 from .sensors import Sensors
@@ -180,6 +180,7 @@ class Simulator:
         self.level = self._level_factory()
         self.events: list[Event] = []
         self.message: str | None = None
+        self.status = RunStatus.OK
         self._demand: tuple[float, float] | None = None
         self._rows: list[tuple] = []
         self._samples_cache = None
@@ -401,11 +402,11 @@ class Simulator:
                 plant.advance(tc, u, tc - t, continuous=continuous)
                 t, continuous = tc, False  # a disturbance is a jump: restart after it
         except BatchStopped as err:
-            self.message = str(err)
+            self.message, self.status = str(err), RunStatus.STOPPED
             self.events.append(Event(plant.t, "stopped", "plant", str(err)))
         except IntegrationError as err:
             plant.stop_time, plant.stop_reason = err.t, str(err)
-            self.message = str(err)
+            self.message, self.status = str(err), RunStatus.FAILED
             self.events.append(Event(err.t, "failed", "solver", str(err)))
             self.k += 1
             self.measurement = self._read(plant.t, *plant.last_flows())
@@ -549,6 +550,8 @@ class ProductionOutcome:
         What happened, in time order.
     meta : dict
         Extra information about the run.
+    status : RunStatus
+        How it ended.
     """
 
     plant: Plant
@@ -557,6 +560,7 @@ class ProductionOutcome:
     controller_fallbacks: int = 0
     events: list = field(default_factory=list)
     meta: dict = field(default_factory=dict)
+    status: RunStatus = RunStatus.OK
 
     def timeseries(self) -> pd.DataFrame:
         """Plant rows with the sample columns joined on time (NaN before production).
@@ -646,7 +650,7 @@ def run_closed_loop(sim: Simulator, *, controller=None, estimator=None, open_loo
         _python_lane(sim, controller, estimator, open_loop_reflux, est, progress)
     fallbacks = getattr(controller, "fallbacks", 0) if controller is not None else 0
     fallbacks += sum(e.kind == "not_finite" for e in sim.events)
-    return ProductionOutcome(sim.plant, sim.samples(), sim.message, fallbacks, list(sim.events))
+    return ProductionOutcome(sim.plant, sim.samples(), sim.message, fallbacks, list(sim.events), status=sim.status)
 
 
 def _python_lane(sim: Simulator, controller, estimator, open_loop_reflux, est, progress) -> None:
@@ -688,7 +692,7 @@ def _python_lane(sim: Simulator, controller, estimator, open_loop_reflux, est, p
         if (stop := interrupt_in(err)) is not None:  # an interrupt is not a failure of the run
             raise stop from None
         msg = f"run failed at t = {sim.t:.4f} min: {type(err).__name__}: {err}"
-        sim.message = msg
+        sim.message, sim.status = msg, RunStatus.FAILED
         events.append(Event(sim.t, "failed", name if controller is not None else "loop", msg))
 
 

@@ -9,6 +9,7 @@ import threading
 import time
 
 from ..parallel import OtherCode, code_identity, identity_difference, limit_threads, restore_mmap_threshold
+from ..simulation.events import RunStatus
 from .spec import METRICS, set_path, sweep_from_dict
 
 
@@ -46,13 +47,12 @@ def run_one(sweep_dict: dict, base_toml: dict, run: int) -> list[dict]:
             row = {"run": run, "controller": name, **values}
             if r is None:  # the startup ended the batch
                 row.update({k: math.nan for k in METRICS},
-                           status="stopped" if outcome.message and _physical(outcome.message) else "failed",
+                           status="stopped" if outcome.status is RunStatus.STOPPED else "failed",
                            error=outcome.message or "no result", wall_s=wall)
             else:
                 row.update({k: _float(r.get(k)) for k in METRICS})
-                msg = r.get("message")
-                status = "ok" if msg is None else ("stopped" if _physical(msg) else "failed")
-                row.update(status=status, error=msg or "", wall_s=wall / len(sweep.controllers))
+                row.update(status=outcome.run_status[name].value, error=r.get("message") or "",
+                           wall_s=wall / len(sweep.controllers))
             rows.append(row)
     except Exception as err:  # noqa: BLE001 - a run that fails is recorded and the sweep goes on
         if (stop := interrupt_in(err)) is not None:  # an interrupt is not a failed run
@@ -87,9 +87,3 @@ def _float(v) -> float:
         return float(v)
     except (TypeError, ValueError):
         return math.nan
-
-
-def _physical(msg: str) -> bool:
-    from ..simulation.integrators import STOP_REASONS
-
-    return any(r in msg for r in STOP_REASONS)
