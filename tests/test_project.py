@@ -127,7 +127,7 @@ def test_the_guides_python_snippets_run_as_written(tmp_path, monkeypatch, capsys
 
 def _import_graph():
     """Module -> the package's modules it imports at its top level (``if``/``try`` blocks
-    included, function bodies not), from the source."""
+    included, function bodies and ``if TYPE_CHECKING:`` blocks not), from the source."""
     import ast
 
     root = ROOT / "src" / "batchstill"
@@ -142,7 +142,9 @@ def _import_graph():
         while body:
             n = body.pop()
             nodes.append(n)
-            if isinstance(n, (ast.If, ast.Try)):
+            if isinstance(n, ast.If) and "TYPE_CHECKING" in ast.unparse(n.test):
+                body += n.orelse  # imports for type checkers only never run
+            elif isinstance(n, (ast.If, ast.Try)):
                 body += n.body + n.orelse + getattr(n, "finalbody", []) + [s for h in getattr(n, "handlers", [])
                                                                          for s in h.body]
         targets = set()

@@ -26,22 +26,21 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
 
 from ..column.layout import I_V, I_X, I_Y, S_D, S_DRUM_LIMIT, S_KB, S_R, make_inputs
 from ..signals import Estimate, Measurement
-from ..validation import is_finite, is_integer, is_real
+from ..validation import is_finite, is_integer
 from .engine import BatchStopped, Plant, startup_inputs
-from .events import SAMPLE_COLUMNS, Event, RunStatus, loop_event
+from .events import SAMPLE_COLUMNS, Event, RunStatus
 from .integrators import IntegrationError, Tolerances
+from .outcome import ProductionOutcome, join_samples  # noqa: F401 - ProductionOutcome: importable from here
 from .schedule import ACTUATIONS, StepSignal
 from .sensors import Sensors
 
-#: the columns of :meth:`Simulator.samples`
-_SAMPLES_FRAME = ("t_min",) + SAMPLE_COLUMNS
 
 
 @dataclass(frozen=True)
@@ -484,228 +483,4 @@ def _num(v) -> float:
     return np.nan if v is None else float(v)
 
 
-def sample_block(t_rows: np.ndarray, samples: pd.DataFrame) -> np.ndarray:
-    """The sample columns (:data:`SAMPLE_COLUMNS`) for plant rows at times ``t_rows``: each row
-    takes the sample at its time (NaN where there is none; rows between samples take the set
-    point and demands in force).  One float array, rows x :data:`SAMPLE_COLUMNS`."""
-    key = np.round(np.asarray(t_rows, dtype=float), 9)
-    block = np.full((len(key), len(SAMPLE_COLUMNS)), np.nan)
-    if len(samples) == 0:
-        return block
-    # each plant row takes the sample at its time (rounded to 1e-9 min; the last sample of a
-    # time wins), vectorised: a sorted search instead of a per-column map
-    if tuple(samples.columns) == _SAMPLES_FRAME:  # the simulator's own records: one block, read once
-        whole = samples.to_numpy(dtype=float)
-        st, values = whole[:, 0], whole[:, 1:]
-    else:
-        st, values = samples["t_min"].to_numpy(dtype=float), samples[list(SAMPLE_COLUMNS)].to_numpy(dtype=float)
-    st = np.round(st, 9)
-    keep = np.r_[st[1:] != st[:-1], True] if len(st) > 1 else np.ones(len(st), dtype=bool)
-    st = st[keep]
-    order = np.argsort(st, kind="stable")
-    st_sorted = st[order]
-    pos = np.clip(np.searchsorted(st_sorted, key), 0, len(st_sorted) - 1)
-    hit = st_sorted[pos] == key
-    rows = order[pos]
-    values = values[keep]
-    block[hit] = values[rows[hit]]
-    # rows between samples (a disturbance off the sample grid splits an interval): the set point
-    # and the demands in force are the last sample's; readings and estimates were not taken
-    between = (key >= st_sorted[0] - 1e-9) & ~hit
-    if between.any():
-        for c in ("x_D_sp", "R_cmd", "D_cmd"):
-            j = SAMPLE_COLUMNS.index(c)
-            src = block[:, j]
-            last = np.maximum.accumulate(np.where(np.isfinite(src), np.arange(len(src)), -1))  # a forward fill
-            filled = np.where(last >= 0, src[np.maximum(last, 0)], np.nan)
-            src[between] = filled[between]
-    return block
-
-
-def join_samples(ts: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
-    """Plant rows with the sample columns joined on time (NaN where there is no sample)."""
-    new = pd.DataFrame(sample_block(ts["t_min"].to_numpy(dtype=float), samples), columns=list(SAMPLE_COLUMNS),
-                       index=ts.index)
-    return pd.concat([ts.drop(columns=[c for c in SAMPLE_COLUMNS if c in ts.columns]), new], axis=1)
-
-
-# -- the built-in loop -----------------------------------------------------------------------------------
-
-@dataclass
-class ProductionOutcome:
-    """A production run: the plant (with every recorded row), the per-sample records and how
-    it ended.
-
-    Attributes
-    ----------
-    plant : Plant
-        The batch, with every row recorded from t = 0.
-    samples : pandas.DataFrame
-        One row per control sample (:data:`~batchstill.simulation.events.SAMPLE_COLUMNS`).
-    message : str or None
-        Why the batch ended early (a stop event, a failure); None if it reached its end.
-    controller_fallbacks : int
-        Samples at which the controller held a safe output, and demands that were not numbers.
-    events : list of Event
-        What happened, in time order.
-    meta : dict
-        Extra information about the run.
-    status : RunStatus
-        How it ended.
-    """
-
-    plant: Plant
-    samples: pd.DataFrame
-    message: str | None = None
-    controller_fallbacks: int = 0
-    events: list = field(default_factory=list)
-    meta: dict = field(default_factory=dict)
-    status: RunStatus = RunStatus.OK
-
-    def timeseries(self) -> pd.DataFrame:
-        """Plant rows with the sample columns joined on time (NaN before production).
-
-        Returns
-        -------
-        pandas.DataFrame
-            The columns of ``docs/output.md``, one row per plant output time.
-        """
-        return join_samples(self.plant.result().timeseries, self.samples)
-
-    def columns(self) -> dict[str, np.ndarray]:
-        """The columns of :meth:`timeseries` as arrays (name -> values, the same numbers),
-        without building the table: for a caller that only computes metrics (a sweep's runs).
-
-        Returns
-        -------
-        dict of str to numpy.ndarray
-            Column name -> values.
-        """
-        from .result import table_names
-
-        block, _ = self.plant.table()
-        out = {name: block[:, j] for j, name in enumerate(table_names(self.plant.column))}
-        sb = sample_block(block[:, 0], self.samples)
-        out.update((name, sb[:, j]) for j, name in enumerate(SAMPLE_COLUMNS))
-        return out
-
-
-def _guard(value, fallback: float, who: str, t: float, events: list) -> float:
-    """A flow demand that is a finite number (numpy's scalars and 0-d arrays too; not a bool
-    or a string, which ``float()`` would take), else ``fallback`` (noted in ``events``)."""
-    v = math.nan
-    if is_real(value) or (isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf"):
-        v = float(value)
-    if math.isfinite(v):
-        return v
-    events.append(loop_event(t, "not_finite", who, value, fallback))
-    return fallback
-
-
-def run_closed_loop(sim: Simulator, *, controller=None, estimator=None, open_loop_reflux: float | None = None,
-                    progress=None, lane: str = "auto") -> ProductionOutcome:
-    """The built-in loop over ``sim`` (started with :meth:`Simulator.reset`) to its end.
-
-    At every sample: the estimator advances to the reading, the level loop sets the
-    distillate, the controller the reflux (``controller`` None: open loop at
-    ``open_loop_reflux``); a demand that is not a number is held, a controller that falls
-    back is reported (events).  ``progress(fraction)`` is called every 200 samples.
-
-    Parameters
-    ----------
-    sim : Simulator
-        At t_p, just after :meth:`Simulator.reset`.
-    controller, estimator : objects with ``start`` and ``update``, or None
-        The reflux controller and the estimator it reads (protocols of
-        :mod:`batchstill.control.base` and :mod:`batchstill.estimation.base`).
-    open_loop_reflux : float, optional
-        The reflux [mol/min] without a controller, and the bias a controller starts from.
-    progress : callable, optional
-        ``progress(fraction)``, told how far the loop is.
-    lane : {"auto", "python", "compiled"}
-        ``"auto"``: the compiled loop where it stands in for the objects given
-        (:func:`batchstill.simulation.compiled.supported`), else the Python loop.
-
-    Returns
-    -------
-    ProductionOutcome
-        The plant, the samples, the message that ended the batch early (None), the
-        controller's fallbacks and the events.
-    """
-    meas = sim.measurement
-    est = estimator.start(meas) if estimator is not None else None
-    if controller is not None:
-        controller.start(meas, est, sim.setpoint, open_loop_reflux if open_loop_reflux is not None else 0.0)
-    if lane not in ("auto", "python", "compiled"):
-        raise ValueError(f"lane = {lane!r} is not one of ('auto', 'python', 'compiled')")
-    from . import compiled
-
-    if lane != "python" and compiled.supported(sim, controller, estimator):
-        if progress is not None:
-            progress(0.0)
-        compiled.run(sim, controller, estimator, open_loop_reflux, est)
-    elif lane == "compiled":
-        raise ValueError("the compiled lane runs the built-in controllers and estimators on CVODE only")
-    else:
-        _python_lane(sim, controller, estimator, open_loop_reflux, est, progress)
-    fallbacks = getattr(controller, "fallbacks", 0) if controller is not None else 0
-    fallbacks += sum(e.kind == "not_finite" for e in sim.events)
-    return ProductionOutcome(sim.plant, sim.samples(), sim.message, fallbacks, list(sim.events), status=sim.status)
-
-
-def _python_lane(sim: Simulator, controller, estimator, open_loop_reflux, est, progress) -> None:
-    """:func:`run_closed_loop`'s samples in Python (any controller and estimator); a failure of
-    either ends the run with its data kept and a ``failed`` event."""
-    events = sim.events
-    meas = sim.measurement
-    est_valid, in_fallback = True, False
-    name = getattr(controller, "name", "controller")
-    try:
-        while not sim.done:
-            k = sim.k
-            if progress is not None and k % 200 == 0:
-                progress(k / sim.n_samples)
-            t0 = meas.t
-            if k > 0 and estimator is not None:
-                est = estimator.update(meas)
-            if est is not None and est.valid != est_valid:
-                est_valid = est.valid
-                events.append(loop_event(t0, "estimate_valid" if est_valid else "estimate_invalid", "estimator"))
-            D = _guard(sim.level_demand(), sim.last_demand[1] if sim.last_demand else sim.operation.distillate_flow,
-                       "level controller", t0, events)
-            if sim._level_cache is not None:
-                sim._level_cache = (sim._level_cache[0], D)
-            if controller is None:
-                R = open_loop_reflux
-            else:
-                R, in_fallback = _reflux_demand(sim, controller, meas.with_flows(meas.R, D), est, open_loop_reflux,
-                                                in_fallback)
-            meas = sim.step(R, estimate=est)
-        if estimator is not None and sim.message is None:
-            est = estimator.update(meas)
-        sim.annotate(est if sim.message is None else None)
-    except IntegrationError:
-        pass
-    except Exception as err:  # a failure in a controller or estimator: the run ends here, its data kept
-        from ..interrupts import interrupt_in
-
-        if (stop := interrupt_in(err)) is not None:  # an interrupt is not a failure of the run
-            raise stop from None
-        msg = f"run failed at t = {sim.t:.4f} min: {type(err).__name__}: {err}"
-        sim.message, sim.status = msg, RunStatus.FAILED
-        events.append(Event(sim.t, "failed", name if controller is not None else "loop", msg))
-
-
-def _reflux_demand(sim: Simulator, controller, meas: Measurement, est, open_loop_reflux, in_fallback: bool):
-    """``(R, in_fallback)``: the controller's reflux [mol/min] at this sample (a demand that is
-    not a number held), and whether it is falling back now; a change of that is an event."""
-    t0, name = meas.t, getattr(controller, "name", "controller")
-    before = getattr(controller, "fallbacks", 0)
-    R = _guard(controller.update(meas, est, sim.setpoint, sim.dt),
-               sim.last_demand[0] if sim.last_demand else open_loop_reflux, "reflux controller", t0, sim.events)
-    fell_back = getattr(controller, "fallbacks", 0) > before
-    if fell_back and not in_fallback:
-        sim.events.append(loop_event(t0, "fallback", name, R))
-    elif in_fallback and not fell_back:
-        sim.events.append(loop_event(t0, "recovered", name))
-    return R, fell_back
+from .loop import run_closed_loop  # noqa: E402, F401 - the loop over a Simulator, importable from here
