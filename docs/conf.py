@@ -15,6 +15,12 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 import batchstill  # noqa: E402
 
+# a gallery page left from an example that was moved or removed would be an orphan (a warning)
+_GALLERY = Path(__file__).resolve().parent / "auto_examples"
+for _page in (_GALLERY.rglob("*.rst") if _GALLERY.is_dir() else ()):
+    if _page.name != "index.rst" and not (ROOT / "examples" / _page.relative_to(_GALLERY)).with_suffix(".py").exists():
+        _page.unlink()
+
 project = "batchstill"
 author = "batchstill developers"
 release = version = batchstill.__version__
