@@ -1,6 +1,7 @@
 """The schedule's one look-up and the fault kinds (batchstill.simulation.schedule)."""
 
 import bisect
+import math
 
 import numpy as np
 import pytest
@@ -26,7 +27,7 @@ def test_the_value_in_force_is_the_last_step_at_or_before_t_within_1e_9_min():
 def test_a_step_signal_holds_its_default_before_the_first_step():
     sig = StepSignal(((140.0, 0.87), (155.0, 0.85)), 0.9)
     assert [sig.at(t) for t in (0.0, 139.9, 140.0 - 5e-10, 154.0, 155.0, 1e4)] == [0.9, 0.9, 0.87, 0.87, 0.85, 0.85]
-    assert StepSignal((), float("nan")).at(150.0) != StepSignal((), float("nan")).at(150.0)  # NaN: no set point
+    assert math.isnan(StepSignal((), float("nan")).at(150.0))  # no step: the default (no set point)
 
 
 def test_the_fault_kinds_are_the_enum_and_a_fault_knows_its_code():

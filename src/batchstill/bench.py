@@ -260,14 +260,14 @@ def run_benchmarks(repeat: int = 5, *, full: bool = True) -> dict:
 def _column_height(startup: float, repeat: int) -> dict:
     """The startup's cost with the column's height (:func:`run_benchmarks`' 112-tray and
     over-weir figures); ``startup`` the 14-tray startup [ms]."""
-    out = {"startup_ms": round(startup, 3), "startup_ms_112_trays": round(startup_ms_trays(112, max(1, repeat // 2)), 3)}
-    out["trays_112_over_14"] = round(out["startup_ms_112_trays"] / startup, 2)
+    ms = {"": round(startup, 3), "_112_trays": round(startup_ms_trays(112, max(1, repeat // 2)), 3)}
+    out = {"startup_ms_112_trays": ms["_112_trays"], "trays_112_over_14": round(ms["_112_trays"] / startup, 2)}
     # the ratio is (steps 112 / steps 14) x (cost of a step 112 / 14)
     for key, n in (("", Column().n_trays), ("_112_trays", 112)):
         stats = startup_stats(n)
         out[f"startup_steps{key}"] = stats["steps"]
         out[f"startup_rhs_evals{key}"] = stats["rhs_evals"]
-        out[f"us_per_step{key}"] = round(out[f"startup_ms{key}"] * 1e3 / stats["steps"], 2)
+        out[f"us_per_step{key}"] = round(ms[key] * 1e3 / stats["steps"], 2)
     out["steps_112_over_14"] = round(out["startup_steps_112_trays"] / out["startup_steps"], 2)
     # the same two startups from trays charged over their weirs: no liquid front (a diagnostic)
     hold = over_weir_holdup()
@@ -278,7 +278,6 @@ def _column_height(startup: float, repeat: int) -> dict:
                                                / out["startup_ms_over_weir"], 2)
     out["front_steps_per_tray"] = round((out["startup_steps_112_trays"] - out["startup_steps_112_trays_over_weir"])
                                         / 112, 1)
-    del out["startup_ms"]
     return out
 
 
