@@ -63,6 +63,8 @@ def _outcome(obj, name, value):
     """``("ok", repr of the object, type of the field)`` or ``("error", type, message)``."""
     try:
         new = dataclasses.replace(obj, **{name: value})
+    except ValueError as exc:  # a configuration error is a ValueError (of its own class)
+        return ("error", "ValueError", str(exc))
     except Exception as exc:  # noqa: BLE001 - the outcome is compared, whatever it is
         return ("error", type(exc).__name__, str(exc))
     return ("ok", repr(new), type(getattr(new, name)).__name__)

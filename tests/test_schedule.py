@@ -34,5 +34,5 @@ def test_the_fault_kinds_are_the_enum_and_a_fault_knows_its_code():
     assert FAULT_KINDS == ("stuck", "missing", "bias")
     for kind in FAULT_KINDS:
         assert SensorFault("T_D", kind).code is FaultKind[kind.upper()]
-    with pytest.raises(ValueError, match=r"SensorFault.kind = 'frozen' is not one of \('stuck', 'missing', 'bias'\)"):
+    with pytest.raises(ValueError, match=r"SensorFault.kind = 'frozen' must be one of 'stuck', 'missing', 'bias'"):
         SensorFault("T_D", "frozen")

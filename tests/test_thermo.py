@@ -191,7 +191,7 @@ def test_mixture_is_data():
     g1, g2 = vle.wilson_gammas(ideal, 0.3, 350.0)
     assert g1 == pytest.approx(1.0) and g2 == pytest.approx(1.0)
     assert vle.azeotrope(ideal, 101325.0) is None
-    with pytest.raises(ValueError, match="wilson.a12"):
+    with pytest.raises(ValueError, match="WilsonParameters.a12"):
         WilsonParameters(float("nan"), 1.0)
 
 

@@ -12,11 +12,10 @@ call); the returned flow [mol/min] is applied until the next call (zero-order ho
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Annotated, Protocol, runtime_checkable
 
 from ..signals import Estimate, Measurement
-from ..validation import check_types, is_finite
+from ..settings import Real, configuration, setting
 
 
 @runtime_checkable
@@ -63,22 +62,15 @@ class Controller(Protocol):
         ...
 
 
-@dataclass(frozen=True)
+@configuration(None)
 class OutputLimits:
-    """Bounds of a manipulated flow [mol/min].
+    """Bounds of a manipulated flow [mol/min], ``low < high``."""
 
-    Attributes
-    ----------
-    low, high : float
-        The flow's bounds [mol/min], ``low <= high``.
-    """
-
-    low: float = 0.0
-    high: float = 225.0
+    low: Annotated[Real, setting("lower bound of the flow", "mol/min", ge=0.0, le=1e9)] = 0.0
+    high: Annotated[Real, setting("upper bound of the flow, above low", "mol/min", gt=0.0, le=1e9)] = 225.0
 
     def __post_init__(self) -> None:
-        check_types(self)  # numbers only (numpy's kept as Python floats)
-        if not (is_finite(self.low) and is_finite(self.high) and 0.0 <= self.low < self.high):
+        if not self.low < self.high:
             raise ValueError(f"OutputLimits = ({self.low!r}, {self.high!r}) must satisfy 0 <= low < high")
 
     def clamp(self, value: float) -> float:

@@ -30,7 +30,7 @@ is held at a bound the error pushes it into (conditional integration).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 
@@ -38,72 +38,42 @@ from ..signals import Estimate, Measurement, estimate_array, measurement_array
 from ..thermo.mixture import Mixture
 from ..twins import compiled_twin
 from . import kernels as K
-from ..validation import check_range, check_types
+from ..settings import Real, configuration, setting
 from .base import ConditionalIntegrator, OutputLimits
 
 
-@dataclass(frozen=True)
+#: Where the tuned defaults come from.
+_TUNED = "batchstill tune cgmc_ase (docs/cgmc.md)"
+
+
+@configuration("controller.cgmc")
 class CascadeTuning:
     """Tuning of ``cgmc_ase``: the cascade GMC and its observers (docs/cgmc.md).  The defaults
     are ``batchstill tune cgmc_ase`` on the benchmark; :data:`CASCADE_DESIGN` is where it
-    starts.
-
-    Parameters
-    ----------
-    K1 : float
-        Outer GMC proportional tuning [1/min].
-    K2 : float
-        Outer GMC integral tuning [1/min^2].
-    K3 : float
-        Inner GMC tuning [1/min]: the top tray's desired approach rate to its target.
-    alpha_drum : float
-        Gain of the drum observer [1/min].
-    alpha_tray : float
-        Gain of the top-tray observer [1/min].
-    filter_time : float
-        Time constant of the first-order filter on T_D and T_NT under noise [min] (0: none);
-        with ``noise_ref`` it engages with the measured noise.
-    tray_holdup : float
-        Nominal top-tray holdup m_NT [mol] (not measured).
-    min_difference : float
-        Floor of x_D - x_NT in the inner law [-]: near the azeotrope the inner gain grows as
-        1 / (x_D - x_NT); the floor bounds it.
-    K1_up : float or None
-        Outer proportional tuning while x_D is below its set point [1/min] (None: K1).
-    noise_ref : float or None
-        Temperature noise [K] at which a reading's weight halves; the filter and the drum
-        observer's gain follow the weight (None: no schedule, the filter always on).
-    noise_ref_tray : float or None
-        The same for the top-tray observer's gain (None: not scheduled).
+    starts.  Near the azeotrope the inner gain grows as 1 / (x_D - x_NT); ``min_difference``
+    bounds it.  With ``noise_ref`` the filter and the drum observer's gain follow the measured
+    noise (a reading's weight halves at ``noise_ref``); ``None`` leaves them unscheduled.
     """
 
-    K1: float = 0.55031
-    K2: float = 0.0028297
-    K3: float = 8.5649
-    alpha_drum: float = 1.7424
-    alpha_tray: float = 12.230
-    filter_time: float = 0.18105
-    tray_holdup: float = 27.0
-    min_difference: float = 0.003
-    K1_up: float | None = 0.51333
-    noise_ref: float | None = 0.0050205
-    noise_ref_tray: float | None = 0.019251
-
-    def __post_init__(self) -> None:
-        check_types(self)
-        check_range("CascadeTuning.K1", self.K1, 0.0, 1e3, low_open=True, unit="1/min")
-        check_range("CascadeTuning.K2", self.K2, 0.0, 1e3, unit="1/min^2")
-        check_range("CascadeTuning.K3", self.K3, 0.0, 1e4, low_open=True, unit="1/min")
-        check_range("CascadeTuning.alpha_drum", self.alpha_drum, 0.0, 1e4, low_open=True, unit="1/min")
-        check_range("CascadeTuning.alpha_tray", self.alpha_tray, 0.0, 1e4, low_open=True, unit="1/min")
-        check_range("CascadeTuning.filter_time", self.filter_time, 0.0, 100.0, unit="min")
-        check_range("CascadeTuning.tray_holdup", self.tray_holdup, 0.0, 1e6, low_open=True, unit="mol")
-        check_range("CascadeTuning.min_difference", self.min_difference, 0.0, 1.0, low_open=True)
-        if self.K1_up is not None:
-            check_range("CascadeTuning.K1_up", self.K1_up, 0.0, 1e3, low_open=True, unit="1/min")
-        for name in ("noise_ref", "noise_ref_tray"):
-            if getattr(self, name) is not None:
-                check_range(f"CascadeTuning.{name}", getattr(self, name), 0.0, 10.0, low_open=True, unit="K")
+    K1: Annotated[Real, setting("cgmc outer (drum) GMC proportional tuning", "1/min", gt=0.0, le=1e3,
+                                source=_TUNED)] = 0.55031
+    K2: Annotated[Real, setting("cgmc outer GMC integral tuning", "1/min^2", ge=0.0, le=1e3, source=_TUNED)] = 0.0028297
+    K3: Annotated[Real, setting("cgmc inner (top tray) GMC tuning", "1/min", gt=0.0, le=1e4, source=_TUNED)] = 8.5649
+    alpha_drum: Annotated[Real, setting("gain of the drum observer", "1/min", gt=0.0, le=1e4, source=_TUNED)] = 1.7424
+    alpha_tray: Annotated[Real, setting("gain of the top-tray observer", "1/min", gt=0.0, le=1e4,
+                                        source=_TUNED)] = 12.230
+    filter_time: Annotated[Real, setting("time constant of the filter on T_D and T_NT (0: none)", "min", ge=0.0,
+                                         le=100.0, source=_TUNED)] = 0.18105
+    tray_holdup: Annotated[Real, setting("nominal top-tray holdup (not measured)", "mol", gt=0.0, le=1e6)] = 27.0
+    min_difference: Annotated[Real, setting("floor of x_D - x_NT in the inner law", "-", gt=0.0, le=1.0)] = 0.003
+    K1_up: Annotated[Real | None, setting("outer proportional tuning while x_D is below its set point; leave "
+                                          "out for K1", "1/min", gt=0.0, le=1e3, source=_TUNED)] = 0.51333
+    noise_ref: Annotated[Real | None, setting("temperature noise at which a reading's weight halves (drum "
+                                              "observer, filters); leave out for none", "K", gt=0.0, le=10.0,
+                                              source=_TUNED)] = 0.0050205
+    noise_ref_tray: Annotated[Real | None, setting("T_NT noise at which the top-tray observer's gain halves; "
+                                                   "leave out for none", "K", gt=0.0, le=10.0,
+                                                   source=_TUNED)] = 0.019251
 
     def observer(self, mixture: Mixture, pressure: float, efficiency: float):
         """The :class:`~batchstill.estimation.CascadeObserver` with these gains, for a column of

@@ -26,15 +26,15 @@ temperatures (the vapour taken in equilibrium with the measured x_B)::
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 
 from ..signals import N_EST, Estimate, Measurement, estimate_from_array, measurement_array
 from ..thermo.mixture import Mixture
 from ..twins import compiled_twin
-from ..validation import check_range, check_types, is_finite
+from ..settings import Real, configuration, setting
+from ..validation import is_finite
 from .farza import FarzaObserver
 from .kernels import ASE_N_STATE, ASE_PREV, ASE_TH1, ASE_TH2, ASE_XB, ASE_XD, ase_start, ase_update
 from .kernels import still_flows as _still_flows_kernel
@@ -44,35 +44,26 @@ from .kernels import still_flows as _still_flows_kernel
 DRUM_TERMS = ("paper", "holdup_corrected")
 
 
-@dataclass(frozen=True)
+@configuration("estimator")
 class ASETuning:
-    """Gains of the ASE [1/min] (paper section 4.1.2: 200, 50, 30, 60) and its drum predictor.
+    """Gains of the ASE (paper section 4.1.2: 200, 50, 30, 60 1/min) and its drum predictor.
 
     ``drum_term``: ``"paper"`` is eq. 24, ``m_D x_D' = theta1 - (R + D) x_D``, which omits the
     ``x_D dm_D/dt`` term (on a drum whose holdup moves, theta1 then settles on
     V_NT y_NT - x_D dm_D/dt); ``"holdup_corrected"`` adds it from the measured holdup,
     ``m_D x_D' = theta1 - (R + D) x_D - x_D dm_D/dt``, exact on a mass-consistent drum.
-
-    Attributes
-    ----------
-    alpha1, alpha2, alpha3, alpha4 : float
-        The observer gains [1/min].
-    drum_term : {"paper", "holdup_corrected"}
-        The drum predictor.
     """
 
-    alpha1: float = 200.0
-    alpha2: float = 50.0
-    alpha3: float = 30.0
-    alpha4: float = 60.0
-    drum_term: Literal["paper", "holdup_corrected"] = "paper"
-
-    def __post_init__(self) -> None:
-        check_types(self)
-        for name in ("alpha1", "alpha2", "alpha3", "alpha4"):
-            check_range(f"ASETuning.{name}", getattr(self, name), 0.0, 1e5, low_open=True, unit="1/min")
-        if self.drum_term not in DRUM_TERMS:
-            raise ValueError(f"ASETuning.drum_term = {self.drum_term!r} is not one of {DRUM_TERMS}")
+    alpha1: Annotated[Real, setting("gain of the x_D correction", "1/min", gt=0.0, le=1e5,
+                                    source="paper section 4.1.2")] = 200.0
+    alpha2: Annotated[Real, setting("gain of the V_NT*y_NT correction", "1/min", gt=0.0, le=1e5,
+                                    source="paper section 4.1.2")] = 50.0
+    alpha3: Annotated[Real, setting("gain of the x_B correction", "1/min", gt=0.0, le=1e5,
+                                    source="paper section 4.1.2")] = 30.0
+    alpha4: Annotated[Real, setting("gain of the k_B correction", "1/min", gt=0.0, le=1e5,
+                                    source="paper section 4.1.2")] = 60.0
+    drum_term: Annotated[Literal[DRUM_TERMS], setting(
+        '"paper" (eq. 24) or "holdup_corrected" (adds x_D dm_D/dt from the measured holdup)')] = "paper"
 
 
 def still_flows(mixture: Mixture, packed: np.ndarray, m: Measurement) -> tuple[float, float]:

@@ -3,22 +3,37 @@
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
-from typing import Literal
+from dataclasses import field
+from typing import Annotated, Literal
+
+from pydantic import BeforeValidator
 
 from ..column.config import Charge, Column, Operation
 from ..control.cascade import CascadeTuning
 from ..estimation.ase import ASETuning
 from ..simulation.schedule import ACTUATIONS, Schedule
 from ..thermo.sensor import SensorModel
-from ..validation import check_range, check_types, is_finite
+from ..settings import Flag, Real, configuration, setting, tuple_of
+from ..validation import check_range
 
 #: The set-point steps of the paper's Fig. 8 (x_Dsp 0.87 -> 0.85 at 155 min -> 0.83 at 170 min),
 #: shared by the servo scenarios of the paper and of the benchmark.
 SERVO = ((140.0, 0.87), (155.0, 0.85), (170.0, 0.83))
 
-ScenarioKind = Literal["startup", "estimator", "control"]
 KINDS = ("startup", "estimator", "control")
+ScenarioKind = Literal[KINDS]
+
+
+def _start(value):
+    """``assessment_start`` as read: ``"t_p"`` (TOML has no null) is None, the start of production."""
+    return None if value == "t_p" else value
+
+
+def _initial(value):
+    """``estimator_initial`` as read: an empty array is None (the true values at t_p)."""
+    if isinstance(value, (list, tuple)):
+        return tuple(value) or None
+    return value
 
 
 #: (``|K_c|`` [mol/min], tau_i [min]) of ``pi_tuned``: ``batchstill tune pi_tuned`` (docs/cgmc.md).
@@ -29,81 +44,48 @@ def _positive(name: str, v, high: float = 1e9) -> None:
     check_range(name, v, 0.0, high, low_open=True)
 
 
-@dataclass(frozen=True)
+_PAPER4 = "paper section 4"
+
+
+@configuration("controller")
 class ControlSettings:
     """Controllers and their tuning: the paper's (section 4), the tuned PI and the cascade.
 
-    Parameters
-    ----------
-    gmc_K1 : float
-        GMC proportional tuning [1/min] (paper: 5.0).
-    gmc_K2 : float
-        GMC integral tuning [1/min^2] (paper: 0.0005).
-    pi_gain : float
-        ``|K_c|`` of the composition PI [mol/min per mole fraction] (paper: 9997.5).
-    pi_integral_time : float
-        tau_i [min] (paper: 0.992).
-    level : {"paper", "retuned"}
-        Drum level PI: the paper's K_cD = 1e-6 mol/min per mol, tau_D = 10 000 min, or our
-        retuned K_cD = ``level_gain``, tau_D = ``level_integral_time`` (docs/deviations.md).
-    level_gain, level_integral_time : float
-        The retuned level PI [mol/min per mol, min].
-    distillate_max : float
-        Upper bound of the distillate flow [mol/min].
-    pi_direction : {"physical", "paper"}
-        Sign of the composition PIs (``pi``, ``pi_tuned``): ``"physical"`` raises the reflux
-        when the distillate is too lean; ``"paper"`` is the paper's literal K_c = -9997.5 with
-        e = x_Dsp - x_D, which is right only on the ``paper_eq19`` drum (docs/deviations.md).
-    pi_tuned_gain, pi_tuned_integral_time : float
-        ``|K_c|`` [mol/min per mole fraction] and tau_i [min] of ``pi_tuned``, tuned with
-        ``batchstill tune pi_tuned`` (docs/cgmc.md).
-    cgmc : CascadeTuning
-        Tuning of ``cgmc_ase``, tuned with ``batchstill tune cgmc_ase`` (docs/cgmc.md).
-    reflux_ceiling : {"bound", "condensate"}
-        ``"bound"``: the reflux is limited to [0, operation.reflux_max] only (the paper);
-        ``"condensate"``: also to the condensate V_NT, so that no controller drains the drum
-        the level loop holds (the benchmark scenarios).  Applied to every run alike.
+    ``level``: the paper's drum level PI (K_cD = 1e-6 mol/min per mol, tau_D = 10 000 min) or
+    ours, retuned with ``level_gain`` and ``level_integral_time`` (docs/deviations.md).
+    ``pi_direction = "physical"`` raises the reflux when the distillate is too lean;
+    ``"paper"`` is the paper's literal K_c = -9997.5 with e = x_Dsp - x_D, right only on the
+    ``paper_eq19`` drum (docs/deviations.md).  ``reflux_ceiling = "condensate"`` also limits
+    the reflux to the condensate V_NT, so that no controller drains the drum the level loop
+    holds (the benchmark scenarios); it applies to every run alike.
     """
 
-    gmc_K1: float = 5.0
-    gmc_K2: float = 0.0005
-    pi_gain: float = 9997.5
-    pi_integral_time: float = 0.992
-    level: Literal["paper", "retuned"] = "paper"
-    level_gain: float = 0.5
-    level_integral_time: float = 20.0
-    distillate_max: float = 225.0
-    pi_direction: Literal["physical", "paper"] = "physical"
-    pi_tuned_gain: float = PI_TUNED[0]
-    pi_tuned_integral_time: float = PI_TUNED[1]
-    cgmc: CascadeTuning = field(default_factory=CascadeTuning)
-    reflux_ceiling: Literal["bound", "condensate"] = "bound"
-    level_feedforward: bool = False
-
-    def __post_init__(self) -> None:
-        check_types(self)
-        if not (is_finite(self.gmc_K1) and self.gmc_K1 >= 0):
-            raise ValueError(f"ControlSettings.gmc_K1 = {self.gmc_K1!r} must be non-negative [1/min]")
-        if not (is_finite(self.gmc_K2) and self.gmc_K2 >= 0):
-            raise ValueError(f"ControlSettings.gmc_K2 = {self.gmc_K2!r} must be non-negative [1/min^2]")
-        _positive("ControlSettings.pi_gain", self.pi_gain, 1e8)
-        _positive("ControlSettings.pi_integral_time", self.pi_integral_time, 1e6)
-        if self.level not in ("paper", "retuned"):
-            raise ValueError(f"ControlSettings.level = {self.level!r} is not one of ('paper', 'retuned')")
-        _positive("ControlSettings.level_gain", self.level_gain, 1e6)
-        _positive("ControlSettings.level_integral_time", self.level_integral_time, 1e7)
-        _positive("ControlSettings.distillate_max", self.distillate_max, 1e6)
-        if self.pi_direction not in ("physical", "paper"):
-            raise ValueError(f"ControlSettings.pi_direction = {self.pi_direction!r} is not one of ('physical', 'paper')")
-        _positive("ControlSettings.pi_tuned_gain", self.pi_tuned_gain, 1e8)
-        _positive("ControlSettings.pi_tuned_integral_time", self.pi_tuned_integral_time, 1e6)
-        if not isinstance(self.cgmc, CascadeTuning):
-            raise ValueError(f"ControlSettings.cgmc = {self.cgmc!r} is not a CascadeTuning")
-        if not isinstance(self.level_feedforward, bool):
-            raise ValueError(f"ControlSettings.level_feedforward = {self.level_feedforward!r} must be true or false")
-        if self.reflux_ceiling not in ("bound", "condensate"):
-            raise ValueError(f"ControlSettings.reflux_ceiling = {self.reflux_ceiling!r} is not one of "
-                             "('bound', 'condensate')")
+    gmc_K1: Annotated[Real, setting("GMC proportional tuning K1", "1/min", ge=0.0, le=1e6,
+                                    source=_PAPER4)] = 5.0
+    gmc_K2: Annotated[Real, setting("GMC integral tuning K2", "1/min^2", ge=0.0, le=1e6, source=_PAPER4)] = 0.0005
+    pi_gain: Annotated[Real, setting("|Kc| of the composition PI", "mol/min per mole fraction", gt=0.0, le=1e8,
+                                     source=_PAPER4)] = 9997.5
+    pi_integral_time: Annotated[Real, setting("tau_i of the composition PI", "min", gt=0.0, le=1e6,
+                                              source=_PAPER4)] = 0.992
+    level: Annotated[Literal["paper", "retuned"], setting(
+        'drum level PI: "paper" (Kc_D = 1e-6, tau_D = 1e4 min) or "retuned"')] = "paper"
+    level_gain: Annotated[Real, setting("Kc_D of the retuned level PI", "mol/min per mol", gt=0.0,
+                                        le=1e6)] = 0.5
+    level_integral_time: Annotated[Real, setting("tau_D of the retuned level PI", "min", gt=0.0, le=1e7)] = 20.0
+    distillate_max: Annotated[Real, setting("upper bound of the distillate flow", "mol/min", gt=0.0,
+                                            le=1e6)] = 225.0
+    pi_direction: Annotated[Literal["physical", "paper"], setting(
+        '"physical" (more reflux when x_D is low) or "paper" (the literal K_c < 0)')] = "physical"
+    pi_tuned_gain: Annotated[Real, setting("|Kc| of pi_tuned", "mol/min per mole fraction", gt=0.0, le=1e8,
+                                           source="batchstill tune pi_tuned")] = PI_TUNED[0]
+    pi_tuned_integral_time: Annotated[Real, setting("tau_i of pi_tuned", "min", gt=0.0, le=1e6,
+                                                    source="batchstill tune pi_tuned")] = PI_TUNED[1]
+    cgmc: Annotated[CascadeTuning, setting("tuning of cgmc_ase: [controller.cgmc]")] = field(
+        default_factory=CascadeTuning)
+    reflux_ceiling: Annotated[Literal["bound", "condensate"], setting(
+        '"bound" (R <= reflux_max) or "condensate" (also R <= V_NT: the drum is held)')] = "bound"
+    level_feedforward: Annotated[Flag, setting(
+        "distillate = V_NT - R plus the level PI's correction (holds the drum)")] = False
 
     @property
     def level_pi(self) -> tuple[float, float]:
@@ -111,86 +93,57 @@ class ControlSettings:
         return (1e-6, 10_000.0) if self.level == "paper" else (self.level_gain, self.level_integral_time)
 
 
-@dataclass(frozen=True)
+@configuration("scenario")
 class Scenario:
     """A declared experiment.
 
-    Parameters
-    ----------
-    id : str
-        Short name used on the command line (``fig2``).
-    figure : str
-        The paper's figure it reproduces.
-    title : str
-        One-line description.
-    kind : str
-        ``"startup"``: total reflux from the charge to ``operation.production_start``;
-        ``"estimator"``: startup, then production in open loop (R held at V_NT(t_p) - D_s,
-        level controller on) with the ASE running; ``"control"``: startup, then production
-        with each of ``controllers`` on identical conditions.
-    column, charge, operation
-        Configuration (paper Table 1 and our calibration by default).
-    output_interval : float
-        Time between output rows in the startup [min].
-    asymptote_horizon : float
-        For ``startup``: total-reflux time at which x_D is taken as its asymptote [min].
-    t_end : float
-        End of production [min].
-    control_interval : float
-        Sample time of estimator and controllers, and output interval in production [min].
-    schedule : Schedule
-        Set points, disturbances and noise during production.
-    estimator_initial : (float, float) or None
-        Initial (V_NT·y_NT [mol/min], k_B [-]) estimates; None starts at the true values.
-    ase : ASETuning
-        Estimator gains.
-    controllers : tuple of str
-        Runs to make: ``"gmc_ase"``, ``"pi"`` (``control``) or ``"open_loop"`` (``estimator``).
-    control : ControlSettings
-        Controller tunings and the level-controller choice.
-    actuation : {"ramp", "hold"}
-        How a new flow demand is applied over the sample (see simulation.closed_loop).
-    assessment_start : float or None
-        Start of the error metrics (ISE, IAE, max ``|error|``, set-point settling) [min]; None
-        means t_p.  A disturbance scenario starts them after the approach to its operating
-        point, so that they measure the disturbance's rejection, not the first set-point move.
+    ``kind``: ``"startup"`` is total reflux from the charge to ``operation.production_start``;
+    ``"estimator"`` is the startup, then production in open loop (R held at V_NT(t_p) - D_s,
+    level controller on) with the ASE running; ``"control"`` is the startup, then production
+    with each of ``controllers`` on identical conditions.  A disturbance scenario starts its
+    error metrics (``assessment_start``) after the approach to its operating point, so that
+    they measure the disturbance's rejection, not the first set-point move.
     """
 
-    id: str
-    figure: str
-    title: str
-    kind: ScenarioKind = "startup"
-    column: Column = field(default_factory=Column)
-    charge: Charge = field(default_factory=Charge)
-    operation: Operation = field(default_factory=Operation)
-    output_interval: float = 1.0
-    asymptote_horizon: float = 700.0
-    t_end: float = 185.0
-    control_interval: float = 0.05
-    schedule: Schedule = field(default_factory=Schedule)
-    estimator_initial: tuple[float, float] | None = None
-    ase: ASETuning = field(default_factory=ASETuning)
-    controllers: tuple[str, ...] = ()
-    control: ControlSettings = field(default_factory=ControlSettings)
-    actuation: str = "ramp"
-    assessment_start: float | None = None
+    id: Annotated[str, setting("short name of the scenario, used on the command line and in file names")]
+    figure: Annotated[str, setting("the paper's figure it reproduces")]
+    title: Annotated[str, setting("one-line description")]
+    kind: Annotated[Literal[KINDS], setting(
+        'what runs: "startup", "estimator" (open loop + ASE) or "control"')] = "startup"
+    column: Annotated[Column, setting("the column: [column] and [mixture]")] = field(default_factory=Column)
+    charge: Annotated[Charge, setting("the initial charge: [charge]")] = field(default_factory=Charge)
+    operation: Annotated[Operation, setting("operating data: [operation]")] = field(default_factory=Operation)
+    output_interval: Annotated[Real, setting("time between output rows in the startup", "min", ge=0.01,
+                                             le=1.0)] = 1.0
+    asymptote_horizon: Annotated[Real, setting("total-reflux time taken as the asymptote of x_D (startup), after "
+                                               "production_start", "min", gt=0.0, le=1e5)] = 700.0
+    t_end: Annotated[Real, setting("end of production", "min", gt=0.0, le=1e5)] = 185.0
+    control_interval: Annotated[Real, setting("sample time of estimator and controllers, output interval in "
+                                              "production", "min", ge=0.001, le=1.0)] = 0.05
+    schedule: Annotated[Schedule, setting("set points and disturbances: [schedule], [measurement]")] = field(
+        default_factory=Schedule)
+    estimator_initial: Annotated[tuple[Real, Real] | None, setting(
+        "initial [V_NT*y_NT mol/min, k_B -] estimates; [] = the true values at t_p"),
+        BeforeValidator(_initial)] = None
+    ase: Annotated[ASETuning, setting("estimator gains: [estimator]")] = field(default_factory=ASETuning)
+    controllers: Annotated[tuple_of(str), setting(
+        'runs: "open_loop" (estimator scenarios); "gmc_ase", "cgmc_ase", "pi", "pi_tuned" (control)')] = ()
+    control: Annotated[ControlSettings, setting("controllers and their tuning: [controller]")] = field(
+        default_factory=ControlSettings)
+    actuation: Annotated[Literal[ACTUATIONS], setting(
+        'how a new flow demand is applied: "ramp" over the sample or "hold"')] = "ramp"
+    assessment_start: Annotated[Real | None, setting(
+        'start of the error metrics (ISE, IAE, ...); "t_p" (None) for the start of production', "min",
+        ge=0.0, le=1e5), BeforeValidator(_start)] = None
 
     def __post_init__(self) -> None:
-        check_types(self)
         if not _ID.fullmatch(self.id):
             raise ValueError(f"Scenario.id = {self.id!r} must be 1 to 64 letters, digits, '_', '-' or '.', "
                              "starting with a letter or digit (it names the scenario's files)")
-        if self.kind not in KINDS:
-            raise ValueError(f"Scenario.kind = {self.kind!r} is not one of {KINDS}")
-        if not (isinstance(self.output_interval, (int, float)) and 0.01 <= self.output_interval <= 1.0):
-            raise ValueError(f"Scenario.output_interval = {self.output_interval!r} min is outside [0.01, 1]")
-        if not (isinstance(self.asymptote_horizon, (int, float))
-                and self.operation.production_start < self.asymptote_horizon <= 1e5):
+        if not self.operation.production_start < self.asymptote_horizon:
             raise ValueError(f"Scenario.asymptote_horizon = {self.asymptote_horizon!r} min must lie in "
                              f"(operation.production_start = {self.operation.production_start}, 1e5] min")
         self.charge.check_fits(self.column)
-        if self.actuation not in ACTUATIONS:
-            raise ValueError(f"Scenario.actuation = {self.actuation!r} is not one of {ACTUATIONS}")
         if self.kind == "startup":
             self._check_startup()
             return
@@ -198,8 +151,6 @@ class Scenario:
         self._check_runs()
         self._check_production_schedule()
         if self.estimator_initial is not None:
-            if len(self.estimator_initial) != 2:
-                raise ValueError("Scenario.estimator_initial must be (V_NT·y_NT [mol/min], k_B [-])")
             _positive("Scenario.estimator_initial[0] (V_NT·y_NT)", self.estimator_initial[0], 1e6)
             _positive("Scenario.estimator_initial[1] (k_B)", self.estimator_initial[1], 1e3)
         self._check_physics()
@@ -207,9 +158,7 @@ class Scenario:
     def _check_production_times(self) -> None:
         """The control interval, the end and the start of the assessment, in whole samples."""
         t_p = self.operation.production_start
-        if not (isinstance(self.control_interval, (int, float)) and 0.001 <= self.control_interval <= 1.0):
-            raise ValueError(f"Scenario.control_interval = {self.control_interval!r} min is outside [0.001, 1]")
-        if not (is_finite(self.t_end) and t_p < self.t_end <= t_p + 5000):
+        if not t_p < self.t_end <= t_p + 5000:
             raise ValueError(f"Scenario.t_end = {self.t_end!r} min must lie in (production_start, production_start "
                              f"+ 5000] = ({t_p}, {t_p + 5000}] min")
         n = (self.t_end - t_p) / self.control_interval
@@ -219,8 +168,7 @@ class Scenario:
         if abs(n - round(n)) > 1e-6:
             raise ValueError(f"Scenario.t_end - production_start = {self.t_end - t_p} min is not a whole "
                              f"number of control intervals of {self.control_interval} min")
-        if self.assessment_start is not None and not (
-                isinstance(self.assessment_start, (int, float)) and t_p <= self.assessment_start < self.t_end):
+        if self.assessment_start is not None and not t_p <= self.assessment_start < self.t_end:
             raise ValueError(f"Scenario.assessment_start = {self.assessment_start!r} min must lie in "
                              f"[production_start, t_end) = [{t_p}, {self.t_end}) min")
 

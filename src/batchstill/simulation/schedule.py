@@ -8,15 +8,15 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, field
+from dataclasses import field
+from typing import Annotated, Literal
 
 import numba as nb
 import numpy as np
 
 from .. import _jitcache  # noqa: F401 - numba's cache keyed on every kernel module (see there)
-from ..validation import check_range, check_types, is_finite, is_integer
-
-Steps = tuple[tuple[float, float], ...]
+from ..settings import Flag, Integer, Real, Steps, configuration, setting, tuple_of
+from ..validation import is_finite
 
 #: How a new flow demand is applied over a sample: ``"ramp"`` (linearly from the last one) or
 #: ``"hold"`` (at once, held to the next sample).
@@ -86,41 +86,24 @@ class StepSignal:
         return float(step_value(self.times, self.values, self.default, float(t)))
 
 
-@dataclass(frozen=True)
+@configuration("measurement.noise")
 class Noise:
     """Additive Gaussian measurement noise on the temperatures, seeded.
 
-    Standard deviations [K] of the drum, still, tray-1 and top-tray temperature sensors.  The
-    paper's "amp T_D = +-0.05" is read as a standard deviation of 0.05 K
+    The paper's "amp T_D = +-0.05" is read as a standard deviation of 0.05 K
     (docs/deviations.md).  The noise is a sequence of independent values on a fixed time grid
     of ``interval`` [min] (held in between), so that changing the control interval samples the
     same noise.  The top-tray sensor draws from a stream of its own (same seed), so adding it
     leaves the other three sequences unchanged.
-
-    Attributes
-    ----------
-    T_D, T_B, T_1, T_NT : float
-        Standard deviation of each thermometer's noise [K], in [0, 10].
-    seed : int
-        Seed of the noise's random streams (non-negative).
-    interval : float
-        Time between two noise values [min], in [0.01, 10].
     """
 
-    T_D: float = 0.0
-    T_B: float = 0.0
-    T_1: float = 0.0
-    T_NT: float = 0.0
-    seed: int = 2007
-    interval: float = 0.1
-
-    def __post_init__(self) -> None:
-        check_types(self)
-        for name in SENSORS:
-            check_range(f"Noise.{name}", getattr(self, name), 0.0, 10.0, unit="K")
-        if not (is_integer(self.seed) and self.seed >= 0):
-            raise ValueError(f"Noise.seed = {self.seed!r} must be a non-negative integer")
-        check_range("Noise.interval", self.interval, 0.01, 10.0, unit="min")
+    T_D: Annotated[Real, setting("standard deviation of the drum temperature noise", "K", ge=0.0, le=10.0)] = 0.0
+    T_B: Annotated[Real, setting("standard deviation of the still temperature noise", "K", ge=0.0, le=10.0)] = 0.0
+    T_1: Annotated[Real, setting("standard deviation of the tray-1 temperature noise", "K", ge=0.0, le=10.0)] = 0.0
+    T_NT: Annotated[Real, setting("standard deviation of the top-tray temperature noise", "K", ge=0.0,
+                                  le=10.0)] = 0.0
+    seed: Annotated[Integer, setting("seed of the noise generator", "-", ge=0)] = 2007
+    interval: Annotated[Real, setting("the noise holds each value for this long", "min", ge=0.01, le=10.0)] = 0.1
 
     @property
     def active(self) -> bool:
@@ -140,42 +123,23 @@ class FaultKind(enum.IntEnum):
 FAULT_KINDS = tuple(k.name.lower() for k in FaultKind)
 
 
-@dataclass(frozen=True)
+@configuration("measurement.faults[]")
 class SensorFault:
-    """A temperature sensor fault over ``[start, end)`` [min].
+    """A temperature sensor fault over ``[start, end)`` [min]: the reading freezes at its value
+    when the fault starts (``"stuck"``), is missing (NaN, ``"missing"``) or is off by ``value``
+    [K] (``"bias"``); :class:`FaultKind`."""
 
-    ``kind``: ``"stuck"`` (the reading freezes at its value when the fault starts),
-    ``"missing"`` (no reading: NaN), ``"bias"`` (the reading is off by ``value`` [K]).
-
-    Attributes
-    ----------
-    sensor : {"T_D", "T_B", "T_1", "T_NT"}
-        The faulty thermometer.
-    kind : {"stuck", "missing", "bias"}
-        What the fault does (:class:`FaultKind`).
-    start, end : float
-        The fault lasts over ``[start, end)`` [min].
-    value : float
-        Offset of a ``"bias"`` fault [K], in [-100, 100].
-    """
-
-    sensor: str = "T_D"
-    kind: str = "stuck"
-    start: float = 160.0
-    end: float = 170.0
-    value: float = 0.0
+    sensor: Annotated[Literal[SENSORS], setting(
+        'faulty sensor: "T_D", "T_B", "T_1" or "T_NT"')] = "T_D"
+    kind: Annotated[Literal[FAULT_KINDS], setting(
+        '"stuck" (frozen reading), "missing" (no reading) or "bias"')] = "stuck"
+    start: Annotated[Real, setting("fault begins", "min", ge=0.0, le=1e5)] = 160.0
+    end: Annotated[Real, setting("fault ends, after start", "min", ge=0.0, le=1e5)] = 170.0
+    value: Annotated[Real, setting('offset of a "bias" fault', "K", ge=-100.0, le=100.0)] = 0.0
 
     def __post_init__(self) -> None:
-        check_types(self)
-        if self.sensor not in SENSORS:
-            raise ValueError(f"SensorFault.sensor = {self.sensor!r} is not one of {SENSORS}")
-        if self.kind not in FAULT_KINDS:
-            raise ValueError(f"SensorFault.kind = {self.kind!r} is not one of {FAULT_KINDS}")
-        for name in ("start", "end"):
-            check_range(f"SensorFault.{name}", getattr(self, name), 0.0, 1e5, unit="min")
         if not self.end > self.start:
             raise ValueError(f"SensorFault.end = {self.end!r} min must be after start = {self.start!r} min")
-        check_range("SensorFault.value", self.value, -100.0, 100.0, unit="K")
 
     @property
     def code(self) -> FaultKind:
@@ -183,42 +147,27 @@ class SensorFault:
         return FaultKind[self.kind.upper()]
 
 
-@dataclass(frozen=True)
+@configuration("schedule")
 class Schedule:
-    """Set points and disturbances during production.
+    """Set points and disturbances during production: each signal is steps of ``(time [min],
+    value)`` in time order.  The heat input is unmeasured unless ``heat_input_told``; the
+    sensor model keeps the nominal pressure."""
 
-    Attributes
-    ----------
-    setpoint : steps of x_Dsp [-]
-    heat_input : steps of Q_R [kJ/min] (unmeasured unless ``heat_input_told``)
-    efficiency : steps of the trays' Murphree efficiency [-]
-    pressure : steps of the column pressure [Pa] (the sensor model keeps the nominal one)
-    heat_input_told : bool
-        Whether the estimator is told the actual heat input.
-    noise : Noise
-    faults : tuple of SensorFault
-        Temperature sensor faults.
-    """
-
-    setpoint: Steps = ()
-    heat_input: Steps = ()
-    efficiency: Steps = ()
-    pressure: Steps = ()
-    heat_input_told: bool = False
-    noise: Noise = field(default_factory=Noise)
-    faults: tuple[SensorFault, ...] = ()
+    setpoint: Annotated[Steps, setting("[[time min, x_Dsp -], ...] set-point steps; x_Dsp in (0, 1]")] = ()
+    heat_input: Annotated[Steps, setting("[[time min, Q_R kJ/min], ...] heat-input steps; Q_R in [0, 1e6]")] = ()
+    efficiency: Annotated[Steps, setting("[[time min, efficiency -], ...] Murphree-efficiency steps; "
+                                         "in (0, 1]")] = ()
+    pressure: Annotated[Steps, setting("[[time min, pressure Pa], ...] column-pressure steps; "
+                                       "in [5e3, 1e6]")] = ()
+    heat_input_told: Annotated[Flag, setting("whether the estimator is told the actual heat input")] = False
+    noise: Annotated[Noise, setting("measurement noise: [measurement.noise]")] = field(default_factory=Noise)
+    faults: Annotated[tuple_of(SensorFault), setting("sensor faults: [[measurement.faults]]")] = ()
 
     def __post_init__(self) -> None:
-        check_types(self)
         _check_steps("setpoint", self.setpoint, 0.0, 1.0, low_open=True)
         _check_steps("heat_input", self.heat_input, 0.0, 1e6)
         _check_steps("efficiency", self.efficiency, 0.0, 1.0, low_open=True)
         _check_steps("pressure", self.pressure, 5e3, 1e6)
-        if not isinstance(self.heat_input_told, bool):
-            raise ValueError(f"Schedule.heat_input_told = {self.heat_input_told!r} must be true or false")
-        for i, fault in enumerate(self.faults):
-            if not isinstance(fault, SensorFault):
-                raise ValueError(f"Schedule.faults[{i}] = {fault!r} is not a SensorFault")
 
     def change_times(self) -> list[float]:
         """Every time at which a plant input changes (set points excluded)."""

@@ -62,11 +62,11 @@ from ..parallel import (MAX_WORKERS, SCHEDULER_HINT, NoWorkersYet, OtherCode, Sc
                         check_scheduler, check_scheduler_address, check_workers, code_identity)
 from .execute import LOCAL_RESTARTS, WorkerLost, run_sweep
 from .run import run_chunk, run_one
-from .spec import DISTRIBUTIONS, METRICS, Parameter, Sweep, SweepError, load_sweep, set_path
+from .spec import DISTRIBUTIONS, METRICS, Parameter, Sweep, SweepError, load_sweep
 from .store import folder_fingerprint, folder_problem, plan_chunks
 from .summary import summarize, sweep_figure
 
 __all__ = ["DISTRIBUTIONS", "LOCAL_RESTARTS", "MAX_WORKERS", "METRICS", "SCHEDULER_HINT", "NoWorkersYet", "OtherCode",
            "Parameter", "SchedulerRefused", "Sweep", "SweepError", "ThreadedWorkers", "WorkerLost", "check_scheduler",
            "check_scheduler_address", "check_workers", "code_identity", "folder_fingerprint", "folder_problem",
-           "load_sweep", "plan_chunks", "run_chunk", "run_one", "run_sweep", "set_path", "summarize", "sweep_figure"]
+           "load_sweep", "plan_chunks", "run_chunk", "run_one", "run_sweep", "summarize", "sweep_figure"]

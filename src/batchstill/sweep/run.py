@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -10,7 +11,7 @@ import time
 
 from ..parallel import OtherCode, code_identity, identity_difference, limit_threads, restore_mmap_threshold
 from ..simulation.events import RunStatus
-from .spec import METRICS, set_path, sweep_from_dict
+from .spec import METRICS, sweep_from_dict
 
 
 _STARTUPS: dict = {}
@@ -22,7 +23,7 @@ _STARTUPS_LOCK = threading.Lock()
 def run_one(sweep_dict: dict, base_toml: dict, run: int) -> list[dict]:
     """The rows of run ``run``: one per controller (a failed run gives rows with its error)."""
     from ..interrupts import interrupt_in
-    from ..configfile import scenario_from_dict
+    from ..configfile import scenario_with
     from ..scenarios.runner import run_scenario
 
     sweep = sweep_from_dict(sweep_dict, base_toml)
@@ -30,12 +31,7 @@ def run_one(sweep_dict: dict, base_toml: dict, run: int) -> list[dict]:
     rows = []
     t0 = time.perf_counter()
     try:
-        doc = json.loads(json.dumps(base_toml))
-        for k, v in values.items():
-            set_path(doc, k, v)
-        scn = scenario_from_dict(doc, source=f"run {run}")
-        import dataclasses
-
+        scn = scenario_with(base_scenario(base_toml), values, source=f"run {run}")
         scn = dataclasses.replace(scn, controllers=sweep.controllers)
         outcome = run_scenario(scn, figures=False, startup_cache=_STARTUPS, series=False)
         with _STARTUPS_LOCK:  # a sweep over startup parameters: keep the 8 newest startups
@@ -62,6 +58,22 @@ def run_one(sweep_dict: dict, base_toml: dict, run: int) -> list[dict]:
             rows.append({"run": run, "controller": name, **values, **{k: math.nan for k in METRICS},
                          "status": "failed", "error": f"{type(err).__name__}: {err}", "wall_s": wall})
     return rows
+
+
+_BASES: dict[str, object] = {}
+
+
+def base_scenario(base_toml: dict):
+    """The :class:`~batchstill.Scenario` of a sweep's base TOML, made once a process."""
+    from ..configfile import scenario_from_dict
+
+    key = json.dumps(base_toml, sort_keys=True)
+    with _STARTUPS_LOCK:  # the threads of a Dask worker share it
+        scn = _BASES.get(key)
+        if scn is None:
+            _BASES.clear()  # one sweep at a time
+            scn = _BASES[key] = scenario_from_dict(base_toml, source="the sweep's base scenario")
+    return scn
 
 
 def run_chunk(sweep_dict: dict, base_toml: dict, runs: list[int], code: dict | None = None) -> list[dict]:

@@ -166,14 +166,6 @@ def _get(doc, path: str):
     return keys, node
 
 
-def set_path(doc: dict, path: str, value) -> None:
-    keys, _ = _get(doc, path)
-    node = doc
-    for k in keys[:-1]:
-        node = node[k]
-    node[keys[-1]] = value
-
-
 def load_sweep(path) -> Sweep:
     """Read and check a sweep file; raises :class:`SweepError` listing every problem.
 
@@ -394,17 +386,17 @@ def _check_distribution(where: str, dist: str, args: dict, problems: list[str]) 
 def _probe_extremes(p: Path, params: list[Parameter], base_toml: dict, problems: list[str]) -> None:
     """Note a parameter whose extreme values (a grid's values; a distribution's bounds and
     centre) make the base scenario invalid, with the scenario's first complaint."""
-    from ..configfile import ConfigError, scenario_from_dict
+    from ..configfile import ConfigError, scenario_from_dict, scenario_with
 
+    base = None
     for prm in params:
         a = prm.args
         probes = a["values"] if prm.distribution == "grid" else [v for v in (a.get("low"), a.get("high"),
                                                                               a.get("mean"), a.get("median")) if v is not None]
         for v in probes:
-            doc = json.loads(json.dumps(base_toml))
-            set_path(doc, prm.path, v)
             try:
-                scenario_from_dict(doc, source=f"parameters.\"{prm.path}\" = {v}")
+                base = base or scenario_from_dict(base_toml, source="the base scenario")
+                scenario_with(base, {prm.path: v}, source=f"parameters.\"{prm.path}\" = {v}")
             except ConfigError as err:
                 problems.append(f"{p}: {str(err).splitlines()[0]}")
                 break

@@ -12,11 +12,12 @@ are always mole fractions of component 1.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import field
+from typing import Annotated
 
 import numpy as np
 
-from ..validation import check_range, check_types
+from ..settings import Real, configuration, setting
 
 #: Gas constant [cal/(mol K)] (Wilson energies are in cal/mol, as in ChemSep and Gmehling).
 R_CAL = 1.98720425864083
@@ -30,94 +31,51 @@ P_ATM = 101325.0
 MMHG = 101325.0 / 760.0
 
 
-def _check(name: str, value: float, low: float, high: float) -> None:
-    check_range(name, value, low, high, low_open=True, high_open=True)
-
-
-@dataclass(frozen=True)
+@configuration(None)  # read from [mixture.light] and [mixture.heavy]
 class Component:
-    """Pure-component constants.
+    """Pure-component constants, each with its source in ``sources`` (keyed by field name)."""
 
-    Parameters
-    ----------
-    name : str
-        Component name.
-    antoine_a, antoine_b, antoine_c : float
-        Antoine constants of ``ln(P/kPa) = A - B / (T/degC + C)`` [-, K, K].
-    molar_volume : float
-        Liquid molar volume [cm3/mol] (Wilson volumes and tray hydraulics).
-    cp_liquid : float
-        Liquid heat capacity [J/(mol K)], taken constant.
-    dh_vap_nbp : float
-        Enthalpy of vaporisation at the normal boiling point [kJ/mol].
-    t_boil : float
-        Normal boiling point [K] (reference of the Watson correlation).
-    t_crit : float
-        Critical temperature [K].
-    sources : dict
-        Citation of every constant, keyed by field name.
-    """
-
-    name: str
-    antoine_a: float
-    antoine_b: float
-    antoine_c: float
-    molar_volume: float
-    cp_liquid: float
-    dh_vap_nbp: float
-    t_boil: float
-    t_crit: float
-    sources: dict = field(default_factory=dict, compare=False, hash=False)
+    name: Annotated[str, setting("component name")]
+    antoine_a: Annotated[Real, setting("Antoine A of ln(P/kPa) = A - B/(T/degC + C)", "-", gt=-1e3, lt=1e3)]
+    antoine_b: Annotated[Real, setting("Antoine B", "K", gt=0.0, lt=1e5)]
+    antoine_c: Annotated[Real, setting("Antoine C", "K", gt=-1e4, lt=1e4)]
+    molar_volume: Annotated[Real, setting("liquid molar volume (Wilson volumes, tray hydraulics)", "cm3/mol",
+                                          gt=0.0, lt=1e4)]
+    cp_liquid: Annotated[Real, setting("liquid heat capacity, taken constant", "J/(mol K)", gt=0.0, lt=1e4)]
+    dh_vap_nbp: Annotated[Real, setting("enthalpy of vaporisation at the normal boiling point", "kJ/mol", gt=1.0,
+                                        lt=1e3)]
+    t_boil: Annotated[Real, setting("normal boiling point (reference of the Watson correlation)", "K", gt=0.0,
+                                    lt=5000.0)]
+    t_crit: Annotated[Real, setting("critical temperature, above t_boil", "K", gt=0.0, lt=1e4)]
+    sources: Annotated[dict, setting("citations of the constants")] = field(default_factory=dict, compare=False,
+                                                                           hash=False)
 
     def __post_init__(self) -> None:
-        check_types(self)
-        _check(f"{self.name}.antoine_b", self.antoine_b, 0.0, 1e5)
-        _check(f"{self.name}.molar_volume", self.molar_volume, 0.0, 1e4)
-        _check(f"{self.name}.cp_liquid", self.cp_liquid, 0.0, 1e4)
-        _check(f"{self.name}.antoine_a", self.antoine_a, -1e3, 1e3)
-        _check(f"{self.name}.antoine_c", self.antoine_c, -1e4, 1e4)
-        _check(f"{self.name}.dh_vap_nbp", self.dh_vap_nbp, 1.0, 1e3)  # kJ/mol: real liquids 5..100
-        _check(f"{self.name}.t_boil", self.t_boil, 0.0, 5000.0)
-        _check(f"{self.name}.t_crit", self.t_crit, self.t_boil, 1e4)
+        if not self.t_crit > self.t_boil:
+            raise ValueError(f"Component.t_crit = {self.t_crit!r} ({self.name}) is outside the allowed range "
+                             f"(t_boil = {self.t_boil!r}, 10000.0)")
         # the normal boiling point must agree with the vapour-pressure curve (within 10 % in P)
         den = self.t_boil - T0_C + self.antoine_c
         if not den > 0.0:
-            raise ValueError(f"{self.name}.t_boil = {self.t_boil} K: the Antoine denominator T/degC + C = {den:.4g} "
+            raise ValueError(f"Component.t_boil = {self.t_boil} K ({self.name}): the Antoine denominator T/degC + C = {den:.4g} "
                              "there is not positive; the constants do not describe this boiling point")
         ln_p = self.antoine_a - self.antoine_b / den
         if not abs(ln_p - np.log(P_ATM / 1000.0)) <= 0.1:
             p = np.exp(min(ln_p, 700.0))
-            raise ValueError(f"{self.name}.t_boil = {self.t_boil} K contradicts the Antoine constants: they give "
+            raise ValueError(f"Component.t_boil = {self.t_boil} K ({self.name}) contradicts the Antoine constants: they give "
                              f"{p:.4g} kPa there, not 101.3 kPa (a normal boiling point; 10 % allowed)")
 
 
-@dataclass(frozen=True)
+@configuration("mixture.wilson")
 class WilsonParameters:
-    """Wilson interaction energies.
+    """Wilson interaction energies: ``Lambda12 = (V2/V1) exp(-a12 / (R T))`` and
+    ``Lambda21 = (V1/V2) exp(-a21 / (R T))``."""
 
-    ``Lambda12 = (V2/V1) exp(-a12 / (R T))`` and ``Lambda21 = (V1/V2) exp(-a21 / (R T))``.
-
-    Parameters
-    ----------
-    a12, a21 : float
-        Interaction energies ``lambda12 - lambda11`` and ``lambda21 - lambda22`` [cal/mol].
-    volume_ratio : float or None
-        ``V2/V1`` [-]; ``None`` takes it from the components' molar volumes.
-    source : str
-        Where the parameters come from.
-    """
-
-    a12: float
-    a21: float
-    volume_ratio: float | None = None
-    source: str = ""
-
-    def __post_init__(self) -> None:
-        check_types(self)
-        _check("wilson.a12", self.a12, -1e5, 1e5)
-        _check("wilson.a21", self.a21, -1e5, 1e5)
-        if self.volume_ratio is not None:
-            _check("wilson.volume_ratio", self.volume_ratio, 0.0, 1e3)
+    a12: Annotated[Real, setting("Wilson lambda12 - lambda11", "cal/mol", gt=-1e5, lt=1e5)]
+    a21: Annotated[Real, setting("Wilson lambda21 - lambda22", "cal/mol", gt=-1e5, lt=1e5)]
+    volume_ratio: Annotated[Real | None, setting("V2/V1; leave out to take it from the molar volumes", "-", gt=0.0,
+                                                 lt=1e3)] = None
+    source: Annotated[str, setting("where the parameters come from")] = ""
 
 
 # Indices of the packed parameter vector used by the compiled kernels (see Mixture.packed).
@@ -145,24 +103,16 @@ N_MIX_TABLE = N_MIX_PARAMS + GUESS_SIZE
 T_REF = 298.15
 
 
-@dataclass(frozen=True)
+@configuration("mixture")
 class Mixture:
-    """A binary mixture: two components and their Wilson parameters.
+    """A binary mixture: the more volatile component (1), the other (2) and their Wilson
+    parameters."""
 
-    Attributes
-    ----------
-    light, heavy : Component
-        The more volatile component (1) and the other (2).
-    wilson : WilsonParameters
-        The Wilson interaction energies [cal/mol] (and, optionally, the volume ratio).
-    """
-
-    light: Component
-    heavy: Component
-    wilson: WilsonParameters
+    light: Annotated[Component, setting("the more volatile component (1): [mixture.light]")]
+    heavy: Annotated[Component, setting("the other component (2): [mixture.heavy]")]
+    wilson: Annotated[WilsonParameters, setting("the Wilson interaction energies: [mixture.wilson]")]
 
     def __post_init__(self) -> None:
-        check_types(self)
         if not self.light.t_boil < self.heavy.t_boil:
             raise ValueError(f"Mixture: the light component {self.light.name!r} boils at {self.light.t_boil} K, not below "
                              f"the heavy {self.heavy.name!r} at {self.heavy.t_boil} K; component 1 (light) must be "
