@@ -222,3 +222,21 @@ def test_every_name_of_the_api_reference_documents_its_parameters_and_returns():
                 and not re.search(r"^(Returns|Yields)\n-{3,}$", doc, re.M):
             lacking.append(f"{path}: no Returns section")
     assert not lacking, "\n".join(lacking)
+
+
+#: Test files about no one module: the adversarial campaign across every surface, the
+#: repository itself, the documentation build, the report in a browser.
+_ACROSS = {"test_campaign.py", "test_project.py", "test_docs.py", "test_report_browser.py"}
+
+
+def test_the_test_files_mirror_the_package():
+    src = ROOT / "src" / "batchstill"
+    for path in sorted((ROOT / "tests").rglob("test_*.py")):
+        rel = path.relative_to(ROOT / "tests")
+        if rel.name in _ACROSS and len(rel.parts) == 1:
+            continue
+        folder, name = src.joinpath(*rel.parts[:-1]), rel.stem.removeprefix("test_")
+        assert folder.is_dir(), f"tests/{rel}: batchstill has no package {'/'.join(rel.parts[:-1])}"
+        assert ((folder / f"{name}.py").is_file() or (folder / f"_{name}.py").is_file()
+                or (folder / name / "__init__.py").is_file()
+                or folder.name == name), f"tests/{rel} mirrors no module of batchstill"

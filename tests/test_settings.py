@@ -1,5 +1,6 @@
-"""The configuration declared once (batchstill.settings): the declarations validate, document
-and write every key, and a sweep's typed values make the same scenario as a file would."""
+"""The configuration declared once (batchstill.settings): the declarations validate, document and write every key; numbers of numpy's are Python's."""
+
+from __future__ import annotations
 
 import dataclasses
 import json
@@ -10,10 +11,128 @@ import typing
 import numpy as np
 import pytest
 
-from batchstill.configfile import (TABLE_CLASSES, ConfigError, key_reference, scenario_from_dict, scenario_to_toml,
-                                   scenario_with)
+from batchstill.configfile import (
+    TABLE_CLASSES,
+    ConfigError,
+    key_reference,
+    scenario_from_dict,
+    scenario_to_toml,
+    scenario_with,
+)
+from batchstill.control.base import OutputLimits
 from batchstill.scenarios import get_scenario
 from batchstill.settings import TABLES, ConfigurationError, declarations
+from batchstill.simulation.integrators import Tolerances
+
+
+def _config_objects(obj, path="scenario"):
+    """(path, object) of every dataclass reachable from ``obj`` through fields and tuples."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        yield path, obj
+        for f in dataclasses.fields(obj):
+            yield from _config_objects(getattr(obj, f.name), f"{path}.{f.name}")
+    elif isinstance(obj, tuple):
+        for i, item in enumerate(obj):
+            yield from _config_objects(item, f"{path}[{i}]")
+
+
+def _number_fields():
+    """(path, object, field) of every number (not a bool) of the configuration objects of the
+    scenarios that between them hold every kind: a startup, a control and an estimator
+    scenario, one with sensor faults; plus the API's own small objects."""
+    seen = set()
+    for sid in ("fig2", "fig8", "fig3", "noisy-servo", "fig11"):
+        for path, obj in _config_objects(get_scenario(sid)):
+            for f in dataclasses.fields(obj):
+                v = getattr(obj, f.name)
+                key = (type(obj).__name__, f.name)
+                if type(v) in (int, float) and key not in seen:
+                    seen.add(key)
+                    yield f"{path}.{f.name}", obj, f.name
+    from batchstill.simulation.schedule import SensorFault
+
+    for obj in (OutputLimits(), Tolerances(), SensorFault()):  # no built-in scenario has a fault
+        for f in dataclasses.fields(obj):
+            if type(getattr(obj, f.name)) in (int, float):
+                yield f"{type(obj).__name__}.{f.name}", obj, f.name
+
+
+FIELDS = list(_number_fields())
+
+
+def _outcome(obj, name, value):
+    """``("ok", repr of the object, type of the field)`` or ``("error", type, message)``."""
+    try:
+        new = dataclasses.replace(obj, **{name: value})
+    except ValueError as exc:  # a configuration error is a ValueError (of its own class)
+        return ("error", "ValueError", str(exc))
+    except Exception as exc:  # noqa: BLE001 - the outcome is compared, whatever it is
+        return ("error", type(exc).__name__, str(exc))
+    return ("ok", repr(new), type(getattr(new, name)).__name__)
+
+
+def _numpy_variants(v):
+    """numpy scalars near ``v`` and out of every range: (numpy value, the Python value it equals)."""
+    out = []
+    candidates = [v, -1.0, 0.0, 1e300, -1e300, 2 * v + 1] if isinstance(v, float) else [v, -1, 0, 10**9, 2 * v + 1]
+    for c in candidates:
+        if isinstance(v, float) or isinstance(c, float):
+            out += [np.float64(c), np.float32(c)] if abs(c) < 3e38 else [np.float64(c)]
+        else:
+            out += [np.int64(c), np.int32(c)] if abs(c) < 2**31 else [np.int64(c)]
+    return [(z, z.item()) for z in out]
+
+
+def test_the_walk_finds_the_numbers_of_every_configuration_object():
+    names = {type(obj).__name__ for _, obj, _ in FIELDS}
+    # the classes a scenario is made of, each with numbers: a walk that stopped early finds fewer
+    for cls in ("Scenario", "Column", "TrayGeometry", "WilsonParameters", "Component", "Charge", "Operation",
+                "ControlSettings", "CascadeTuning", "ASETuning", "Noise", "SensorFault", "OutputLimits",
+                "Tolerances"):
+        assert cls in names, (cls, sorted(names))
+    assert len(FIELDS) >= 70, len(FIELDS)
+
+
+@pytest.mark.parametrize("path, obj, name", FIELDS, ids=[p for p, _, _ in FIELDS])
+def test_a_numpy_number_is_the_python_number_it_equals(path, obj, name):
+    v = getattr(obj, name)
+    for z, py in _numpy_variants(v):
+        theirs, ours = _outcome(obj, name, z), _outcome(obj, name, py)
+        assert theirs == ours, f"{path} = {z!r}: {theirs} but {py!r}: {ours}"
+        if theirs[0] == "ok":
+            assert theirs[2] in ("int", "float")  # stored as a Python number
+
+
+@pytest.mark.parametrize("value", [10**400, -10**400, np.float64("nan"), float("-inf")],
+                         ids=["1e400", "-1e400", "nan", "-inf"])
+def test_a_number_beyond_a_float_is_refused_by_name_or_taken(value):
+    # math.isfinite(10**400) raises OverflowError: the range checks passed it on
+    for path, obj, name in FIELDS:
+        outcome = _outcome(obj, name, value)
+        assert outcome[0] == "ok" or (outcome[1] == "ValueError" and name in outcome[2]), (path, outcome)
+
+
+def test_numpy_bools_and_numbers_inside_tuples_are_stored_as_pythons():
+    from batchstill.simulation.schedule import Noise, Schedule
+
+    s = Schedule(setpoint=((np.float64(150.0), np.float32(0.5)),), heat_input_told=np.bool_(True),
+                 noise=Noise(T_D=np.float32(0.25), seed=np.int64(3)))
+    assert s == Schedule(setpoint=((150.0, 0.5),), heat_input_told=True, noise=Noise(T_D=0.25, seed=3))
+    assert type(s.setpoint[0][0]) is float and type(s.heat_input_told) is bool and type(s.noise.seed) is int
+    assert "np." not in repr(s)
+
+
+def test_a_scenario_made_of_numpy_numbers_writes_the_same_configuration():
+    scn = get_scenario("fig8")
+    col = dataclasses.replace(scn.column, n_trays=np.int64(scn.column.n_trays),
+                              murphree_efficiency=np.float64(scn.column.murphree_efficiency),
+                              pressure=np.int64(int(scn.column.pressure)) if scn.column.pressure == int(scn.column.pressure)
+                              else np.float64(scn.column.pressure))
+    op = dataclasses.replace(scn.operation, heat_input=np.float64(scn.operation.heat_input))
+    theirs = dataclasses.replace(scn, column=col, operation=op, t_end=np.float64(scn.t_end))
+    ours = dataclasses.replace(scn, column=dataclasses.replace(scn.column, pressure=col.pressure))
+    assert scenario_to_toml(theirs) == scenario_to_toml(ours)
+
 
 CLASSES = sorted({cls for _, cls in TABLE_CLASSES}, key=lambda c: c.__name__)
 

@@ -35,7 +35,7 @@ Per unknown, a factorisation costs at most LOWER (UPPER + 1) multiply-adds and a
 most LOWER + UPPER, O(n) for the column, where SUNDIALS' dense matrix costs O(n^2) a step in
 its copies, scaling, LU and triangular solves.
 :func:`kernel.jacobian`, the dense forward-difference Jacobian, is the check
-(``tests/test_structured.py``).
+(``tests/column/test_structured.py``).
 """
 
 from __future__ import annotations

@@ -442,7 +442,7 @@ def compile_plan() -> list:
     between this process and the compile helper (:mod:`batchstill.simulation.coldstart`).
     :func:`production_loop` itself compiles when it is first called, after the last
     item (``loop's callees``) has waited for the helper's share; the signatures are the ones the
-    runs call with (``tests/test_coldstart.py`` checks it)."""
+    runs call with (``tests/simulation/test_coldstart.py`` checks it)."""
     from ..thermo import kernels as TK
     from .coldstart import HELPER, MAIN, Item
     from .coldstart import dispatcher_item as d

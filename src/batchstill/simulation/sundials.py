@@ -333,7 +333,7 @@ def compile_plan() -> list:
     compile helper (:func:`batchstill.simulation.coldstart.share`), so that the two finish their
     shares at about the same time (a function's compilation includes re-optimising what it
     calls, which numba links into it).  The signatures are the ones the solver calls with
-    (``tests/test_coldstart.py`` checks it: a mismatch would compile twice)."""
+    (``tests/simulation/test_coldstart.py`` checks it: a mismatch would compile twice)."""
     from .coldstart import HELPER, MAIN, Item, in_cache
     from .coldstart import dispatcher_item as d
 

@@ -1,5 +1,4 @@
-"""``batchstill sweep``: reproducible runs from (seed, run), the same results on local processes
-and on a Dask cluster, resume after a kill, a dead worker, and bad sweep files refused first."""
+"""Sweeps (batchstill.sweep): spec, runs, storage and resume, local and Dask execution, summary and figures."""
 
 from __future__ import annotations
 
@@ -16,13 +15,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from support import PY
 
 from batchstill.cli import main
 from batchstill.io import verify_folder
 from batchstill.sweep import SweepError, load_sweep, run_sweep
 
-PY = sys.executable
 BIN = Path(sys.executable).parent
+
 
 SWEEP = """
 base = "fig8"
@@ -961,7 +961,7 @@ def test_a_startup_that_fails_is_a_failed_run_and_a_physical_stop_is_a_stopped_o
 
 @pytest.mark.system
 def test_the_example_script_plots_a_sweeps_folder_and_says_when_there_is_none(tmp_path):
-    script = Path(__file__).resolve().parents[1] / "examples" / "sweep" / "plot_sweep_results.py"
+    script = Path(__file__).resolve().parents[2] / "examples" / "sweep" / "plot_sweep_results.py"
     env = dict(os.environ, MPLBACKEND="Agg")
     missing = subprocess.run([PY, str(script), str(tmp_path / "none")], capture_output=True, text=True, env=env,
                              cwd=tmp_path, timeout=120)

@@ -1,15 +1,21 @@
-"""The command line: outputs, schema, and one-line errors for bad input."""
+"""The command line (batchstill.cli): every command, its outputs, its exit statuses and one-line errors."""
 
+from __future__ import annotations
+
+import dataclasses
 import json
 import os
+import re
 import subprocess
 import sys
 
 import numpy as np
 import pandas as pd
 import pytest
+from support import PY, one_message, short, toml_of
 
 from batchstill.cli import main
+from batchstill.io import verify_folder
 
 
 def run_cli(*args):
@@ -134,10 +140,10 @@ def test_bench_json_keys(capsys):
 @pytest.mark.parametrize("n_trays", [14, 112])
 def test_the_benchmarks_over_weir_charge_makes_every_weir_flow_from_the_start(n_trays):
     from batchstill.bench import _startup_case, over_weir_holdup
+    from batchstill.column.config import Operation
     from batchstill.column.model import ReferenceModel
     from batchstill.column.startup import initial_state
     from batchstill.simulation.engine import startup_inputs
-    from batchstill.column.config import Operation
 
     for hold, flowing in ((None, False), (over_weir_holdup(), True)):
         col, ch = _startup_case(n_trays, hold)
@@ -221,9 +227,10 @@ def test_figure_format_writes_files_of_that_type(tmp_path, fmt, magic):
 
 
 def test_figures_are_titled_by_scenario_and_cite_the_paper_only_as_a_reference():
+    import dataclasses
+
     from batchstill.scenarios import get_scenario
     from batchstill.scenarios.runner import _title
-    import dataclasses
 
     assert _title(get_scenario("fig8")).startswith("batchstill, scenario fig8:")
     assert "(cf. Jana 2007, Fig. 8)" in _title(get_scenario("fig8"))
@@ -233,6 +240,7 @@ def test_figures_are_titled_by_scenario_and_cite_the_paper_only_as_a_reference()
 
 def test_quiet_silences_notes_but_not_warnings(tmp_path, capsys):
     import dataclasses
+
     from batchstill.column import Column
     from batchstill.configfile import scenario_to_toml
     from batchstill.scenarios import get_scenario
@@ -261,3 +269,156 @@ def test_python_dash_m_and_version():
     from batchstill import __version__
 
     assert r.returncode == 0 and r.stdout.strip() == f"batchstill {__version__}"
+
+
+def cli(*args, timeout=120, **kw):
+    return subprocess.run([PY, "-m", "batchstill", *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, **kw)
+
+
+def test_a_solver_failure_exits_1_names_the_time_and_keeps_the_data(tmp_path, monkeypatch, capsys):
+    from batchstill.simulation import integrators
+
+    real = integrators.CvodeIntegrator.segment
+
+    def failing(self, t0, y0, u, t_out, **kw):
+        if t0 >= 141.0:
+            raise integrators.IntegrationError("CVODE failed after t = 141.0000 min: injected", t0, y0)
+        return real(self, t0, y0, u, t_out, **kw)
+
+    monkeypatch.setattr(integrators.CvodeIntegrator, "segment", failing)
+    monkeypatch.setattr("batchstill.simulation.compiled.supported", lambda *a: False)  # the Python lane's segments
+    f = toml_of(short("fig8"), tmp_path)
+    out = tmp_path / "o"
+    assert main(["run", "--config", str(f), "--out", str(out)]) == 1
+    msg = one_message(capsys.readouterr().err)
+    assert "141.0" in msg
+    ts = pd.read_csv(out / "timeseries_pi.csv")
+    assert ts.t_min.max() == pytest.approx(141.0, abs=0.11) and ts.t_min.min() == 0.0
+    assert verify_folder(out) == []
+
+
+def test_a_value_error_inside_the_estimator_is_a_run_failure_not_bad_input(tmp_path, monkeypatch, capsys):
+    from batchstill.estimation import ase
+
+    real = ase.AdaptiveStateEstimator.update
+
+    def broken(self, m):
+        if m.t > 140.95:
+            raise ValueError("f(y) = 0: the observer's map is singular")
+        return real(self, m)
+
+    monkeypatch.setattr(ase.AdaptiveStateEstimator, "update", broken)
+    f = toml_of(short("fig3"), tmp_path)
+    out = tmp_path / "o"
+    assert main(["run", "--config", str(f), "--out", str(out)]) == 1
+    msg = one_message(capsys.readouterr().err)
+    assert "t = 141.0000 min" in msg and "f(y) = 0" in msg
+    ts = pd.read_csv(out / "timeseries.csv")
+    assert 140.9 < ts.t_min.max() < 141.2  # kept up to the failure
+    assert json.loads((out / "metrics.json").read_text())["completed"] is False
+
+
+def test_a_value_error_that_escapes_a_run_is_a_run_failure_not_bad_input(tmp_path, monkeypatch, capsys):
+    """The flag that tells a failure during a run (exit 1) from bad input (exit 2) was down again
+    by the time the exit status was chosen: every ValueError that left a run exited 2 (the
+    tune commands' request checks, which relied on it, now come before their runs)."""
+    from batchstill.scenarios import runner
+
+    def broken(*args, **kwargs):
+        raise ValueError("a model's own check failed mid-run")
+
+    monkeypatch.setattr(runner, "run_scenario", broken)
+    assert main(["run", "fig2", "--out", str(tmp_path / "o")]) == 1
+    assert one_message(capsys.readouterr().err) == "error: a model's own check failed mid-run"
+    assert main(["run", "no-such-scenario", "--out", str(tmp_path / "o")]) == 2  # bad input is still 2
+    assert "unknown scenario" in one_message(capsys.readouterr().err)
+    assert main(["tune", "cgmc_ase", "--scenarios", "fig3"]) == 2
+    assert "tuning needs control scenarios" in one_message(capsys.readouterr().err)
+
+
+def test_a_startup_without_vapour_at_the_top_ends_with_the_time_and_the_cause(tmp_path, capsys):
+    """Found by the mutation fuzzer (fig6, water's liquid heat capacity x10): the trays' energy
+    balances condensed all the vapour below the top, the startup reached t_p with V_NT < 0,
+    and the estimator's constructor refused its initial estimate, exit 2 naming "Vy0" (an
+    internal quantity), as if the file were bad.  Now the startup ends there: exit 1, the
+    time, the cause and when it began, and the startup's files written.  (Zero heat input,
+    V_NT = 0, is no such failure: tests/test_configfile.py runs it.)"""
+    f = toml_of(short("fig6"), tmp_path, edit=lambda t: t.replace("cp_liquid = 75.3 ", "cp_liquid = 753.0 ", 1))
+    assert "cp_liquid = 753.0" in f.read_text()
+    out = tmp_path / "o"
+    assert main(["run", "--config", str(f), "--out", str(out)]) == 1
+    msg = one_message(capsys.readouterr().err)
+    assert msg.startswith("error: startup: at t = 140.000 min (the start of production): the vapour flow to the "
+                          "condenser V_NT = -"), msg
+    assert re.search(r"first at t = \d+\.\d{3} min", msg) and "Vy0" not in msg and "everything up to then" in msg
+    ts = pd.read_csv(out / "timeseries_startup.csv")
+    assert ts.t_min.max() == pytest.approx(140.0) and (ts.V_NT <= 0).any()
+    assert json.loads((out / "metrics.json").read_text())["completed"] is False
+    assert verify_folder(out) == []
+
+
+def test_a_commands_return_code_is_the_exit_status(monkeypatch):
+    import typer
+
+    from batchstill import cli as cli_mod
+
+    @cli_mod.app.command("_exit3", hidden=True)
+    def _exit3():
+        raise typer.Exit(3)
+
+    try:
+        assert main(["_exit3"]) == 3
+    finally:
+        cli_mod.app.registered_commands.pop()
+
+
+def test_a_startup_event_keeps_the_startup_data_and_figure(tmp_path, capsys):
+    scn = short("fig8")
+    scn = dataclasses.replace(scn, column=dataclasses.replace(scn.column, tray_dry_holdup=28.0))
+    f = toml_of(scn, tmp_path)
+    out = tmp_path / "o"
+    assert main(["run", "--config", str(f), "--out", str(out)]) == 0
+    msg = one_message(capsys.readouterr().err, "warning")
+    assert "a tray dried out" in msg and "t = " in msg
+    ts = pd.read_csv(out / "timeseries_startup.csv")
+    assert 0 < ts.t_min.max() < 140.0 and len(ts) > 10
+    assert (out / "fig8.png").exists() and verify_folder(out) == []
+
+
+@pytest.mark.parametrize("args", [["--x", "1", "--pressure", "1e7"], ["--x", "0,0.5", "--pressure", "9e6"]])
+def test_vle_above_the_critical_temperature_is_refused(args, capsys):
+    assert main(["vle", *args]) == 2
+    err = one_message(capsys.readouterr().err)
+    assert "--pressure" in err and "critical" in err
+
+
+@pytest.mark.parametrize("suffix,magic", [(".pdf", b"%PDF"), (".svg", b"<?xml"), (".png", b"\x89PNG")])
+def test_vle_plot_writes_the_format_its_name_says(tmp_path, suffix, magic):
+    f = tmp_path / f"txy{suffix}"
+    assert main(["vle", "--plot", str(f)]) == 0
+    assert f.read_bytes().startswith(magic)
+
+
+@pytest.mark.parametrize("target,needle", [(".", "is a folder"), ("x.jpg", "must end in one of")])
+def test_vle_plot_to_a_bad_target_is_refused_before_the_table(tmp_path, target, needle, capsys):
+    assert main(["vle", "--plot", str(tmp_path / target)]) == 2
+    out = capsys.readouterr()
+    assert out.out == "" and needle in one_message(out.err)
+
+
+@pytest.mark.system
+def test_a_closed_stdout_pipe_is_reported_on_stderr():
+    p = subprocess.Popen([PY, "-m", "batchstill", "vle", "--x", ",".join(["0.5"] * 20000)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.read(10)
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=60) == 1
+    assert "error: standard output was closed" in err and "Traceback" not in err
+
+
+@pytest.mark.system
+def test_version_and_python_dash_m():
+    r = cli("--version")
+    assert r.returncode == 0 and re.fullmatch(r"batchstill \d+\.\d+\.\d+\S*\n", r.stdout)

@@ -1,15 +1,11 @@
-"""The column model: compiled kernel against the numpy reference, conservation, limits."""
-
-import dataclasses
+"""The compiled column model (batchstill.column.kernel) against the numpy reference: balances, Jacobian, hydraulics."""
 
 import numpy as np
 import pytest
 
-from batchstill.column import Charge, Column, Operation, TrayGeometry, initial_state
-from batchstill.column import kernel
+from batchstill.column import Charge, Column, initial_state, kernel
 from batchstill.column.layout import I_L, I_V, N_INTERNAL_ROWS, make_inputs, pack_parameters
 from batchstill.column.model import ReferenceModel
-from batchstill.simulation.engine import BatchStopped, Plant, simulate_startup
 
 
 @pytest.mark.parametrize("drum_model", ["physical", "paper_eq19"])
@@ -133,113 +129,3 @@ def test_francis_weir_no_flow_below_weir_and_grows_above(column):
         flows.append(out[I_L, 3])
     assert flows[0] == 0.0
     assert 0 < flows[1] < flows[2] < flows[3]
-
-
-def test_initial_state_holds_the_charge(column):
-    ch = Charge()
-    y = initial_state(column, ch)
-    ns = column.n_stages
-    assert y[:ns].sum() == pytest.approx(ch.total)
-    assert y[ns:2 * ns].sum() == pytest.approx(ch.total * ch.composition)
-    assert y[column.drum] == column.drum_holdup
-    with pytest.raises(ValueError, match="Charge.total"):
-        initial_state(column, Charge(total=500.0))
-
-
-def test_startup_conserves_moles(startup_fast):
-    c = startup_fast.conservation()
-    assert c["total_rel_error"] <= 1e-8
-    assert c["ethanol_rel_error"] <= 1e-8
-    ts = startup_fast.timeseries
-    assert ts["receiver_mol"].abs().max() == 0.0
-    xs = ts[[f"x_{k}" for k in range(16)]].to_numpy()
-    assert np.all((xs >= 0) & (xs <= 1))
-    assert (ts[[f"m_{k}" for k in range(16)]].to_numpy() > 0).all()
-
-
-def test_startup_meets_the_paper_calibration_targets(startup_fast):
-    ts = startup_fast.timeseries
-    assert ts["t_min"].iloc[-1] == pytest.approx(140.0)
-    assert ts["x_15"].iloc[-1] == pytest.approx(0.87, abs=0.01)
-    assert ts["Vy"].iloc[-1] == pytest.approx(118.12, rel=0.15)
-    assert ts["k_B"].iloc[-1] == pytest.approx(2.395, rel=0.15)
-    # about 30 mol per tray at total-reflux flows
-    m_trays = ts[[f"m_{k}" for k in range(1, 15)]].iloc[-1]
-    assert 25 <= m_trays.mean() <= 35
-    # the distillate enriches monotonically, the still depletes
-    assert np.all(np.diff(ts["x_15"]) > 0)
-    assert np.all(np.diff(ts["x_0"]) < 0)
-
-
-def test_fast_path_agrees_with_reference_path(startup_fast):
-    ref = simulate_startup(integrator="scipy")
-    a, b = startup_fast.timeseries, ref.timeseries
-    assert len(a) == len(b)
-    for k in (0, 1, 7, 14, 15):
-        assert np.max(np.abs(a[f"x_{k}"] - b[f"x_{k}"])) < 2e-4
-        assert np.max(np.abs(a[f"m_{k}"] - b[f"m_{k}"]) / b[f"m_{k}"]) < 2e-4
-    assert np.max(np.abs(a["Vy"] - b["Vy"])) < 0.05
-
-
-def test_tighter_tolerance_converges(startup_fast):
-    from batchstill.simulation.integrators import Tolerances
-
-    tight = simulate_startup(tolerances=Tolerances(1e-9, 1e-9)).timeseries
-    err = np.max(np.abs(startup_fast.timeseries["x_15"] - tight["x_15"]))
-    assert err < 1e-4
-
-
-def test_drum_cannot_deliver_more_than_it_holds():
-    col = Column()
-    plant = Plant(col, Charge())
-    plant.advance(140.0, make_inputs(heat_input=5000, pressure=101325, efficiency=0.8), 1.0)
-    # demand far more than the condensate: the drum runs down to its minimum and stays there
-    u = make_inputs(heat_input=5000, pressure=101325, efficiency=0.8, reflux=200, distillate=60,
-                    production=True)
-    plant.advance(175.0, u, 0.5)
-    ts = plant.result().timeseries
-    assert ts["m_15"].min() >= col.drum_min_holdup - 1e-3
-    late = ts[ts.t_min > 165]
-    assert np.all(late["drum_limit"] < 1.0)
-    assert np.allclose(late["R"] + late["D"], late["V_NT"], rtol=1e-6)
-    c = plant.result().conservation()
-    assert max(c.values()) < 1e-8
-
-
-def test_still_running_dry_ends_the_batch_with_a_message():
-    col = Column()
-    plant = Plant(col, Charge())
-    u = make_inputs(heat_input=5000, pressure=101325, efficiency=0.8, reflux=0, distillate=500,
-                    production=True)
-    with pytest.raises(BatchStopped, match="still ran dry"):
-        plant.advance(400.0, u, 1.0)
-    r = plant.result()
-    assert r.stop_reason == "the still ran dry"
-    assert r.timeseries["m_0"].iloc[-1] == pytest.approx(col.still_dry_holdup, rel=1e-3)
-    assert max(r.conservation().values()) < 1e-8
-
-
-def test_tray_dry_out_ends_the_startup_with_a_message():
-    col = dataclasses.replace(Column(), tray_dry_holdup=28.0)
-    r = simulate_startup(col)
-    assert r.stop_reason == "a tray dried out"
-    assert r.stop_time < 140.0
-    last = r.timeseries.iloc[-1]
-    assert min(last[f"m_{k}"] for k in range(1, 15)) == pytest.approx(28.0, rel=1e-3)
-
-
-@pytest.mark.parametrize("field,value", [
-    ("murphree_efficiency", 0.0), ("murphree_efficiency", 1.5), ("drum_holdup", -1.0),
-    ("n_trays", 0), ("pressure", -101325.0), ("drum_min_holdup", 2000.0)])
-def test_column_rejects_bad_values(field, value):
-    with pytest.raises(ValueError, match=f"Column.{field}"):
-        dataclasses.replace(Column(), **{field: value})
-
-
-def test_geometry_and_operation_reject_bad_values():
-    with pytest.raises(ValueError, match="weir_length"):
-        TrayGeometry(weir_length=1.0)  # longer than the diameter
-    with pytest.raises(ValueError, match="heat_input"):
-        Operation(heat_input=-1.0)
-    with pytest.raises(ValueError, match="composition"):
-        Charge(composition=1.2)

@@ -1,16 +1,4 @@
-"""The adversarial suite: inputs are generated, not listed, and every case is held to the
-README's promise (docs/robustness.md).
-
-Families: schema-aware mutation of every built-in scenario's TOML (types, ranges, structure,
-strings that reach file names and plot titles), random command lines, signals at random moments
-to a process the test started, and concurrent runs into one folder.  The invariant for each:
-exit status 0, 1, 2, 130 or 143; a failure says ``error:`` (a physical early end ``warning:``)
-in one line; no traceback; no hang past a bound; the output folder complete (its manifest
-verifies) or absent; nothing written outside ``--out``; conservation where a run completed.
-
-Deterministic: every family draws from ``random.Random(seed)``.  CI runs a bounded number of
-cases; ``pytest -m fuzz`` runs many more (the figures in docs/robustness.md).
-"""
+"""The adversarial campaign: generated configurations, command lines, signals at random moments, concurrent runs and sweep files, each keeping the promise of docs/robustness.md."""
 
 from __future__ import annotations
 
@@ -24,7 +12,6 @@ import random
 import re
 import signal
 import subprocess
-import sys
 import time
 import tomllib
 import warnings
@@ -33,6 +20,7 @@ from pathlib import Path
 
 import pytest
 import tomli_w
+from support import PY
 
 from batchstill.cli import main
 from batchstill.configfile import ConfigError, load_scenario, scenario_to_toml
@@ -41,12 +29,8 @@ from batchstill.scenarios import SCENARIOS, get_scenario
 
 pytestmark = pytest.mark.system  # the command line, processes and signals end to end
 
-PY = sys.executable
-EXIT_CODES = {0, 1, 2, 130, 143}
 
-# ------------------------------------------------------------------------------------------
-# helpers
-# ------------------------------------------------------------------------------------------
+EXIT_CODES = {0, 1, 2, 130, 143}
 
 
 def shortened(sid: str):
@@ -99,6 +83,8 @@ def del_in(d, path):
 #: Strings that reach file names, plot titles and messages.
 HOSTILE_STRINGS = ["../../escape", "/tmp/abs", "a/b", "..", ".", "", " ", "$\\frac{$", "$$", "\\", "x" * 5000,
                    "é漢字🙂", "line\nbreak", "tab\tx", "nul\u0000x", "%s%n", "{0}", "<script>", "CON", "-rf"]
+
+
 NUMBERS = [0, -1, 1, -1e-300, 1e-300, 1e300, -1e300, math.inf, -math.inf, math.nan, 2**63 - 1, -(2**63), 0.5, 1e-9]
 
 
@@ -194,10 +180,6 @@ def cheap_enough(path: Path) -> bool:
     return n <= 200 and scn.operation.production_start <= 600 and len(scn.controllers) <= 4
 
 
-# ------------------------------------------------------------------------------------------
-# family 1: schema-aware mutation of every built-in scenario's TOML
-# ------------------------------------------------------------------------------------------
-
 def _mutation_cases(sid: str, n: int, seed: int, tmp_path: Path, run_every: int) -> dict:
     base = tomllib.loads(scenario_to_toml(shortened(sid)))
     rng = random.Random(f"{seed}-{sid}")
@@ -256,13 +238,13 @@ def test_mutated_configurations_keep_the_promise_long(sid, tmp_path):
     print(f"\nFUZZ mutation {sid}: {stats}")
 
 
-# ------------------------------------------------------------------------------------------
-# family 2: random command lines
-# ------------------------------------------------------------------------------------------
-
 COMMANDS = ["list", "config", "vle", "fit-wilson", "run", "bogus", ""]
+
+
 OPTIONS = ["--x", "--pressure", "--format", "--wilson", "--plot", "--out", "--config", "--integrator", "--rtol",
            "--atol", "--start", "--json", "--quiet", "--version", "--help", "--", "-x", "--out="]
+
+
 VALUES = ["0.5", "0,0.5,1", "nan", "inf", "-1", "1e400", "", "0", "abc", "fig2", "fig8", "custom", "../escape", "..",
           "/dev/null", "/proc/1/nope", "json", "csv", "table", "toml", "chemsep", "scipy", "cvode", "1e-20", "1e-3",
           "p.png", "p.pdf", "p.svg", "p.jpg", "d.csv", "c.toml", "o", "o/sub", "a b", "$\\frac{$", "é", "-", "perry"]
@@ -321,10 +303,6 @@ def test_random_command_lines_keep_the_promise_long(tmp_path):
     print(f"\nFUZZ cli: {_cli_cases(1500, seed=99, tmp_path=tmp_path)} command lines")
 
 
-# ------------------------------------------------------------------------------------------
-# family 3: signals at random moments
-# ------------------------------------------------------------------------------------------
-
 def _signal_case(tmp_path: Path, rng: random.Random, command: list[str], max_delay: float) -> int:
     out = tmp_path / "o"
     sig = rng.choice([signal.SIGINT, signal.SIGTERM])
@@ -371,10 +349,6 @@ def test_a_signal_at_a_random_moment_long(tmp_path, k):
     _signal_case(tmp_path, rng, cmd, max_delay=6.0 if cmd == ["reproduce"] else 3.0)
 
 
-# ------------------------------------------------------------------------------------------
-# family 4: concurrent runs into one folder
-# ------------------------------------------------------------------------------------------
-
 def _concurrent_case(tmp_path: Path, rng: random.Random, n: int) -> None:
     out = tmp_path / "o"
     if rng.random() < 0.5:  # sometimes over an earlier run
@@ -406,10 +380,6 @@ def test_concurrent_runs_into_one_folder(tmp_path):
 def test_concurrent_runs_into_one_folder_long(tmp_path, k):
     _concurrent_case(tmp_path, random.Random(300 + k), 2 + k % 3)
 
-
-# ------------------------------------------------------------------------------------------
-# family 5: schema-aware mutation of sweep files
-# ------------------------------------------------------------------------------------------
 
 #: A valid sweep of every distribution, an integer grid included, on a shortened base (b.toml).
 SWEEP_DOC = {

@@ -1,18 +1,16 @@
-"""Your own column from a file, and a program that never crashes, hangs or accepts nonsense:
-TOML round trips, a table of bad inputs, single-value mutations of a config file, random
-operating points (hypothesis) and fault injection."""
+"""Scenario files (batchstill.configfile): round trips, bad files refused naming the key, every error at once."""
+
+from __future__ import annotations
 
 import dataclasses
-import math
+import json
 import re
 import subprocess
 import sys
 import tomllib
 
-import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from support import one_message, short_fig3, sub, toml_of
 
 from batchstill.cli import main
 from batchstill.configfile import ConfigError, load_scenario, scenario_from_dict, scenario_to_toml
@@ -22,12 +20,65 @@ from batchstill.simulation.integrators import STOP_REASONS
 from batchstill.simulation.schedule import Schedule, SensorFault
 
 
-def short_fig3():
-    """fig3 with a 2-minute production: the base of the mutation tests (fast)."""
-    return dataclasses.replace(get_scenario("fig3"), t_end=142.0, control_interval=0.5)
+@pytest.mark.parametrize("title", [r"$\frac{$", "$$", r"\$x$ ^_ {}", "a $b$ c $", r"$\undefined$"])
+def test_titles_are_shown_as_typed(tmp_path, title):
+    f = toml_of(get_scenario("fig2"), tmp_path, edit=sub(r'^title = .*$', f"title = {json.dumps(title)}"))
+    out = tmp_path / "o"
+    assert main(["run", "--config", str(f), "--out", str(out)]) == 0
+    assert (out / "fig2.png").stat().st_size > 1000
 
 
-# --- round trips -------------------------------------------------------------------------
+@pytest.mark.parametrize("depth", [1000, 100_000])
+def test_deeply_nested_toml_is_bad_input(tmp_path, depth, capsys):
+    f = tmp_path / "deep.toml"
+    f.write_text("[scenario]\nid = " + "[" * depth + "]" * depth + "\n")
+    assert main(["run", "--config", str(f), "--out", str(tmp_path / "o")]) == 2
+    one_message(capsys.readouterr().err)
+
+
+def _api_cases():
+    from batchstill.column import Charge, Column, Operation
+    from batchstill.column.config import TrayGeometry
+    from batchstill.scenarios.base import ControlSettings
+    from batchstill.simulation.engine import simulate_startup
+    from batchstill.simulation.schedule import Noise
+    from batchstill.thermo.mixture import ethanol_water
+    from batchstill.thermo.vle import bubble_point
+
+    fig8 = get_scenario("fig8")
+    return [
+        (lambda: Column(trays={}), "Column.trays"),
+        (lambda: Column(mixture="x"), "Column.mixture"),
+        (lambda: Column(n_trays=True), "Column.n_trays"),
+        (lambda: Column(murphree_efficiency="0.8"), "Column.murphree_efficiency"),
+        (lambda: TrayGeometry(diameter=None), "TrayGeometry.diameter"),
+        (lambda: Charge(total=True), "Charge.total"),
+        (lambda: Operation(heat_input=[5000]), "Operation.heat_input"),
+        (lambda: dataclasses.replace(fig8, column=None), "Scenario.column"),
+        (lambda: dataclasses.replace(fig8, schedule={}), "Scenario.schedule"),
+        (lambda: dataclasses.replace(fig8, t_end=float("nan")), "Scenario.t_end"),
+        (lambda: ControlSettings(gmc_K1=True), "ControlSettings.gmc_K1"),
+        (lambda: Noise(seed=True), "Noise.seed"),
+        (lambda: Schedule(setpoint=[(140.0, True)]), "Schedule"),
+        (lambda: simulate_startup(t_end=float("inf")), "t_end"),
+        (lambda: simulate_startup(t_end=1e10), "t_end"),
+        (lambda: simulate_startup(output_interval=1e-9), "output rows"),
+        (lambda: simulate_startup(output_interval=0), "output_interval"),
+        (lambda: simulate_startup(output_interval=-1), "output_interval"),
+        (lambda: simulate_startup(output_interval=True), "output_interval"),
+        (lambda: simulate_startup(column="big"), "column"),
+        (lambda: bubble_point(ethanol_water(), 2.0, 101325.0), "outside the allowed range [0, 1]"),
+        (lambda: bubble_point(ethanol_water(), [0.5, -0.1], 101325.0), "outside the allowed range [0, 1]"),
+    ]
+
+
+@pytest.mark.parametrize("i", range(22))
+def test_public_constructors_validate_like_the_file_reader(i):
+    make, needle = _api_cases()[i]
+    with pytest.raises(ValueError) as info:
+        make()
+    assert needle in str(info.value)
+
 
 @pytest.mark.parametrize("sid", list(SCENARIOS))
 def test_config_round_trips_every_builtin_scenario_exactly(sid):
@@ -67,8 +118,6 @@ def test_faults_round_trip():
                                                SensorFault("T_D", "bias", 160.0, 161.0, 0.3))))
     assert scenario_from_dict(tomllib.loads(scenario_to_toml(scn))) == scn
 
-
-# --- a table of bad inputs ---------------------------------------------------------------
 
 def _fig8_toml():
     return scenario_to_toml(get_scenario("fig8"))
@@ -197,8 +246,6 @@ def test_cli_reports_config_errors_with_status_2_and_no_traceback(tmp_path):
         assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr
 
 
-# --- single-value mutations ----------------------------------------------------------------
-
 def _leaves(d, prefix=()):
     for k, v in d.items():
         if isinstance(v, dict):
@@ -217,6 +264,8 @@ def _set(d, path, value):
 
 
 _DELETE = object()
+
+
 MUTATIONS = {"negative": -7.0, "zero": 0.0, "huge": 1e12, "string": "abc", "delete": _DELETE}
 
 
@@ -251,162 +300,6 @@ def test_mutating_any_single_value_runs_or_names_the_key():
         with pytest.raises(ConfigError, match="no_such_key: unknown key"):
             scenario_from_dict(data)
     assert outcomes["ran"] > 20 and outcomes["rejected"] > 100
-
-
-# --- random operating points ------------------------------------------------------------------
-
-@st.composite
-def operating_points(draw):
-    from batchstill.column import Charge, Column, Operation, TrayGeometry
-
-    n_trays = draw(st.integers(3, 25))
-    column = Column(n_trays=n_trays, murphree_efficiency=draw(st.floats(0.3, 1.0)),
-                    trays=TrayGeometry(weir_height=draw(st.floats(0.005, 0.06))),
-                    drum_holdup=draw(st.floats(100.0, 2500.0)),
-                    drum_min_holdup=50.0, pressure=draw(st.floats(60e3, 150e3)))
-    charge = Charge(total=draw(st.floats(4000.0, 40000.0)), composition=draw(st.floats(0.02, 0.7)),
-                    tray_holdup=draw(st.floats(5.0, 60.0)))
-    operation = Operation(heat_input=draw(st.floats(500.0, 12000.0)),
-                          distillate_flow=draw(st.floats(5.0, 150.0)),
-                          production_start=draw(st.floats(10.0, 200.0)))
-    return column, charge, operation
-
-
-@settings(max_examples=200, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
-@given(operating_points())
-def test_random_operating_points_complete_or_end_at_a_documented_event(point):
-    column, charge, operation = point
-    try:
-        charge.check_fits(column)
-    except ValueError:
-        return  # rejected before any computation, with a message (tested above)
-    t_p = round(operation.production_start, 1)
-    operation = dataclasses.replace(operation, production_start=t_p)
-    scn = dataclasses.replace(get_scenario("fig3"), column=column, charge=charge, operation=operation,
-                              t_end=t_p + 5.0, control_interval=0.5,
-                              schedule=Schedule(setpoint=((t_p, 0.5),)))
-    oc = run_scenario(scn, figures=False)
-    if oc.metrics["completed"]:
-        r = oc.metrics["runs"]["open_loop"]
-        assert r["conservation_total_rel_error"] <= 1e-8
-        assert r["conservation_ethanol_rel_error"] <= 1e-8
-        ts = oc.timeseries["timeseries.csv"]
-        plant = [c for c in ts.columns if c.split("_")[0] in ("m", "x", "T") and c[2:].isdigit()]
-        assert np.isfinite(ts[plant + ["R", "D", "V_NT", "k_B"]].to_numpy()).all()
-        assert (ts[[f"m_{k}" for k in range(column.n_stages)]].to_numpy() > 0).all()
-    else:
-        assert any(reason in (oc.message or "") for reason in STOP_REASONS), oc.message
-
-
-# --- fault injection ---------------------------------------------------------------------
-
-def _faulty(sid, *faults, controllers=None):
-    base = get_scenario(sid)
-    scn = dataclasses.replace(base, t_end=170.0, schedule=dataclasses.replace(base.schedule, faults=faults))
-    if controllers:
-        scn = dataclasses.replace(scn, controllers=controllers)
-    return run_scenario(scn, figures=False)
-
-
-def test_missing_drum_temperature_makes_gmc_fall_back_and_say_so():
-    oc = _faulty("fig8", SensorFault("T_D", "missing", 150.0, 155.0))
-    g = oc.metrics["runs"]["gmc_ase"]
-    assert g["completed"] and g["controller_fallbacks"] > 0
-    assert any("invalid" in e for e in g["events"]) and any("fell back" in e for e in g["events"])
-    ts = oc.timeseries["timeseries_gmc_ase.csv"]
-    during = ts[(ts.t_min >= 150.05) & (ts.t_min < 155)]
-    assert during.T_D_meas_K.isna().all() and (during.estimate_valid == 0).all()
-    held = during.R_cmd.dropna().unique()
-    assert len(held) == 1  # one safe reflux, held
-    after = ts[ts.t_min > 156]
-    assert (after.estimate_valid == 1).all()
-    p = oc.metrics["runs"]["pi"]
-    assert p["completed"] and any("fell back" in e for e in p["events"])
-    assert max(p["conservation_total_rel_error"], g["conservation_total_rel_error"]) <= 1e-8
-
-
-def test_stuck_still_temperature_is_held_in_the_readings():
-    oc = _faulty("fig3", SensorFault("T_B", "stuck", 150.0, 160.0))
-    ts = oc.timeseries["timeseries.csv"]
-    during = ts[(ts.t_min >= 150) & (ts.t_min < 160)]
-    assert during.T_B_meas_K.nunique() == 1
-    assert (during.T_0 - during.T_B_meas_K).abs().max() > 0.05  # the true still temperature moved on
-    assert oc.metrics["completed"]
-
-
-def test_bias_fault_shifts_the_reading():
-    oc = _faulty("fig3", SensorFault("T_1", "bias", 150.0, 151.0, 0.4))
-    ts = oc.timeseries["timeseries.csv"]
-    during = ts[(ts.t_min >= 150) & (ts.t_min < 151)]
-    assert np.allclose(during.T_1_meas_K - during.T_1, 0.4)
-
-
-class DivergingEstimator:
-    """An estimator that runs away after a few samples."""
-
-    name = "diverging"
-
-    def __init__(self):
-        self.n = 0
-
-    def _est(self, m):
-        from batchstill.signals import Estimate
-
-        self.n += 1
-        vy = 110.0 if self.n < 20 else 110.0 * 10.0 ** min(self.n - 19, 300)
-        return Estimate(t=m.t, Vy=vy if self.n < 40 else math.nan, k_B=2.4, x_D=m.x_D, x_B=m.x_B)
-
-    def start(self, m):
-        return self._est(m)
-
-    def update(self, m):
-        return self._est(m)
-
-
-def test_gmc_does_not_follow_a_diverged_estimate():
-    from batchstill.control import GMCController, OutputLimits
-
-    scn = dataclasses.replace(get_scenario("fig8"), t_end=150.0, controllers=("pi",))
-    oc = run_scenario(scn, figures=False, controllers={
-        "gmc_diverging": lambda ctx: (GMCController(limits=OutputLimits(0, 225)), DivergingEstimator())})
-    r = oc.metrics["runs"]["gmc_diverging"]
-    assert r["completed"] and r["controller_fallbacks"] > 0
-    assert any("fell back" in e for e in r["events"])
-    ts = oc.timeseries["timeseries_gmc_diverging.csv"]
-    late = ts[ts.t_min > 141.5].R_cmd.dropna()
-    assert late.nunique() == 1 and late.iloc[0] < 225.0  # held, not driven to the bound by 1e300
-
-
-def _run_returning(output, name: str):
-    """Two minutes of fig8 with a controller of the user's whose every output is ``output``."""
-    class Returning:
-        def start(self, *a):
-            pass
-
-        def update(self, *a):
-            return output
-
-    scn = dataclasses.replace(get_scenario("fig8"), t_end=142.0, controllers=("pi",))
-    oc = run_scenario(scn, figures=False, controllers={name: lambda ctx: (Returning(), None)})
-    return oc, oc.metrics["runs"][name]
-
-
-@pytest.mark.parametrize("output", [float("nan"), float("inf"), None, "50", True, np.array([50.0]), 50 + 0j],
-                         ids=["nan", "inf", "None", "str", "bool", "1-element array", "complex"])
-def test_a_controller_returning_nan_is_held_and_reported(output):
-    # a string and a bool were taken as numbers (float("50"), float(True)), unreported
-    oc, r = _run_returning(output, "broken")
-    assert r["completed"]
-    assert r["controller_fallbacks"] == 40  # every sample of the two minutes
-    assert any("not a finite number" in e for e in r["events"])
-    assert np.isfinite(oc.timeseries["timeseries_broken.csv"].R.to_numpy()).all()
-
-
-@pytest.mark.parametrize("output", [50, np.float32(50.0), np.int64(50), np.array(50.0)],
-                         ids=["int", "float32", "int64", "0-d array"])
-def test_a_controllers_number_of_any_kind_is_its_reflux(output):
-    _, r = _run_returning(output, "constant")
-    assert r["completed"] and r["controller_fallbacks"] == 0 and r["reflux_min"] == r["reflux_max"] == 50.0
 
 
 def test_a_batch_that_runs_dry_writes_everything_and_exits_0(tmp_path, capsys):
@@ -448,66 +341,3 @@ def test_a_solver_failure_mid_run_keeps_the_output_and_names_the_time(tmp_path, 
     ts = pd.read_csv(tmp_path / "timeseries.csv")
     assert ts.t_min.iloc[-1] == pytest.approx(150.0)
     assert len(ts) > 140
-
-
-def test_files_are_written_atomically(tmp_path, monkeypatch):
-    import batchstill.io as bio
-
-    f = tmp_path / "metrics.json"
-    bio.write_text(f, '{"old": true}\n')
-
-    def crash(src, dst):  # the machine dies between writing the data and renaming it
-        raise OSError("disk gone")
-
-    monkeypatch.setattr(bio.os, "replace", crash)
-    with pytest.raises(OSError):
-        bio.write_json(f, {"new": list(range(100000))})
-    assert f.read_text() == '{"old": true}\n'  # never half a file
-    assert [p.name for p in tmp_path.iterdir()] == ["metrics.json"]  # no temporary left behind
-
-
-class _Controller:
-    def start(self, *a):
-        pass
-
-    def update(self, *a):
-        return 50.0
-
-
-class _NoUpdate:
-    def start(self, *a):
-        pass
-
-
-@pytest.mark.parametrize("kwargs", [{"figures": "no"}, {"series": "no"}, {"series": None}, {"figures": 0},
-                                    {"series": [False]}])
-def test_run_scenarios_switches_that_are_not_booleans_are_refused_by_name(kwargs):
-    # "no" and [False] are truthy: run_scenario(series="no") kept the time series, silently
-    name, value = next(iter(kwargs.items()))
-    with pytest.raises(ValueError, match=rf"{name} = .* must be True or False"):
-        run_scenario(get_scenario("fig8"), **kwargs)
-
-
-def test_run_scenarios_switches_take_numpys_booleans():
-    out = run_scenario(short_fig3(), figures=np.bool_(False), series=np.bool_(False))
-    assert out.timeseries == {} and out.figures == {} and out.metrics["completed"]
-
-
-@pytest.mark.parametrize("controllers, needle", [
-    ([("u", None)], r"^controllers = \[\('u', None\)\] must be a mapping"),
-    ({"": lambda ctx: (_Controller(), None)}, r"^controllers: the run name '' must be a non-empty string"),
-    ({"u": _Controller()}, r"^controllers\['u'\] = .* must be a function f\(context\)"),
-    ({"u": lambda ctx: None}, r"^controllers\['u'\] returned None; a factory returns \(controller or None, "),
-    ({"u": lambda ctx: _Controller()}, r"^controllers\['u'\] returned <.*; a factory returns"),
-    ({"u": lambda ctx: (_Controller(), None, None)}, r"^controllers\['u'\] returned \(.*; a factory returns"),
-    ({"u": lambda ctx: (_NoUpdate(), None)}, r"^controllers\['u'\]: the controller .* has no method update"),
-    ({"u": lambda ctx: (_Controller(), _Controller)},
-     r"^controllers\['u'\]: the estimator .* is a class; the factory returns an instance"),
-], ids=["not a mapping", "empty name", "not callable", "None", "one object", "three", "no update",
-        "estimator class"])
-def test_a_plugin_that_is_not_one_is_refused_by_name(controllers, needle):
-    # they raised TypeErrors of the runner's insides ("cannot unpack non-iterable NoneType
-    # object"), or failed the run at its first sample with an AttributeError
-    scn = dataclasses.replace(get_scenario("fig8"), t_end=141.0, controllers=("pi",))
-    with pytest.raises(ValueError, match=needle):
-        run_scenario(scn, figures=False, controllers=controllers)

@@ -1,9 +1,9 @@
-"""The Gymnasium environment (extra ``batchstill[gym]``) and the steppable simulator."""
+"""The Gymnasium environment (batchstill.envs.distillation)."""
+
+from __future__ import annotations
 
 import numpy as np
 import pytest
-
-gym = pytest.importorskip("gymnasium")
 
 import batchstill  # noqa: E402
 import batchstill.envs  # noqa: E402,F401
@@ -11,6 +11,20 @@ from batchstill.control import OutputLimits, PIController  # noqa: E402
 from batchstill.envs import OBSERVATION_FIELDS, BatchDistillationEnv  # noqa: E402
 from batchstill.scenarios import get_scenario  # noqa: E402
 from batchstill.scenarios.runner import run_scenario  # noqa: E402
+
+
+def test_the_environment_renders_only_after_a_reset():
+    from batchstill.envs.distillation import BatchDistillationEnv
+
+    env = BatchDistillationEnv("fig8", render_mode="rgb_array")
+    with pytest.raises(RuntimeError, match=r"^call reset\(\) before render\(\)$"):
+        env.render()  # it said "call reset() before samples()", the simulator's insides
+    env.reset(seed=1)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+
+
+gym = pytest.importorskip("gymnasium")
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ import functools
 import numpy as np
 import pytest
 
-from batchstill.report import paper_drum, _physical_sign_pi
+from batchstill.report import _physical_sign_pi, paper_drum
 from batchstill.scenarios import BENCHMARK, get_scenario
 from batchstill.scenarios.runner import run_scenario
 
