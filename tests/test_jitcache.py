@@ -15,7 +15,7 @@ from batchstill.simulation.coldstart import in_cache
 
 MODULES = ("batchstill.thermo.kernels", "batchstill.column.kernel", "batchstill.column.structured",
            "batchstill.control.kernels", "batchstill.estimation.kernels", "batchstill.simulation.compiled",
-           "batchstill.simulation.sensors", "batchstill.simulation.sundials")
+           "batchstill.simulation.sensors", "batchstill.simulation.steps", "batchstill.simulation.sundials")
 
 
 def test_every_cached_kernel_is_keyed_on_all_kernel_modules():

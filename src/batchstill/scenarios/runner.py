@@ -384,7 +384,7 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
     metrics["meta"]["actuation"] = scn.actuation
     key = (scn.column, scn.charge, op.heat_input, op.production_start, scn.output_interval, integrator, tol)
     if startup_cache is not None and key in startup_cache:
-        sim._startup = startup_cache[key]
+        sim.use_startup(startup_cache[key])
     try:
         base = sim.startup()
         start = _last_row(base)

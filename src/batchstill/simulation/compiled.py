@@ -2,11 +2,15 @@
 
 For the built-in runs (open loop, the paper's PI and GMC–ASE, the cascade GMC with its
 observer, any of them with the scenario's level loop, noise and sensor faults), the whole
-production phase runs in one compiled function: the sensors and the sensor model, the
-estimator, the level loop and the controller (the same compiled steps the Python classes
-call: :mod:`batchstill.estimation.kernels`, :mod:`batchstill.control.kernels`), the actuation
-and the disturbances, and CVODE (:mod:`batchstill.simulation.sundials`).  The results are the
-Python lane's to the last bit; a user's own controller or estimator runs in the Python lane.
+production phase runs in one compiled function that loops over the per-sample steps both
+lanes share (:mod:`batchstill.simulation.steps`: events, held demands, the basic layer, the
+sample's interval and its pieces, the ramp) with the built-in estimator and controller
+between them (the same compiled laws the Python classes call:
+:mod:`batchstill.estimation.kernels`, :mod:`batchstill.control.kernels`), the sensor model
+(:func:`batchstill.simulation.sensors.read_instruments`), the schedule's look-up
+(:func:`batchstill.simulation.schedule.step_value`) and CVODE
+(:mod:`batchstill.simulation.sundials`).  The results are the Python lane's to the last bit;
+a user's own controller or estimator runs in the Python lane, between the same steps.
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ from ..estimation import kernels as EK
 from ..signals import E_T, E_VALID, M_D, M_MD, M_VNT, M_XD, N_EST, N_MEAS
 from ..twins import is_own
 from . import sundials
+from . import steps as ST
+from .events import EV_LEVEL_NAN, EV_REFLUX_NAN, EVENT_KIND
 from .schedule import step_value, step_values
 from .sensors import _read, read_instruments
 
@@ -33,21 +39,27 @@ from .sensors import _read, read_instruments
 CTL_OPEN, CTL_PI, CTL_GMC, CTL_CASCADE = 0, 1, 2, 3
 # estimator kinds
 EST_NONE, EST_ASE, EST_CASCADE = 0, 1, 2
-# event codes (rows of the event table: t, code, value, fallback)
-EV_INVALID, EV_VALID, EV_FALLBACK, EV_RECOVERED, EV_LEVEL_NAN, EV_REFLUX_NAN, EV_STOPPED, EV_FAILED = range(8)
 N_SAMPLE_COLS = 17
 
 
+# the loop's parameters (``lp``), sensors (``sens``) and step signals (rows of ``sig_t``)
+(LP_TP, LP_DT, LP_N, LP_TEND, LP_TOLD, LP_QNOM, LP_DS, LP_LEVEL_SP, LP_OPEN_R, LP_CEILING, LP_LEVEL_FF, LP_RAMP,
+ LP_CTL_CEILING) = range(13)
+SE_P, SE_XTOP, SE_TLO, SE_THI, SE_NOISE_T0, SE_NOISE_DT, SE_NOISE_ON = range(7)
+SIG_SP, SIG_HEAT, SIG_EFF, SIG_P = range(4)
+
+
 @nb.njit(cache=True, error_model="numpy")
-def _measure(t, y, ns, p_mix, P_true, P_sensor, x_top, T_lo, T_hi, draws, noise_t0, noise_interval, noise_active,
-             faults, stuck, R, D, V, Q_told, m):
+def _measure(t, y, ns, p_mix, P_true, sens, draws, faults, stuck, R, D, V, Q_told, m):
     """Fill ``m`` with the instruments' reading at ``t`` (as :class:`Sensors.read`)."""
     noise = np.zeros(4)
-    if noise_active:
-        k = int(math.floor((t - noise_t0) / noise_interval + 1e-9))
+    if sens[SE_NOISE_ON] > 0.5:
+        k = ST.noise_row(t, sens[SE_NOISE_T0], sens[SE_NOISE_DT])
         for i in range(noise.shape[0]):  # loops, not slice assignments (a much shorter compile)
             noise[i] = draws[k, i]
-    r = read_instruments(t, y, ns, P_true, P_sensor, noise, faults, stuck, p_mix, x_top, T_lo, T_hi)
+    P_sensor = sens[SE_P]
+    r = read_instruments(t, y, ns, P_true, P_sensor, noise, faults, stuck, p_mix, sens[SE_XTOP], sens[SE_TLO],
+                         sens[SE_THI])
     m[0], m[1], m[2], m[3], m[4], m[5], m[6] = t, r[0], r[1], r[2], r[4], r[5], r[6]
     m[7], m[8], m[9], m[10], m[11], m[12], m[13], m[14], m[15] = (y[ns - 1], y[0], R, D, Q_told, P_sensor, r[3],
                                                                   r[7], V)
@@ -62,22 +74,20 @@ def _flows(t, y, u, p, ns, nt):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
-                    sp_t, sp_v, heat_t, heat_v, heat0, eff_t, eff_v, eff0, pr_t, pr_v, pr0, changes,
-                    told, Q_nominal, D_s, P_sensor, p_mix, x_top, T_lo, T_hi,
-                    draws, noise_t0, noise_interval, noise_active, faults, stuck,
-                    m0, lev_st, lev_par, level_sp,
-                    ctl_kind, ctl_st, ctl_par, ctl_ceiling, open_R,
-                    est_kind, est_st, est_par, est0,
-                    reflux_ceiling, level_ff, ramp,
+def production_loop(h, ud, p, ns, nt, y, lp, t_last, sig_t, sig_v, sig_0, changes, p_mix, sens, draws, faults, stuck,
+                    m0, lev_st, lev_par, ctl_kind, ctl_st, ctl_par, est_kind, est_st, est_par, est0, rec,
                     u0, T_rows, Y_rows, U_rows, I_rows, C_rows, S_rows, E_rows, counts, stop_info):
     """The built-in loop from t_p (the first reading ``m0``, the estimate ``est0`` after the
-    estimator's start, controllers started) to ``t_end``; see the module docstring.
+    estimator's start, controllers started) to ``t_end``: at each sample the steps of
+    :mod:`batchstill.simulation.steps` over the loop record ``rec``, with the built-in
+    estimator and controller between them; see the module docstring.  ``lp``: the loop's
+    parameters (``LP_*``), ``sens``: the sensors' (``SE_*``), ``sig_t, sig_v, sig_0``: the
+    step signals (rows ``SIG_*``: times padded with +inf, values, the value before the first).
 
     Writes the plant rows (``T_rows``, ``Y_rows``, ``U_rows``), the sample rows ``S_rows``, the
     events ``E_rows`` and ``counts = [plant rows, sample rows, events, restarts]``;
     ``stop_info = [kind (0 none, 1 stop event, 2 solver failure), stop index or flag, t]``.
-    Returns the final state vector.
+    Returns the final state vector and the time the solver can continue from (NaN: none).
     """
     m = m0.copy()
     est = est0.copy()
@@ -88,13 +98,9 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
     t_out = np.empty(1)
     info = np.zeros(3)
     n_rows, n_samp, n_ev, restarts = 0, 0, 0, 0
-    have_demand = False
-    dem_R, dem_D = 0.0, 0.0
-    est_valid = True
-    in_fallback = False
     stop_kind = 0
-    t_last = t_last_solver
-    for k in range(n):
+    t_p, dt, t_end, D_s = lp[LP_TP], lp[LP_DT], lp[LP_TEND], lp[LP_DS]
+    for k in range(int(lp[LP_N])):
         t0 = m[0]
         if k > 0:
             if est_kind == EST_ASE:
@@ -102,123 +108,38 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
             elif est_kind == EST_CASCADE:
                 EK.cascade_obs_update(est_st, est_par, m, est)
         if est_kind != EST_NONE:
-            valid = est[E_VALID] > 0.5
-            if valid != est_valid:
-                est_valid = valid
-                E_rows[n_ev, 0], E_rows[n_ev, 1] = t0, EV_VALID if valid else EV_INVALID
+            code = ST.validity_event(rec, est[E_VALID] > 0.5)
+            if code >= 0:
+                E_rows[n_ev, 0], E_rows[n_ev, 1] = t0, code
                 n_ev += 1
-        sp = step_value(sp_t, sp_v, np.nan, t0)
+        sp = step_value(sig_t[SIG_SP], sig_v[SIG_SP], sig_0[SIG_SP], t0)
         # the level loop, then the reflux (the controller sees the new distillate demand)
-        D = CK.pi_update(lev_st, lev_par, m[M_MD], np.nan, level_sp, dt)
+        D = CK.pi_update(lev_st, lev_par, m[M_MD], np.nan, lp[LP_LEVEL_SP], dt)
         if not math.isfinite(D):
-            fb = dem_D if have_demand else D_s
+            fb = ST.held_distillate(rec, D_s)
             E_rows[n_ev, 0], E_rows[n_ev, 1], E_rows[n_ev, 2], E_rows[n_ev, 3] = t0, EV_LEVEL_NAN, D, fb
             n_ev += 1
             D = fb
         if ctl_kind == CTL_OPEN:
-            R = open_R
+            R = lp[LP_OPEN_R]
         else:
-            for i in range(N_MEAS):
-                mc[i] = m[i]
-            mc[M_D] = D
-            before = ctl_st[CK.PI_FALLBACKS] if ctl_kind == CTL_PI else (
-                ctl_st[CK.GMC_FALLBACKS] if ctl_kind == CTL_GMC else ctl_st[CK.CG_FALLBACKS])
-            if ctl_kind == CTL_PI:
-                R = CK.pi_update(ctl_st, ctl_par, mc[M_XD], mc[M_VNT] if ctl_ceiling else np.nan, sp, dt)
-            elif ctl_kind == CTL_GMC:
-                R = CK.gmc_update(ctl_st, ctl_par, mc, est, sp, dt)
-            else:
-                R = CK.cascade_update(ctl_st, ctl_par, mc, est, sp, dt)
-            if not math.isfinite(R):
-                fb = dem_R if have_demand else open_R
-                E_rows[n_ev, 0], E_rows[n_ev, 1], E_rows[n_ev, 2], E_rows[n_ev, 3] = t0, EV_REFLUX_NAN, R, fb
-                n_ev += 1
-                R = fb
-            after = ctl_st[CK.PI_FALLBACKS] if ctl_kind == CTL_PI else (
-                ctl_st[CK.GMC_FALLBACKS] if ctl_kind == CTL_GMC else ctl_st[CK.CG_FALLBACKS])
-            fell_back = after > before
-            if fell_back and not in_fallback:
-                E_rows[n_ev, 0], E_rows[n_ev, 1], E_rows[n_ev, 2] = t0, EV_FALLBACK, R
-                n_ev += 1
-            elif in_fallback and not fell_back:
-                E_rows[n_ev, 0], E_rows[n_ev, 1] = t0, EV_RECOVERED
-                n_ev += 1
-            in_fallback = fell_back
-        # the actuator layer (Simulator.step)
-        V = m[M_VNT]
-        if reflux_ceiling and R > V:
-            R = V
-        if level_ff and math.isfinite(V):
-            D = min(max(D - D_s + V - R, lev_par[CK.PP_LOW]), lev_par[CK.PP_HIGH])
-        for i in range(N_MEAS):
-            S_rows[n_samp, i] = m[i]
-        for i in range(N_EST):
-            S_rows[n_samp, N_MEAS + i] = est[i]
-        S_rows[n_samp, N_MEAS + N_EST] = R
-        S_rows[n_samp, N_MEAS + N_EST + 1] = D
+            R, n_ev = _control(ctl_kind, ctl_st, ctl_par, lp[LP_CTL_CEILING] > 0.5, m, mc, D, est, sp, dt, rec,
+                               lp[LP_OPEN_R], t0, E_rows, n_ev)
+        # the basic layer (Simulator.step), the sample's record, and the plant over the sample
+        R, D = ST.actuate(R, D, m[M_VNT], lp[LP_CEILING] > 0.5, lp[LP_LEVEL_FF] > 0.5, D_s, lev_par[CK.PP_LOW],
+                          lev_par[CK.PP_HIGH])
+        _record_sample(S_rows, n_samp, m, est, R, D)
         n_samp += 1
-        # advance one sample (Simulator._advance)
-        t1 = t_p + (k + 1) * dt
-        if abs(t1 - t_end) < 1e-9:
-            t1 = t_end
-        ramped = ramp and have_demand
-        sR, sD = (dem_R, dem_D) if ramped else (R, D)
-        have_demand, dem_R, dem_D = True, R, D
-        lo = np.searchsorted(changes, t0 - 1e-9)  # O(log n), as Simulator._advance
-        hi = np.searchsorted(changes, t1)
-        jump_at_t0 = lo < changes.shape[0] and abs(changes[lo] - t0) < 1e-9
-        t = t0
-        continuous = ramped and not jump_at_t0
-        n_seg = 1
-        for j in range(lo, hi):
-            if changes[j] > t0:
-                n_seg += 1
-        seg_ends = np.empty(n_seg)
-        i = 0
-        for j in range(lo, hi):
-            if changes[j] > t0:
-                seg_ends[i] = changes[j]
-                i += 1
-        seg_ends[n_seg - 1] = t1
-        for j in range(n_seg):
-            tc = seg_ends[j]
-            u[U_QR] = step_value(heat_t, heat_v, heat0, t)
-            u[U_P] = step_value(pr_t, pr_v, pr0, t)
-            u[U_EFF] = step_value(eff_t, eff_v, eff0, t)
-            u[U_R], u[U_D], u[U_R_END], u[U_D_END] = sR, sD, R, D
-            u[U_T0], u[U_T1] = t0, t1
-            u[U_MODE] = 1.0
-            for i in range(N_INPUTS):
-                ud[sundials.UD_U + i] = u[i]
-            reinit = not (continuous and t_last == t)
-            if reinit:
-                restarts += 1
-            t_out[0] = tc
-            sundials.segment(h, ud, t, y, t_out, reinit, Yseg, info)
-            if info[0] < 0:  # solver failure: no row for this segment
-                stop_kind = 2
-                stop_info[1], stop_info[2] = info[0], t
-                t_last = np.nan
-                break
-            t_seg = tc if info[1] < 0 else info[2]
-            y = Yseg[0].copy()
-            T_rows[n_rows] = t_seg
-            for i in range(y.shape[0]):
-                Y_rows[n_rows, i] = y[i]
-            for i in range(N_INPUTS):
-                U_rows[n_rows, i] = u[i]
-            # the row's internals, for the flow meters below and for the output table
-            kernel.internals(t_seg, y, u, p, I_rows[n_rows], C_rows[n_rows])
-            n_rows += 1
-            if info[1] >= 0:
-                stop_kind = 1
-                stop_info[1], stop_info[2] = info[1], t_seg
-                t_last = np.nan
-                break
-            t_last = t_seg
-            t, continuous = tc, False
+        t1 = ST.interval_end(t0, t_p, k, dt, dt, t_end)
+        sR, sD, ramped = ST.take_demand(rec, R, D, lp[LP_RAMP] > 0.5)
+        seg_ends, jump_at_t0 = ST.segment_ends(changes, t0, t1)
+        y, t_last, n_rows, n_restarts, stop_kind = _advance_sample(
+            h, ud, p, y, t0, t1, sR, sD, R, D, ramped and not jump_at_t0, t_last, seg_ends, sig_t, sig_v, sig_0, u,
+            Yseg, t_out, info, T_rows, Y_rows, U_rows, I_rows, C_rows, n_rows, stop_info)
+        restarts += n_restarts
+        # the reading at the sample's end (a solver failure: at the last recorded row)
         t_now = T_rows[n_rows - 1] if n_rows > 0 else t0
-        if stop_kind == 2:  # the plant stays at its last recorded row (time, state and inputs)
+        if stop_kind == 2:
             t_now = stop_info[2]
             if n_rows > 0:
                 for i in range(N_INPUTS):
@@ -230,28 +151,118 @@ def production_loop(h, ud, p, ns, nt, y, t_p, dt, n, t_end, t_last_solver,
             Rm, Dm, Vm = _flows(t_now, y, u_last, p, ns, nt)
         else:  # the last row's (same time, state and inputs)
             Rm, Dm, Vm = C_rows[n_rows - 1, S_R], C_rows[n_rows - 1, S_D], I_rows[n_rows - 1, I_V, nt]
-        Q_told = step_value(heat_t, heat_v, heat0, t_now) if told else Q_nominal
-        _measure(t_now, y, ns, p_mix, step_value(pr_t, pr_v, pr0, t_now), P_sensor, x_top, T_lo, T_hi, draws, noise_t0,
-                 noise_interval, noise_active, faults, stuck, Rm, Dm, Vm, Q_told, m)
+        Q_told = step_value(sig_t[SIG_HEAT], sig_v[SIG_HEAT], sig_0[SIG_HEAT], t_now) if lp[LP_TOLD] > 0.5 \
+            else lp[LP_QNOM]
+        _measure(t_now, y, ns, p_mix, step_value(sig_t[SIG_P], sig_v[SIG_P], sig_0[SIG_P], t_now), sens, draws,
+                 faults, stuck, Rm, Dm, Vm, Q_told, m)
         if stop_kind != 0:
             break
-    if stop_kind == 0 and est_kind != EST_NONE:
-        if est_kind == EST_ASE:
-            EK.ase_update(est_st, est_par, m, est)
-        else:
-            EK.cascade_obs_update(est_st, est_par, m, est)
-        for i in range(N_EST):
-            S_rows[n_samp, N_MEAS + i] = est[i]
+    # the last reading, with the estimate of it (none after a stop) and no flows applied
+    if stop_kind == 0 and est_kind == EST_ASE:
+        EK.ase_update(est_st, est_par, m, est)
+    elif stop_kind == 0 and est_kind == EST_CASCADE:
+        EK.cascade_obs_update(est_st, est_par, m, est)
     else:
-        S_rows[n_samp, N_MEAS:N_MEAS + N_EST] = np.nan
-    for i in range(N_MEAS):
-        S_rows[n_samp, i] = m[i]
-    S_rows[n_samp, N_MEAS + N_EST] = np.nan
-    S_rows[n_samp, N_MEAS + N_EST + 1] = np.nan
+        est[:] = np.nan
+    _record_sample(S_rows, n_samp, m, est, np.nan, np.nan)
     n_samp += 1
     counts[0], counts[1], counts[2], counts[3] = n_rows, n_samp, n_ev, restarts
     stop_info[0] = stop_kind
     return y, t_last
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _record_sample(S_rows, i, m, est, R, D):
+    """Row ``i`` of the samples: the reading, the estimate and the flows applied."""
+    for j in range(N_MEAS):
+        S_rows[i, j] = m[j]
+    for j in range(N_EST):
+        S_rows[i, N_MEAS + j] = est[j]
+    S_rows[i, N_MEAS + N_EST] = R
+    S_rows[i, N_MEAS + N_EST + 1] = D
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _advance_sample(h, ud, p, y, t0, t1, sR, sD, R, D, continuous, t_last, seg_ends, sig_t, sig_v, sig_0, u, Yseg,
+                    t_out, info, T_rows, Y_rows, U_rows, I_rows, C_rows, n_rows, stop_info):
+    """The plant over one sample ``[t0, t1]`` [min] by CVODE, one segment per piece of
+    ``seg_ends`` (the disturbances in force at its start; the flows ramped from ``(sR, sD)``
+    to ``(R, D)`` or held), a row each; ``continuous``: the solver may go on from ``t_last``.
+    Returns ``(y, t_last, rows, restarts, stop kind)`` (stop kind: 0 none, 1 a stop event, 2 a
+    solver failure, with ``stop_info``)."""
+    restarts, stop_kind = 0, 0
+    t = t0
+    for j in range(seg_ends.shape[0]):
+        tc = seg_ends[j]
+        u[U_QR] = step_value(sig_t[SIG_HEAT], sig_v[SIG_HEAT], sig_0[SIG_HEAT], t)
+        u[U_P] = step_value(sig_t[SIG_P], sig_v[SIG_P], sig_0[SIG_P], t)
+        u[U_EFF] = step_value(sig_t[SIG_EFF], sig_v[SIG_EFF], sig_0[SIG_EFF], t)
+        u[U_R], u[U_D], u[U_R_END], u[U_D_END] = sR, sD, R, D
+        u[U_T0], u[U_T1] = t0, t1
+        u[U_MODE] = 1.0
+        for i in range(N_INPUTS):
+            ud[sundials.UD_U + i] = u[i]
+        reinit = not (continuous and t_last == t)
+        if reinit:
+            restarts += 1
+        t_out[0] = tc
+        sundials.segment(h, ud, t, y, t_out, reinit, Yseg, info)
+        if info[0] < 0:  # solver failure: no row for this segment
+            stop_kind = 2
+            stop_info[1], stop_info[2] = info[0], t
+            t_last = np.nan
+            break
+        t_seg = tc if info[1] < 0 else info[2]
+        y = Yseg[0].copy()
+        T_rows[n_rows] = t_seg
+        for i in range(y.shape[0]):
+            Y_rows[n_rows, i] = y[i]
+        for i in range(N_INPUTS):
+            U_rows[n_rows, i] = u[i]
+        # the row's internals, for the flow meters and for the output table
+        kernel.internals(t_seg, y, u, p, I_rows[n_rows], C_rows[n_rows])
+        n_rows += 1
+        if info[1] >= 0:
+            stop_kind = 1
+            stop_info[1], stop_info[2] = info[1], t_seg
+            t_last = np.nan
+            break
+        t_last = t_seg
+        t, continuous = tc, False
+    return y, t_last, n_rows, restarts, stop_kind
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _control(ctl_kind, ctl_st, ctl_par, ctl_ceiling, m, mc, D, est, sp, dt, rec, open_R, t0, E_rows, n_ev):
+    """The built-in controller's reflux [mol/min] at this sample (it reads the reading ``m``
+    with the new distillate demand ``D``), held where it is not a number, and its fallback
+    events; returns ``(R, events written)``."""
+    for i in range(N_MEAS):
+        mc[i] = m[i]
+    mc[M_D] = D
+    if ctl_kind == CTL_PI:
+        fb_slot = CK.PI_FALLBACKS
+    elif ctl_kind == CTL_GMC:
+        fb_slot = CK.GMC_FALLBACKS
+    else:
+        fb_slot = CK.CG_FALLBACKS
+    before = ctl_st[fb_slot]
+    if ctl_kind == CTL_PI:
+        R = CK.pi_update(ctl_st, ctl_par, mc[M_XD], mc[M_VNT] if ctl_ceiling else np.nan, sp, dt)
+    elif ctl_kind == CTL_GMC:
+        R = CK.gmc_update(ctl_st, ctl_par, mc, est, sp, dt)
+    else:
+        R = CK.cascade_update(ctl_st, ctl_par, mc, est, sp, dt)
+    if not math.isfinite(R):
+        fb = ST.held_reflux(rec, open_R)
+        E_rows[n_ev, 0], E_rows[n_ev, 1], E_rows[n_ev, 2], E_rows[n_ev, 3] = t0, EV_REFLUX_NAN, R, fb
+        n_ev += 1
+        R = fb
+    code = ST.fallback_event(rec, ctl_st[fb_slot] > before)
+    if code >= 0:
+        E_rows[n_ev, 0], E_rows[n_ev, 1], E_rows[n_ev, 2] = t0, code, R
+        n_ev += 1
+    return R, n_ev
 
 
 # ------------------------------------------------------------------------------------------
@@ -300,8 +311,6 @@ def supported(sim, controller, estimator) -> bool:
             and _controller_kind(controller) is not None and _estimator_kind(estimator) is not None)
 
 
-_EVENT_KIND = {EV_INVALID: "estimate_invalid", EV_VALID: "estimate_valid", EV_FALLBACK: "fallback",
-               EV_RECOVERED: "recovered", EV_LEVEL_NAN: "not_finite", EV_REFLUX_NAN: "not_finite"}
 
 
 def run(sim, controller, estimator, open_loop_reflux, est0):
@@ -332,21 +341,23 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
     E_rows = np.full((4 * (n + 1), 4), np.nan)
     counts, stop_info = np.zeros(4, dtype=np.int64), np.zeros(3)
     t_last = integ.continues_from if integ.continues_from is not None else np.nan
-    sp, heat, eff, pr = sim.step_signals
+    signals = sim.step_signals
+    sig_t, sig_v, sig_0 = _signal_table(signals)
     e0 = estimate_array(est0) if est_kind != EST_NONE else np.full(N_EST, np.nan)
     lev = sim.level
+    lp = np.zeros(13)
+    lp[[LP_TP, LP_DT, LP_N, LP_TEND, LP_TOLD, LP_QNOM, LP_DS, LP_LEVEL_SP, LP_OPEN_R, LP_CEILING, LP_LEVEL_FF, LP_RAMP,
+        LP_CTL_CEILING]] = (sim.t_p, st.dt, n, st.t_end, bool(sched.heat_input_told), op.heat_input,
+                            op.distillate_flow, sim.level_setpoint,
+                            open_loop_reflux if open_loop_reflux is not None else 0.0, bool(st.reflux_ceiling),
+                            bool(st.level_feedforward), st.actuation == "ramp", bool(ceiling))
+    sens = np.array([col.pressure, sensors.model.x_top, T_lo, T_hi, noise_t0, noise.interval, noise.active],
+                    dtype=float)
     _, t_last = production_loop(
-        integ.solver.h, integ.solver.ud, plant.params, col.n_stages, col.n_trays, plant.y.copy(), sim.t_p, st.dt, n,
-        st.t_end, t_last, sp.times, sp.values, heat.times, heat.values, heat.default, eff.times, eff.values,
-        eff.default, pr.times, pr.values, pr.default, changes,
-        bool(sched.heat_input_told), float(op.heat_input), float(op.distillate_flow), float(col.pressure),
-        sensors.packed, float(sensors.model.x_top), float(T_lo), float(T_hi), draws, noise_t0,
-        float(noise.interval), bool(noise.active), faults, stuck, measurement_array(sim.measurement), lev.state,
-        lev.par, float(sim.level_setpoint),
-        ctl_kind, ctl_st, ctl_par, bool(ceiling), float(open_loop_reflux if open_loop_reflux is not None else 0.0),
-        est_kind, est_st, est_par, e0, bool(st.reflux_ceiling), bool(st.level_feedforward), st.actuation == "ramp",
-        np.array(plant.inputs, dtype=float), T_rows, Y_rows, U_rows, I_rows, C_rows, S_rows, E_rows, counts,
-        stop_info)
+        integ.solver.h, integ.solver.ud, plant.params, col.n_stages, col.n_trays, plant.y.copy(), lp, t_last,
+        sig_t, sig_v, sig_0, changes, sensors.packed, sens, draws, faults, stuck, measurement_array(sim.measurement),
+        lev.state, lev.par, ctl_kind, ctl_st, ctl_par, est_kind, est_st, est_par, e0, sim.loop_record,
+        np.array(plant.inputs, dtype=float), T_rows, Y_rows, U_rows, I_rows, C_rows, S_rows, E_rows, counts, stop_info)
     n_rows, n_samp, n_ev, restarts = (int(c) for c in counts)
     integ.restarts += restarts
     if n_rows:  # the plant's record, as the Python lane leaves it
@@ -354,20 +365,28 @@ def run(sim, controller, estimator, open_loop_reflux, est0):
                             (I_rows[:n_rows].copy(), C_rows[:n_rows].copy()))
     _take_events(sim, getattr(controller, "name", "controller"), E_rows[:n_ev])
     error = _take_end(sim, stop_info, t_last)
-    _take_samples(sim, S_rows[:n_samp], est_kind != EST_NONE, sp)
+    _take_samples(sim, S_rows[:n_samp], est_kind != EST_NONE, signals[0])
     return error
+
+
+def _signal_table(signals):
+    """The step signals (set point, heat input, efficiency, pressure: :class:`StepSignal`) as
+    the compiled loop reads them: times padded with +inf, values, the values before the first."""
+    width = max(1, *(len(s.times) for s in signals))
+    sig_t, sig_v = np.full((4, width), np.inf), np.zeros((4, width))
+    for i, s in enumerate(signals):
+        sig_t[i, :len(s.times)], sig_v[i, :len(s.values)] = s.times, s.values
+    return sig_t, sig_v, np.array([s.default for s in signals], dtype=float)
 
 
 def _take_events(sim, name: str, rows) -> None:
     """The loop's event rows ``(t, code, value, fallback)`` as the simulator's events, worded as
     the Python lane words them (``name``: the controller's)."""
-    from .events import loop_event
+    from .events import event_source, loop_event
 
     for t, code, value, fb in rows:
         code = int(code)
-        who = {EV_INVALID: "estimator", EV_VALID: "estimator", EV_LEVEL_NAN: "level controller",
-               EV_REFLUX_NAN: "reflux controller"}.get(code, name)
-        sim.events.append(loop_event(float(t), _EVENT_KIND[code], who, float(value), float(fb)))
+        sim.events.append(loop_event(float(t), EVENT_KIND[code], event_source(code, name), float(value), float(fb)))
 
 
 def _take_end(sim, stop_info, t_last):
@@ -411,9 +430,7 @@ def _take_samples(sim, S, have_estimate: bool, setpoint) -> None:
         return meas, est, (float(r[N_MEAS + N_EST]), float(r[N_MEAS + N_EST + 1]))
 
     n = len(S)
-    r = S[n - 2] if n > 1 else None
     sim.take_samples(row(n - 1), lambda: [row(i) for i in range(n - 1)],
-                     None if r is None else (float(r[N_MEAS + N_EST]), float(r[N_MEAS + N_EST + 1])),
                      _samples_frame(S, have_estimate, setpoint.times, setpoint.values))
 
 
@@ -464,10 +481,12 @@ def compile_plan() -> list:
         d("cascade_update", MAIN, CK.cascade_update, (v, v, v, v, f, f)),
         d("step_value", MAIN, step_value, (v, v, f, f)),
         d("read_instruments", MAIN, read_instruments, (f, v, i, f, f, v, m, v, v, f, f, f), ("sensor reading",)),
-        d("_measure", MAIN, _measure, (f, v, i, v, f, f, f, f, f, m, f, f, b, m, v, f, f, f, f, v),
+        d("_measure", MAIN, _measure, (f, v, i, v, f, v, m, m, v, f, f, f, f, v),
           ("read_instruments",)),
         d("_flows", MAIN, _flows, (f, v, v, v, i, i)),
         Item("loop's callees", MAIN, lambda: None, lambda: False, tuple(it.name for it in helper)),
+        d("_control", MAIN, _control, (i, v, v, b, v, v, f, v, f, f, v, f, f, m, i),
+          ("pi_update", "gmc_update", "cascade_update")),
         d("cascade_obs_start", HELPER, EK.cascade_obs_start, (v, v, v, v)),
         d("cascade_start", HELPER, CK.cascade_start, (v, v, v, f, f)),
     ]

@@ -78,6 +78,19 @@ _EVENT_TEXT = {
 }
 
 
+#: The codes of the loop's events, as the compiled steps return them
+#: (:mod:`batchstill.simulation.steps`), and their kinds.
+EV_INVALID, EV_VALID, EV_FALLBACK, EV_RECOVERED, EV_LEVEL_NAN, EV_REFLUX_NAN = range(6)
+EVENT_KIND = {EV_INVALID: "estimate_invalid", EV_VALID: "estimate_valid", EV_FALLBACK: "fallback",
+              EV_RECOVERED: "recovered", EV_LEVEL_NAN: "not_finite", EV_REFLUX_NAN: "not_finite"}
+
+
+def event_source(code: int, controller: str) -> str:
+    """Who an event of code ``code`` comes from (``controller``: the reflux controller's name)."""
+    return {EV_INVALID: "estimator", EV_VALID: "estimator", EV_LEVEL_NAN: "level controller",
+            EV_REFLUX_NAN: "reflux controller"}.get(code, controller)
+
+
 def loop_event(t: float, kind: str, who: str, value=None, fallback=None) -> Event:
     """An event of the built-in loop, worded the same by both lanes (Python and compiled)."""
     return Event(t, kind, who, _EVENT_TEXT[kind].format(who=who, value=value, fallback=fallback))

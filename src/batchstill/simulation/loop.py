@@ -1,6 +1,8 @@
 """The built-in closed loop over a :class:`~batchstill.simulation.simulator.Simulator`: the
 compiled lane where it stands in for the controller and estimator
-(:mod:`batchstill.simulation.compiled`), the Python lane for any other."""
+(:mod:`batchstill.simulation.compiled`), the Python lane for any other.  Both loop over the
+same compiled per-sample steps (:mod:`batchstill.simulation.steps`) and the Simulator's loop
+record; the Python lane calls the user's estimator and controller between them."""
 
 from __future__ import annotations
 
@@ -11,23 +13,25 @@ import numpy as np
 
 from ..signals import Measurement
 from ..validation import is_real
-from .events import Event, RunStatus, loop_event
+from .events import EV_LEVEL_NAN, EV_REFLUX_NAN, EVENT_KIND, Event, RunStatus, event_source, loop_event
 from .integrators import IntegrationError
 from .outcome import ProductionOutcome
+from .steps import fallback_event, held_distillate, held_reflux, validity_event
 
 if TYPE_CHECKING:
     from .simulator import Simulator
 
 
-def _guard(value, fallback: float, who: str, t: float, events: list) -> float:
+def _guard(value, fallback: float, code: int, controller: str, t: float, events: list) -> float:
     """A flow demand that is a finite number (numpy's scalars and 0-d arrays too; not a bool
-    or a string, which ``float()`` would take), else ``fallback`` (noted in ``events``)."""
+    or a string, which ``float()`` would take), else ``fallback`` (event ``code`` noted in
+    ``events``)."""
     v = math.nan
     if is_real(value) or (isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf"):
         v = float(value)
     if math.isfinite(v):
         return v
-    events.append(loop_event(t, "not_finite", who, value, fallback))
+    events.append(loop_event(t, EVENT_KIND[code], event_source(code, controller), value, fallback))
     return fallback
 
 
@@ -83,12 +87,13 @@ def run_closed_loop(sim: Simulator, *, controller=None, estimator=None, open_loo
 
 
 def _python_lane(sim: Simulator, controller, estimator, open_loop_reflux, est, progress) -> None:
-    """:func:`run_closed_loop`'s samples in Python (any controller and estimator); a failure of
-    either ends the run with its data kept and a ``failed`` event."""
-    events = sim.events
+    """:func:`run_closed_loop`'s samples in Python (any controller and estimator) between the
+    compiled steps of :mod:`batchstill.simulation.steps`; a failure of either ends the run with
+    its data kept and a ``failed`` event."""
+    events, rec = sim.events, sim.loop_record
     meas = sim.measurement
-    est_valid, in_fallback = True, False
     name = getattr(controller, "name", "controller")
+    open_R = float(open_loop_reflux) if open_loop_reflux is not None else 0.0
     try:
         while not sim.done:
             k = sim.k
@@ -97,18 +102,15 @@ def _python_lane(sim: Simulator, controller, estimator, open_loop_reflux, est, p
             t0 = meas.t
             if k > 0 and estimator is not None:
                 est = estimator.update(meas)
-            if est is not None and est.valid != est_valid:
-                est_valid = est.valid
-                events.append(loop_event(t0, "estimate_valid" if est_valid else "estimate_invalid", "estimator"))
-            D = _guard(sim.level_demand(), sim.last_demand[1] if sim.last_demand else sim.operation.distillate_flow,
-                       "level controller", t0, events)
-            if sim._level_cache is not None:
-                sim._level_cache = (sim._level_cache[0], D)
+            if est is not None and (code := validity_event(rec, bool(est.valid))) >= 0:
+                events.append(loop_event(t0, EVENT_KIND[code], event_source(code, name)))
+            D = _guard(sim.level_demand(), held_distillate(rec, float(sim.operation.distillate_flow)),
+                       EV_LEVEL_NAN, name, t0, events)
+            sim.hold_level_demand(D)
             if controller is None:
                 R = open_loop_reflux
             else:
-                R, in_fallback = _reflux_demand(sim, controller, meas.with_flows(meas.R, D), est, open_loop_reflux,
-                                                in_fallback)
+                R = _reflux_demand(sim, controller, meas.with_flows(meas.R, D), est, open_R, name)
             meas = sim.step(R, estimate=est)
         if estimator is not None and sim.message is None:
             est = estimator.update(meas)
@@ -125,16 +127,13 @@ def _python_lane(sim: Simulator, controller, estimator, open_loop_reflux, est, p
         events.append(Event(sim.t, "failed", name if controller is not None else "loop", msg))
 
 
-def _reflux_demand(sim: Simulator, controller, meas: Measurement, est, open_loop_reflux, in_fallback: bool):
-    """``(R, in_fallback)``: the controller's reflux [mol/min] at this sample (a demand that is
-    not a number held), and whether it is falling back now; a change of that is an event."""
-    t0, name = meas.t, getattr(controller, "name", "controller")
+def _reflux_demand(sim: Simulator, controller, meas: Measurement, est, open_R: float, name: str) -> float:
+    """The controller's reflux [mol/min] at this sample (a demand that is not a number held),
+    and the event of its falling back or recovering."""
+    t0 = meas.t
     before = getattr(controller, "fallbacks", 0)
-    R = _guard(controller.update(meas, est, sim.setpoint, sim.dt),
-               sim.last_demand[0] if sim.last_demand else open_loop_reflux, "reflux controller", t0, sim.events)
-    fell_back = getattr(controller, "fallbacks", 0) > before
-    if fell_back and not in_fallback:
-        sim.events.append(loop_event(t0, "fallback", name, R))
-    elif in_fallback and not fell_back:
-        sim.events.append(loop_event(t0, "recovered", name))
-    return R, fell_back
+    R = _guard(controller.update(meas, est, sim.setpoint, sim.dt), held_reflux(sim.loop_record, open_R),
+               EV_REFLUX_NAN, name, t0, sim.events)
+    if (code := fallback_event(sim.loop_record, getattr(controller, "fallbacks", 0) > before)) >= 0:
+        sim.events.append(loop_event(t0, EVENT_KIND[code], name, R))
+    return R

@@ -24,7 +24,6 @@ bit), a user's own at Python speed.
 
 from __future__ import annotations
 
-import bisect
 import math
 from dataclasses import dataclass, replace
 
@@ -40,6 +39,7 @@ from .integrators import IntegrationError, Tolerances
 from .outcome import ProductionOutcome, join_samples  # noqa: F401 - ProductionOutcome: importable from here
 from .schedule import ACTUATIONS, StepSignal
 from .sensors import Sensors
+from .steps import L_D, L_HAVE, L_R, actuate, interval_end, new_record, segment_ends, take_demand
 
 
 
@@ -123,7 +123,7 @@ class Simulator:
         self._heat = StepSignal(s.heat_input, op.heat_input)
         self._eff = StepSignal(s.efficiency, col.murphree_efficiency)
         self._press = StepSignal(s.pressure, col.pressure)
-        self._changes = s.change_times()
+        self._change_array = np.array(s.change_times(), dtype=float)
 
     # -- the startup and the start of production ---------------------------------------------------
     def startup(self) -> Plant:
@@ -141,6 +141,17 @@ class Simulator:
             plant.advance(self.operation.production_start, startup_inputs(self.column, self.operation), interval)
             self._startup = plant
         return self._startup
+
+    def use_startup(self, plant: Plant) -> None:
+        """Take ``plant`` (a startup of the same column, charge and operation, at t_p; computed
+        earlier) as this simulator's :meth:`startup`.
+
+        Parameters
+        ----------
+        plant : Plant
+            The startup's plant at t_p; not advanced by the simulator (each reset clones it).
+        """
+        self._startup = plant
 
     def reset(self, seed: int | None = None) -> Measurement:
         """Run (or reuse) the startup and start production at t_p; returns the first reading.
@@ -180,7 +191,7 @@ class Simulator:
         self.events: list[Event] = []
         self.message: str | None = None
         self.status = RunStatus.OK
-        self._demand: tuple[float, float] | None = None
+        self.loop_record = new_record()
         self._rows: list[tuple] = []
         self._samples_cache = None
         self._level_cache: tuple | None = None
@@ -232,7 +243,7 @@ class Simulator:
     def change_times(self) -> tuple[float, ...]:
         """The times [min] of the schedule's disturbances after t_p (the plant's record gets a
         row at each)."""
-        return tuple(self._changes)
+        return tuple(self._change_array.tolist())
 
     @property
     def level_setpoint(self) -> float:
@@ -242,20 +253,25 @@ class Simulator:
     @property
     def last_demand(self) -> tuple[float, float] | None:
         """``(R, D)`` [mol/min] the last step applied, None before the first."""
-        return self._demand
+        rec = self.loop_record
+        return (float(rec[L_R]), float(rec[L_D])) if rec[L_HAVE] > 0.5 else None
 
-    def take_samples(self, last: tuple, earlier, demand, samples) -> None:
-        """Take the samples of a loop run elsewhere (the compiled lane) as this simulator's own:
-        ``last`` the record ``(measurement, estimate, (R_cmd, D_cmd))`` of the current sample,
-        ``earlier()`` the records before it (made when first asked for), ``demand`` the last
-        ``(R, D)`` applied (None if no step was), ``samples`` the :meth:`samples` table."""
+    def hold_level_demand(self, distillate: float) -> None:
+        """Make ``distillate`` [mol/min] the level loop's demand for this sample (what a loop
+        holds in place of a demand that is not a number)."""
+        self.level_demand()
+        self._level_cache = (self._level_cache[0], float(distillate))
+
+    def take_samples(self, last: tuple, earlier, samples) -> None:
+        """Take the samples of a loop run elsewhere (the compiled lane, which updated
+        :attr:`loop_record`) as this simulator's own: ``last`` the record ``(measurement,
+        estimate, (R_cmd, D_cmd))`` of the current sample, ``earlier()`` the records before it
+        (made when first asked for), ``samples`` the :meth:`samples` table."""
         self._rows = None
         self._lazy_rows = earlier
         self._row = list(last)
         self.measurement = last[0]
         self.k = len(samples) - 1
-        if demand is not None:
-            self._demand = demand
         self._samples_cache = (self.k, samples)
 
     def disturbances(self, t: float) -> tuple[float, float, float]:
@@ -341,17 +357,11 @@ class Simulator:
         for label, v in (("reflux", reflux), ("distillate", distillate)):
             if (v is not None or label == "reflux") and not is_finite(v):  # the distillate may be left out
                 raise ValueError(f"{label} = {v!r} must be a finite number [mol/min]")
-        m = self.measurement
-        R = float(reflux)
-        if self.settings.reflux_ceiling and R > m.V_NT:
-            R = m.V_NT
-        if distillate is None:
-            D = self.level_demand(dt)
-            if self.settings.level_feedforward and math.isfinite(m.V_NT):
-                lim = self.level.limits
-                D = min(max(D - self.operation.distillate_flow + m.V_NT - R, lim.low), lim.high)
-        else:
-            D = float(distillate)
+        level_ff = bool(self.settings.level_feedforward and distillate is None)
+        low, high = (self.level.limits.low, self.level.limits.high) if level_ff else (0.0, math.inf)
+        R, D = actuate(float(reflux), float(self.level_demand(dt) if distillate is None else distillate),
+                       float(self.measurement.V_NT), bool(self.settings.reflux_ceiling), level_ff,
+                       float(self.operation.distillate_flow), float(low), float(high))
         self._row[1], self._row[2] = estimate, (R, D)
         self._records().append(tuple(self._row))
         self._advance(R, D, dt)
@@ -377,27 +387,16 @@ class Simulator:
 
     def _advance(self, R: float, D: float, dt: float) -> None:
         t0 = self.t
-        if dt == self.settings.dt and abs(t0 - (self.t_p + self.k * dt)) < 1e-9:
-            t1 = self.t_p + (self.k + 1) * dt  # on the sample grid (no drift from repeated sums)
-        else:
-            t1 = t0 + dt
-        if abs(t1 - self.settings.t_end) < 1e-9:
-            t1 = self.settings.t_end
-        ramped = self.settings.actuation == "ramp" and self._demand is not None
-        start = self._demand if ramped else (R, D)
-        self._demand = (R, D)
-        changes = self._changes
-        lo = bisect.bisect_left(changes, t0 - 1e-9)
-        hi = bisect.bisect_left(changes, t1, lo)  # O(log n): long schedules stay cheap
-        jump_at_t0 = lo < len(changes) and abs(changes[lo] - t0) < 1e-9  # a disturbance on the sample grid
-        inside = [c for c in changes[lo:hi] if c > t0]
+        t1 = interval_end(t0, self.t_p, self.k, float(dt), self.settings.dt, self.settings.t_end)
+        R0, D0, ramped = take_demand(self.loop_record, R, D, self.settings.actuation == "ramp")
+        ends, jump_at_t0 = segment_ends(self._change_array, t0, t1)
         plant = self.plant
         try:
             t, continuous = t0, ramped and not jump_at_t0
-            for tc in inside + [t1]:
+            for tc in ends.tolist():
                 heat, eff, press = self.disturbances(t)
-                u = make_inputs(heat_input=heat, pressure=press, efficiency=eff, reflux=start[0],
-                                distillate=start[1], reflux_end=R, distillate_end=D, ramp=(t0, t1), production=True)
+                u = make_inputs(heat_input=heat, pressure=press, efficiency=eff, reflux=R0,
+                                distillate=D0, reflux_end=R, distillate_end=D, ramp=(t0, t1), production=True)
                 plant.advance(tc, u, tc - t, continuous=continuous)
                 t, continuous = tc, False  # a disturbance is a jump: restart after it
         except BatchStopped as err:
