@@ -240,3 +240,29 @@ def test_the_test_files_mirror_the_package():
         assert ((folder / f"{name}.py").is_file() or (folder / f"_{name}.py").is_file()
                 or (folder / name / "__init__.py").is_file()
                 or folder.name == name), f"tests/{rel} mirrors no module of batchstill"
+
+
+def _compiled(node) -> bool:
+    """Whether a function is numba-compiled (a numeric kernel)."""
+    import ast
+
+    return any("njit" in ast.unparse(d) or "cfunc" in ast.unparse(d) for d in node.decorator_list)
+
+
+def test_functions_and_modules_stay_readable_outside_the_numeric_kernels():
+    import ast
+
+    long_functions, long_modules = [], []
+    for path in sorted((ROOT / "src" / "batchstill").rglob("*.py")):
+        text = path.read_text()
+        tree = ast.parse(text)
+        functions = [n for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))]
+        kernel_module = any(_compiled(f) for f in functions)
+        for f in functions:
+            body = f.body[1:] if ast.get_docstring(f) is not None else f.body
+            if body and not _compiled(f) and body[-1].end_lineno - body[0].lineno + 1 > 60:
+                long_functions.append(f"{path.relative_to(ROOT)}:{f.name}")
+        if not kernel_module and len(text.splitlines()) > 600:
+            long_modules.append(str(path.relative_to(ROOT)))
+    assert not long_functions, long_functions
+    assert not long_modules, long_modules
