@@ -35,9 +35,8 @@ def test_an_interrupted_run_says_so_and_leaves_nothing_half_written(tmp_path, si
 
 @pytest.mark.system
 def test_a_signal_inside_a_finaliser_is_delivered_again_not_swallowed(monkeypatch):
-    # found by the long adversarial run and by hand: a KeyboardInterrupt raised in a weakref
-    # callback (matplotlib's, the garbage collector's) is printed as "Exception ignored" with
-    # a traceback, and lost
+    # a KeyboardInterrupt raised in a weakref callback (matplotlib's, the garbage collector's)
+    # would be printed as "Exception ignored" with a traceback, and lost
     import threading
 
     from batchstill import interrupts
@@ -81,10 +80,9 @@ def test_a_signal_inside_a_finaliser_is_delivered_again_not_swallowed(monkeypatc
 
 @pytest.mark.system
 def test_a_signal_swallowed_in_a_finaliser_does_not_kill_the_process_after_the_command_ends(tmp_path):
-    # found by the adversarial signals: the interrupt raised inside a finaliser is delivered
-    # again 50 ms later; when the command ended sooner, that delivery arrived after the handlers
-    # were restored and killed the process (or raised a KeyboardInterrupt with a traceback).
-    # Now the command ends as interrupted: status 130, one message, nothing after it
+    # the interrupt raised inside a finaliser is delivered again 50 ms later; a command that
+    # ends sooner must still end as interrupted (status 130, one message, nothing after it),
+    # not be killed by that delivery after its handlers were restored
     script = tmp_path / "s.py"
     script.write_text(textwrap.dedent("""
         import gc, os, signal, sys, time
@@ -117,10 +115,9 @@ def test_a_signal_swallowed_in_a_finaliser_does_not_kill_the_process_after_the_c
 
 @pytest.mark.system
 def test_an_interrupt_that_python_remembers_does_not_turn_the_status_into_killed(tmp_path):
-    # found by the signal tests under load (one run in five with two busy cores): CPython
-    # remembers a KeyboardInterrupt raised inside code that a C extension runs through PyRun_*
-    # (even one that was handled) and, at exit, kills itself with SIGINT whatever status the
-    # program returns: "error: terminated" was printed and the status was -2, not 143
+    # CPython remembers a KeyboardInterrupt raised inside code that a C extension runs through
+    # PyRun_* (even one that was handled) and, at exit, kills itself with SIGINT whatever status
+    # the program returns: the status must stay 143 after "error: terminated"
     script = tmp_path / "interrupted_entry.py"  # run with -m, as `python -m batchstill` is
     script.write_text(textwrap.dedent("""
         import ctypes, signal, sys

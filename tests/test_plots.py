@@ -32,7 +32,7 @@ def test_with_nothing_chosen_batchstills_figures_use_agg():
 
 def test_a_backend_the_user_chose_is_kept_with_the_users_figures():
     # a script that shows figures (the examples' plt.show()) or a notebook: importing
-    # batchstill's figures used to switch to Agg, closing the user's figures
+    # batchstill's figures must not switch to Agg, which would close the user's figures
     out = _run("""
         import matplotlib.pyplot as plt
         plt.switch_backend("svg")

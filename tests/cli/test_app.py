@@ -256,6 +256,9 @@ def test_quiet_silences_notes_but_not_warnings(tmp_path, capsys):
 @pytest.mark.system
 def test_the_first_run_says_it_compiles_the_kernels(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "empty-cache"))
+    bad = subprocess.run([sys.executable, "-m", "batchstill", "run", "fig99"], capture_output=True, text=True,
+                         env=env, timeout=600)
+    assert bad.returncode == 2 and bad.stderr.startswith("error: unknown scenario") and bad.stderr.count("\n") == 1
     run = [sys.executable, "-m", "batchstill", "run", "fig2", "--out"]
     r = subprocess.run(run + [str(tmp_path / "a")], capture_output=True, text=True, env=env, timeout=600)
     assert r.returncode == 0 and "note: compiling the numerical kernels" in r.stderr

@@ -34,9 +34,9 @@ def _root(ctx: typer.Context,
     """Simulate, estimate and control batch distillation columns (reproduction of Jana 2007)."""
     STATE["quiet"] = quiet
     sub = ctx.invoked_subcommand
-    if not quiet and sub in ("run", "reproduce", "bench", "tune", "tune-pi", "sweep") and not _kernels_cached():
-        typer.echo("note: compiling the numerical kernels for their first use (once per install; "
-                   "5-30 s, then cached)", err=True)
+    # said when the command starts computing (running()), so that bad input stays one line
+    STATE["compile_note"] = (not quiet and sub in ("run", "reproduce", "bench", "tune", "tune-pi", "sweep")
+                             and not _kernels_cached())
 
 
 def _kernels_cached() -> bool:
@@ -323,7 +323,8 @@ def bench(as_json: bool = typer.Option(False, "--json", help="print one JSON obj
     """Time the fast and the reference paths, a closed-loop batch and the whole reproduction."""
     from ..bench import run_benchmarks
 
-    res = run_benchmarks(repeat, full=not quick)
+    with running():
+        res = run_benchmarks(repeat, full=not quick)
     if as_json:
         typer.echo(json.dumps(res))
     else:

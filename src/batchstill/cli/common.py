@@ -14,13 +14,15 @@ class RunFailed(Exception):
     """A failure during a run, reported as one line (exit 1)."""
 
 
-STATE = {"running": False, "quiet": False}
+STATE = {"running": False, "quiet": False, "compile_note": False}
 
 
 @contextmanager
 def running():
     """Inputs are validated: an exception from here on is a failure of the run (exit 1), not
-    bad input (exit 2)."""
+    bad input (exit 2).  The first use of the compiled kernels is announced here, once."""
+    if STATE.pop("compile_note", False):
+        say(["note: compiling the numerical kernels for their first use (once per install; 5-30 s, then cached)"])
     STATE["running"] = True
     try:
         yield

@@ -77,7 +77,7 @@ def _stage_properties(y, u, p, out, scal, k):
 stage_properties = nb.njit(**_JIT)(_stage_properties)
 # internals' loop over the stages inlines it (numba's inlining, in that one place): a call
 # per stage passes every array field by field and keeps the stages from overlapping in the
-# processor (112 trays: 56 -> 38 ns a stage, 0.17 s more to compile internals)
+# processor; the price is a longer compilation of internals
 _stage_properties_inlined = nb.njit(inline="always", **_JIT)(_stage_properties)
 
 

@@ -47,6 +47,13 @@ class Plant:
         The fast path or the reference.
     tolerances : Tolerances
         Integration accuracy.
+
+    Attributes
+    ----------
+    integrator_name : str
+        The ``integrator`` it was made with (``integrator`` is the integrator itself).
+    tolerances : Tolerances
+        As given.
     """
 
     def __init__(self, column: Column, charge: Charge, *, integrator: str = "cvode",
@@ -54,7 +61,7 @@ class Plant:
         self.column = column
         self.charge = charge
         self.integrator = make_integrator(integrator, column, tolerances)
-        self._integrator_name, self._tolerances = integrator, tolerances
+        self.integrator_name, self.tolerances = integrator, tolerances
         self._params = pack_parameters(column)
         self.t = 0.0
         self.y = initial_state(column, charge)
@@ -134,8 +141,8 @@ class Plant:
         used to run several controllers from one startup on identical conditions."""
         other = Plant.__new__(Plant)
         other.column, other.charge = self.column, self.charge
-        other.integrator = make_integrator(self._integrator_name, self.column, self._tolerances)
-        other._integrator_name, other._tolerances = self._integrator_name, self._tolerances
+        other.integrator = make_integrator(self.integrator_name, self.column, self.tolerances)
+        other.integrator_name, other.tolerances = self.integrator_name, self.tolerances
         other._params = self._params
         other.t, other.y = self.t, self.y.copy()
         other._t, other._y, other._u = list(self._t), list(self._y), list(self._u)

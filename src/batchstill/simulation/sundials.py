@@ -347,9 +347,9 @@ def compile_plan() -> list:
     return [
         d("to_solver", MAIN, to_solver, (v, v)),
         d("from_solver", MAIN, from_solver, (v, v)),
-        d("flows", MAIN, K.flows, (f64, v, v, v, m, v)),  # 0.8-1.2 s (with demanded_flows)
+        d("flows", MAIN, K.flows, (f64, v, v, v, m, v)),
         d("rhs_from_internals", MAIN, K.rhs_from_internals, (v, v, m, v, v)),
-        d("stage_properties", HELPER, K.stage_properties, (v, v, v, m, v, i64)),  # 1.45 s (with the thermodynamics)
+        d("stage_properties", HELPER, K.stage_properties, (v, v, v, m, v, i64)),
         d("internals", HELPER, K.internals, (f64, v, v, v, m, v), ("stage_properties", "flows")),
         d("stop_events", MAIN, K.stop_events, (v, v, v)),
         d("segment", MAIN, segment, (types.int64[::1], v, f64, v, v, b, m, v), ("to_solver", "from_solver")),
@@ -361,7 +361,7 @@ def compile_plan() -> list:
           ("stage_properties", "internals")),
         cb("jacobian", ("from_solver", "augmented_jacobian"), HELPER),
         d("factorise", MAIN, St.factorise, (m, f64, m)),
-        d("solve", MAIN, St.solve, (m, v, v, v)),  # 0.4-0.5 s
+        d("solve", MAIN, St.solve, (m, v, v, v)),
         cb("lsetup", ("factorise",)),
         cb("lsolve", ("solve",)),
         Item("solver's callbacks", MAIN, lambda: None, lambda: False,
