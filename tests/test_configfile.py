@@ -341,3 +341,10 @@ def test_a_solver_failure_mid_run_keeps_the_output_and_names_the_time(tmp_path, 
     ts = pd.read_csv(tmp_path / "timeseries.csv")
     assert ts.t_min.iloc[-1] == pytest.approx(150.0)
     assert len(ts) > 140
+
+
+def test_a_scenario_file_with_a_byte_order_mark_reads_as_without(tmp_path):
+    f = toml_of(short_fig3(), tmp_path)
+    g = tmp_path / "bom.toml"
+    g.write_bytes(b"\xef\xbb\xbf" + f.read_bytes())
+    assert load_scenario(g) == load_scenario(f)

@@ -29,7 +29,7 @@ from .column.config import Charge, Column, Operation, TrayGeometry
 from .control.cascade import CascadeTuning
 from .estimation.ase import ASETuning
 from .scenarios.base import ControlSettings, Scenario
-from .settings import TABLES, ConfigurationError, declarations, value_kind
+from .settings import TABLES, ConfigurationError, bounds, declarations, value_kind
 from .simulation.schedule import Noise, Schedule, SensorFault
 from .thermo.mixture import Component, Mixture, WilsonParameters
 
@@ -361,6 +361,40 @@ def _with(obj, path: tuple, value, key: str):
     raise KeyError(f"{key!r}: the scenario has no {head!r} there")
 
 
+def declared_bounds(scn: Scenario, key: str) -> dict:
+    """The declared range of the number at TOML key path ``key`` of ``scn``.
+
+    Parameters
+    ----------
+    scn : Scenario
+        The scenario whose configuration holds the key.
+    key : str
+        A key path as in a scenario file (``column.murphree_efficiency``).
+
+    Returns
+    -------
+    dict
+        Those of ``gt``, ``ge``, ``lt``, ``le`` that the field's declaration sets; empty for an
+        unbounded field or an element of an array (``schedule.heat_input[0][1]``).
+
+    Raises
+    ------
+    KeyError
+        ``key`` is not a key path of the scenario.
+    """
+    path = _attribute_path(key)
+    *owner_path, name = path
+    if isinstance(name, int):
+        return {}
+    try:
+        owner = _at(scn, tuple(owner_path))
+    except (AttributeError, IndexError, TypeError):
+        raise KeyError(f"{key!r}: the scenario has no such key") from None
+    if not (is_dataclass(owner) and name in {f.name for f in fields(owner)}):
+        raise KeyError(f"{key!r}: the scenario has no {name!r} there")
+    return bounds(type(owner), name)
+
+
 def scenario_with(scn: Scenario, values: dict, *, source: str = "<values>") -> Scenario:
     """``scn`` with the values at TOML key paths replaced: typed values, validated as a file's.
 
@@ -472,7 +506,7 @@ def load_scenario(path) -> Scenario:
     if not p.is_file():
         raise ConfigError([f"{p}: {'is a directory, not a file' if p.is_dir() else 'no such file'}"])
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        data = tomllib.loads(p.read_text(encoding="utf-8-sig"))  # a byte-order mark is not TOML's
     except UnicodeDecodeError as err:
         raise ConfigError([f"{p}: not UTF-8 text ({err.reason})"]) from None
     except tomllib.TOMLDecodeError as err:

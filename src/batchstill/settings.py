@@ -269,6 +269,25 @@ def declarations(cls) -> tuple[Declaration, ...]:
     return tuple(out)
 
 
+def bounds(cls, name: str) -> dict:
+    """The declared bounds of field ``name`` of configuration class ``cls``.
+
+    Parameters
+    ----------
+    cls : type
+        A class made with :func:`configuration`.
+    name : str
+        One of its fields.
+
+    Returns
+    -------
+    dict
+        Those of ``gt``, ``ge``, ``lt``, ``le`` that the declaration sets (empty when the field
+        is unbounded or not a number).
+    """
+    return _bounds(cls.__pydantic_fields__[name])
+
+
 def _bounds(info: FieldInfo) -> dict:
     out = {}
     for m in info.metadata:

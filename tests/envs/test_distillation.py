@@ -131,3 +131,18 @@ def test_bad_environment_arguments_are_refused():
     env.reset()
     with pytest.raises(ValueError, match="finite"):
         env.step([float("nan")])
+
+
+def test_an_environment_of_what_is_not_a_scenario_is_refused_naming_the_argument():
+    with pytest.raises(TypeError, match=r"^scenario = 5 must be a Scenario"):
+        BatchDistillationEnv(scenario=5)
+
+
+def test_the_environment_takes_numpy_integer_seeds_and_refuses_others_as_the_simulator_does():
+    env = BatchDistillationEnv("noisy-servo")
+    a, _ = env.reset(seed=np.int64(3))
+    b, _ = env.reset(seed=3)
+    assert np.array_equal(a, b)
+    for bad in (-1, 2.5, "3", True):
+        with pytest.raises(ValueError, match=r"^seed = .* must be a non-negative integer"):
+            env.reset(seed=bad)

@@ -195,3 +195,13 @@ def test_metrics_without_the_time_series_are_the_same_numbers(make):
     fig8 = get_scenario("fig8")
     _same(run_scenario(fig8, figures=False, controllers=ratio).metrics["runs"]["ratio"],
           run_scenario(fig8, figures=False, series=False, controllers=ratio).metrics["runs"]["ratio"])
+
+
+def test_run_scenario_refuses_what_is_not_a_scenario_naming_the_argument():
+    with pytest.raises(TypeError, match=r"^scenario = 'fig8' must be a Scenario \(batchstill\.scenarios\.get_scenario"
+                                        r"\('fig8'\) gives a built-in one\)$"):
+        run_scenario("fig8")
+    with pytest.raises(TypeError, match=r"^scenario = None must be a Scenario$"):
+        run_scenario(None)
+    with pytest.raises(TypeError, match=r"^tolerances = 1e-06 must be a Tolerances$"):
+        run_scenario(get_scenario("fig8"), tolerances=1e-6)

@@ -130,3 +130,25 @@ def test_noise_is_seeded_and_deterministic():
     noise = (a.T_D_meas_K - a.T_15).dropna().to_numpy()  # reading minus the true drum temperature
     assert noise.std() == pytest.approx(0.05, rel=0.3)
     assert abs(noise.mean()) < 0.03
+
+
+@pytest.mark.parametrize("bad", ["fig8", None, 5, get_scenario("fig8").column])
+def test_a_simulator_of_what_is_not_a_scenario_is_refused_naming_the_argument(bad):
+    from batchstill.simulation.simulator import Simulator
+
+    with pytest.raises(TypeError, match=r"^scenario = .* must be a Scenario \(batchstill\.scenarios\.get_scenario"):
+        Simulator(bad)
+
+
+def test_the_simulator_refuses_tolerances_and_an_estimate_of_another_type():
+    from batchstill.simulation.simulator import Simulator
+
+    with pytest.raises(TypeError, match=r"^tolerances = 1e-06 must be a Tolerances"):
+        Simulator(get_scenario("fig8"), tolerances=1e-6)
+    sim = Simulator(get_scenario("fig8"))
+    sim.reset()
+    with pytest.raises(TypeError, match=r"^estimate = 'x' must be an Estimate"):
+        sim.step(50.0, estimate="x")
+    n = len(sim.samples())
+    sim.step(50.0)  # the refused step left the batch as it was
+    assert len(sim.samples()) == n + 1 and sim.data.x_D.notna().any()

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import socket
 import subprocess
 import sys
 import time
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -20,6 +22,7 @@ from support import PY
 from batchstill.cli import main
 from batchstill.io import verify_folder
 from batchstill.sweep import SweepError, load_sweep, run_sweep
+from batchstill.sweep.spec import Parameter
 
 BIN = Path(sys.executable).parent
 
@@ -91,7 +94,7 @@ def test_a_local_sweep_writes_one_row_per_run_and_controller(reference, tmp_path
 
 @pytest.mark.system
 def test_a_numpy_integer_sets_the_workers(reference, tmp_path):
-    # what np.arange or a count read from an array gives; it was refused as not an integer
+    # what np.arange or a count read from an array gives is an integer
     run_sweep(load_sweep(spec(tmp_path, runs=2)), tmp_path / "o", workers=np.int64(1))
     mine = results(tmp_path / "o")
     theirs = reference[reference.run < 2].reset_index(drop=True)
@@ -647,8 +650,8 @@ def test_a_dask_worker_that_dies_loses_only_its_chunk(reference, cluster, tmp_pa
      "column.trays is a table, not a number; name one of its keys (column.trays.diameter,"),
     (lambda t: t.replace('"operation.heat_input"', '"schedule.setpoint"'),
      "schedule.setpoint is an array, not a number; name an element (such as schedule.setpoint[0][1])"),
-    # a truncated normal whose bounds lie in its far tail: refused at once (it used to create the
-    # output folder, then stop at the first run's draw)
+    # a truncated normal whose bounds lie in its far tail: refused at once, before the output
+    # folder is made, not at the first run's draw
     (lambda t: t.replace("low = 4500.0\nhigh = 5500.0", "low = 6000.0\nhigh = 7000.0"),
      'bad.toml: parameters."operation.heat_input": the bounds [6000.0, 7000.0] hold 2.9e-07 of the normal'),
     (lambda t: t.replace("std = 200.0\nlow = 4500.0\nhigh = 5500.0", "std = 0.0\nlow = 5100.0"),
@@ -659,10 +662,18 @@ def test_a_dask_worker_that_dies_loses_only_its_chunk(reference, cluster, tmp_pa
      'column.n_trays is an integer (the base has 14); vary it with distribution = "grid"'),
     (lambda t: t.replace('"measurement.noise.T_D"', '"measurement.noise.seed"'),
      "values = [0.0, 0.02] must be integers: measurement.noise.seed is an integer"),
-    # bounds on a grid used to be accepted and ignored (found by the sweep-file fuzzer)
+    # bounds on a grid would be ignored: refused
     (lambda t: t.replace("values = [0.0, 0.02]", "values = [0.0, 0.02]\nlow = 0.01"),
      "a grid takes its values only (low, high bound a drawn distribution)"),
     (lambda t: t.replace('distribution = "grid"', "distribution = []"), "distribution = [] is not one of"),
+    # a normal or lognormal whose draws leave the key's declared range
+    (lambda t: t.replace('distribution = "uniform"\nlow = 0.6\nhigh = 0.9', 'distribution = "normal"\nmean = 0.8\n'
+                         'std = 0.1'),
+     "0.023 of the normal distribution's draws fall outside the range (0.0, 1.0] that column.murphree_efficiency "
+     "allows"),
+    (lambda t: t.replace('distribution = "normal"\nmean = 5000.0\nstd = 200.0\nlow = 4500.0\nhigh = 5500.0',
+                         'distribution = "lognormal"\nmedian = 5000.0\nsigma = 700.0\nlow = 1000.0'),
+     "0.99 of the lognormal distribution's draws fall outside the range [0.0, 1000000.0] that operation.heat_input"),
 ])
 def test_bad_sweep_files_are_refused_before_any_run(tmp_path, edit, needle, capsys):
     f = tmp_path / "bad.toml"
@@ -728,7 +739,7 @@ def test_an_unreachable_scheduler_is_refused_before_any_run(tmp_path, capsys):
     ("tcp://[::1]:99999", "port 99999 must be in [1, 65535]"),
 ])
 def test_a_malformed_scheduler_address_is_refused_at_once(tmp_path, capsys, monkeypatch, address, needle):
-    # refused from its form, before any connection is tried (an empty one used to run locally)
+    # refused from its form, before any connection is tried (an empty one does not mean local)
     import distributed
 
     def no_client(*a, **k):
@@ -959,6 +970,37 @@ def test_a_startup_that_fails_is_a_failed_run_and_a_physical_stop_is_a_stopped_o
     assert "the vapour flow to the condenser V_NT = -" in df.loc[753.0, "error"]
 
 
+def test_a_normal_within_the_declared_range_but_for_a_negligible_tail_is_accepted(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(SWEEP.format(runs=4, chunk=2).replace("low = 4500.0\nhigh = 5500.0\n", ""))
+    sw = load_sweep(f)  # heat input ~ N(5000, 200) without bounds: below 0 with a share of 1e-138
+    assert all(0.0 <= sw.draw(i)["operation.heat_input"] <= 1e6 for i in range(4))
+
+
+def test_a_wide_lognormal_draws_only_finite_values():
+    # exp of a normal with sigma 700 overflows in about 15 % of the draws
+    p = Parameter("measurement.noise.T_D", "lognormal", {"median": 0.01, "sigma": 700.0})
+    rng = np.random.default_rng(3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        draws = [p.draw(rng, i) for i in range(200)]
+    assert all(math.isfinite(v) and v > 0 for v in draws)
+
+
+def test_a_sweep_in_which_no_run_ends_ok_still_writes_its_summary_figures_and_manifest(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    f.write_text('base = "fig8"\nruns = 2\nseed = 1\ncontrollers = ["pi"]\n'
+                 '[parameters."mixture.heavy.cp_liquid"]\ndistribution = "grid"\nvalues = [753.0, 1000.0]\n')
+    d = tmp_path / "o"
+    assert main(["--quiet", "sweep", str(f), "--out", str(d), "--workers", "1"]) == 0, capsys.readouterr().err
+    assert set(pd.read_parquet(d / "runs.parquet").status) == {"failed", "stopped"}  # no run ok
+    listed = json.loads((d / "manifest.json").read_text())
+    names = json.dumps(listed)
+    for name in ("runs.parquet", "summary.json", "distributions.png", "vs_mixture.heavy.cp_liquid.png"):
+        assert (d / name).is_file() and name in names, name
+    assert json.loads((d / "summary.json").read_text())["metrics"]["ise"]["pi"] == {"n": 0}
+
+
 @pytest.mark.system
 def test_the_example_script_plots_a_sweeps_folder_and_says_when_there_is_none(tmp_path):
     script = Path(__file__).resolve().parents[2] / "examples" / "sweep" / "plot_sweep_results.py"
@@ -1003,3 +1045,11 @@ def test_run_sweeps_bad_arguments_are_refused_by_name_before_anything_is_written
     with pytest.raises(ValueError) as err:
         run_sweep(args.pop("sweep"), args.pop("out_dir"), **args)
     assert needle in str(err.value) and sorted(tmp_path.iterdir()) == before
+
+
+def test_a_sweep_file_with_a_byte_order_mark_reads_as_without(tmp_path):
+    f, g = tmp_path / "s.toml", tmp_path / "bom.toml"
+    f.write_text(SWEEP.format(runs=4, chunk=2))
+    g.write_bytes(b"\xef\xbb\xbf" + f.read_bytes())
+    a, b = load_sweep(f), load_sweep(g)
+    assert [a.draw(i) for i in range(4)] == [b.draw(i) for i in range(4)]

@@ -81,9 +81,10 @@ def test_bubble_point_converges_everywhere(mixture):
         assert np.max(np.abs(k[4] - bp.dy_dx)) < 1e-8
 
 
-def test_bubble_point_rejects_nonpositive_pressure(mixture):
-    with pytest.raises(ValueError, match="pressure"):
-        vle.bubble_point(mixture, 0.3, -5.0)
+@pytest.mark.parametrize("P", [-5.0, 0.0, np.inf, np.nan])
+def test_bubble_point_names_a_pressure_that_is_not_positive_and_finite(mixture, P):
+    with pytest.raises(ValueError, match=rf"^bubble_point: P = {P!r} Pa must be a positive finite pressure$"):
+        vle.bubble_point(mixture, 0.3, P)
 
 
 @pytest.mark.parametrize("x", [0.0, 0.02, 0.3, 0.7, 0.894, 0.97, 1.0])

@@ -54,8 +54,8 @@ except ImportError as err:  # pragma: no cover
     raise ImportError("batchstill.envs needs gymnasium: pip install 'batchstill[gym]'") from err
 
 from ..scenarios import get_scenario
-from ..simulation.simulator import Simulator
-from ..validation import is_finite
+from ..simulation.simulator import Simulator, check_scenario
+from ..validation import is_finite, is_integer
 
 #: The observation vector's readings, in order (units in the module docstring).
 OBSERVATION_FIELDS = ("T_D", "T_B", "T_1", "T_NT", "x_D", "x_B", "x_1", "x_NT", "m_D", "m_B", "R", "D", "V_NT",
@@ -85,6 +85,7 @@ class BatchDistillationEnv(gym.Env):
     def __init__(self, scenario="fig8", *, action: str = "reflux", bound_penalty: float = 1e-4,
                  drum_penalty: float = 1e-3, render_mode: str | None = None, integrator: str = "cvode"):
         scn = get_scenario(scenario) if isinstance(scenario, str) else scenario
+        check_scenario(scn)
         if scn.kind == "startup":
             raise ValueError(f"scenario {scn.id!r} is a startup; the environment needs a production scenario")
         if action not in ACTIONS:
@@ -104,6 +105,9 @@ class BatchDistillationEnv(gym.Env):
 
     # -- gymnasium API ---------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None and not (is_integer(seed) and seed >= 0):  # the Simulator's rule, before gymnasium's
+            raise ValueError(f"seed = {seed!r} must be a non-negative integer")
+        seed = None if seed is None else int(seed)
         super().reset(seed=seed)
         meas = self.sim.reset(seed=seed)
         self._last = np.full(len(OBSERVATION_FIELDS), np.nan)

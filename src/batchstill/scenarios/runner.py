@@ -166,6 +166,12 @@ def run_scenario(scenario: Scenario, *, integrator: str = "cvode",
         if not isinstance(flag, (bool, np.bool_)):
             raise ValueError(f"{name} = {flag!r:.60} must be True or False")
     figures, series = bool(figures), bool(series)
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario = {scenario!r:.60} must be a Scenario (batchstill.scenarios.get_scenario"
+                        f"({scenario!r:.20}) gives a built-in one)" if isinstance(scenario, str) else
+                        f"scenario = {scenario!r:.60} must be a Scenario")
+    if not isinstance(tolerances, Tolerances):
+        raise TypeError(f"tolerances = {tolerances!r:.60} must be a Tolerances")
     _check_plugins(controllers)
     if scenario.kind == "startup":
         return _run_startup(scenario, integrator, tolerances, figures)

@@ -67,6 +67,30 @@ class LoopSettings:
                    actuation=scenario.actuation)
 
 
+#: What a scenario holds that the simulator reads.
+_SCENARIO_PARTS = ("column", "charge", "operation", "schedule", "control", "t_end", "control_interval")
+
+
+def check_scenario(scenario, name: str = "scenario") -> None:
+    """Refuse, naming the argument, what is not a scenario.
+
+    Parameters
+    ----------
+    scenario : object
+        The argument.
+    name : str
+        Its name, for the message.
+
+    Raises
+    ------
+    TypeError
+        ``scenario`` lacks a part of a :class:`~batchstill.scenarios.Scenario`.
+    """
+    if isinstance(scenario, type) or not all(hasattr(scenario, part) for part in _SCENARIO_PARTS):
+        raise TypeError(f"{name} = {scenario!r} must be a Scenario (batchstill.scenarios.get_scenario('fig8') "
+                        "gives a built-in one, batchstill.configfile.load_scenario(path) one of a TOML file)")
+
+
 class Simulator:
     """The production phase of ``scenario`` as a plant you can step (see the module docstring).
 
@@ -83,6 +107,10 @@ class Simulator:
     def __init__(self, scenario, *, integrator: str = "cvode", tolerances: Tolerances = Tolerances()):
         from ..control import OutputLimits, level_controller
 
+        check_scenario(scenario)
+        if not isinstance(tolerances, Tolerances):
+            raise TypeError(f"tolerances = {tolerances!r} must be a Tolerances (such as Tolerances(rtol=1e-6, "
+                            "atol=1e-6))")
         self.scenario = scenario
         self.column, self.charge, self.operation = scenario.column, scenario.charge, scenario.operation
         self.schedule = scenario.schedule
@@ -103,7 +131,7 @@ class Simulator:
         sim.scenario = None
         sim.column, sim.charge, sim.operation, sim.schedule = plant.column, plant.charge, operation, schedule
         sim.settings = settings
-        sim.integrator, sim.tolerances = plant._integrator_name, plant._tolerances
+        sim.integrator, sim.tolerances = plant.integrator_name, plant.tolerances
         sim._level_factory = lambda: level
         sim._startup = None
         sim.startup_record = None
@@ -350,6 +378,8 @@ class Simulator:
         dt = self.settings.dt if dt is None else dt
         if not (is_finite(dt) and dt > 0):
             raise ValueError(f"dt = {dt!r} min must be a positive number")
+        if estimate is not None and not isinstance(estimate, Estimate):
+            raise TypeError(f"estimate = {estimate!r} must be an Estimate (batchstill.signals.Estimate) or None")
         dt = min(float(dt), self.settings.t_end - self.t)
         if not self.t + dt > self.t:
             raise ValueError(f"dt = {dt!r} min is too short to advance the time from t = {self.t!r} min "

@@ -70,7 +70,11 @@ class Parameter:
             elif self.distribution == "normal":
                 v = rng.normal(a["mean"], a["std"])
             else:
-                v = float(np.exp(rng.normal(math.log(a["median"]), a["sigma"])))
+                # a wide lognormal overflows to inf or underflows to 0, outside its support: redrawn
+                with np.errstate(over="ignore", under="ignore"):
+                    v = float(np.exp(rng.normal(math.log(a["median"]), a["sigma"])))
+                if not 0.0 < v < math.inf:
+                    continue
             if low <= v <= high:
                 return float(v)
         raise ValueError(f"parameters.{self.path}: no draw within [{low}, {high}] in 100 000 tries")
@@ -216,7 +220,7 @@ def _read_toml(p: Path) -> dict:
     if not p.is_file():
         raise SweepError([f"{p}: {'is a directory, not a file' if p.is_dir() else 'no such file'}"])
     try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
+        return tomllib.loads(p.read_text(encoding="utf-8-sig"))  # a byte-order mark is not TOML's
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise SweepError([f"{p}: malformed TOML: {err}"]) from None
     except RecursionError:
@@ -331,8 +335,36 @@ def _parameter(where: str, path_: str, spec, scn, base_toml: dict, problems: lis
     args = _distribution_args(where, path_, spec, need, integer, problems)
     if args is None:
         return None
+    before = len(problems)
     _check_distribution(where, dist, args, problems)
+    if scn is not None and dist in ("normal", "lognormal") and len(problems) == before:
+        _check_within_declared(where, path_, dist, args, scn, problems)
     return Parameter(path_, dist, args)
+
+
+#: The largest share of a normal or lognormal parameter's draws that may fall outside the range
+#: the parameter's declaration allows.
+MAX_OUTSIDE = 1e-9
+
+
+def _check_within_declared(where: str, path_: str, dist: str, args: dict, scn, problems: list[str]) -> None:
+    """Note a normal or lognormal distribution whose draws (within its own bounds) leave the
+    range that the parameter's declaration allows with a share above :data:`MAX_OUTSIDE`."""
+    from ..configfile import declared_bounds
+
+    b = declared_bounds(scn, path_)
+    if not b or (dist == "normal" and args["std"] == 0) or (dist == "lognormal" and args["sigma"] == 0):
+        return  # an unbounded key, or a point: the probes check it
+    low, high = b.get("gt", b.get("ge", -math.inf)), b.get("lt", b.get("le", math.inf))
+    own = _mass_within(dist, args)
+    inside = _mass_within(dist, {**args, "low": max(low, args.get("low", -math.inf)),
+                                 "high": min(high, args.get("high", math.inf))})
+    outside = 1.0 - inside / own if own > 0 else 0.0
+    if outside > MAX_OUTSIDE:
+        allowed = (("(" if "gt" in b else "[") + repr(low) + ", " + repr(high) + (")" if "lt" in b else "]"))
+        problems.append(f"{where}: {outside:.2g} of the {dist} distribution's draws fall outside the range "
+                        f"{allowed} that {path_} allows (at most {MAX_OUTSIDE:g}); bound it with low and high "
+                        f"inside that range (draws outside [low, high] are redrawn)")
 
 
 def _distribution_args(where: str, path_: str, spec: dict, need: tuple, integer: bool,

@@ -64,7 +64,7 @@ def figures(df, sweep: Sweep, out: Path, workers: int = 1):
     drawn when the ``with`` block ends.  Where the local pool forks and ``workers`` > 1, forked
     processes draw them side by side, one per figure, up to twice ``workers`` (three figures on
     two cores take the time of one and a half, not of two), while the block runs in this
-    process (the tables and the summary: 0.07 s of a 200-run sweep); otherwise this process
+    process (the tables and the summary, a small part of the time); otherwise this process
     draws them after the block."""
     jobs = [None] + [p.path for p in sweep.parameters]
     if not (workers > 1 and len(jobs) > 1 and pool_context().get_start_method() == "fork"):
@@ -81,10 +81,9 @@ def figures(df, sweep: Sweep, out: Path, workers: int = 1):
 
 
 def _warm_matplotlib() -> None:
-    """Import matplotlib (0.4 s) and load its font (a text drawn once) in this process, so that
-    the figures' forked workers inherit both: a command's process had neither, and three
-    workers each imported it (a 200-run sweep's figures on two cores: 1.74-1.79 s before,
-    1.60-1.65 s after).  Without pyplot, as :func:`sweep_figure`."""
+    """Import matplotlib and load its font (a text drawn once) in this process, so that the
+    figures' forked workers inherit both rather than each importing them again.  Without
+    pyplot, as :func:`sweep_figure`."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -140,14 +139,14 @@ def sweep_figure(df, sweep: Sweep, path: str | None = None):
         ax.set_visible(False)
     for ax, m in zip(axes.flat, METRICS):
         _panel(ax, ok, m, sweep, path)
-    if path is not None:  # one legend for every panel, beside the title: no panel's points hidden
-        handles, labels = axes.flat[0].get_legend_handles_labels()
+    handles, labels = next((h for ax in axes.flat if (h := ax.get_legend_handles_labels())[1]), ([], []))
+    if path is not None and labels:  # one legend for every panel, beside the title: no points hidden
         fig.legend(handles, labels, loc="upper right", ncol=len(labels), fontsize=8, frameon=False,
                    markerscale=2)
     about = "each metric per controller" if path is None else f"each metric against {path}"
     fig.suptitle(f"batchstill sweep of {sweep.base}: {about}; {sweep.runs} runs, {len(ok)} results ok",
                  fontsize=10)
-    fig.subplots_adjust(**_GRID)  # fixed margins: tight_layout takes a third of a second per figure
+    fig.subplots_adjust(**_GRID)  # fixed margins: tight_layout searches every text's bounding box
     return fig
 
 

@@ -150,8 +150,9 @@ def bubble_point(mixture: Mixture, x, P, *, T_guess=None, tol: float = 1e-11,
         raise ValueError(f"bubble_point: x = {float(x[bad].ravel()[0])!r} is outside the allowed range [0, 1]")
     x = np.clip(x, 0.0, 1.0)
     P = np.broadcast_to(np.asarray(P, dtype=float), x.shape)
-    if np.any(~(P > 0.0)):
-        raise ValueError("pressure must be positive [Pa]")
+    bad = ~((P > 0.0) & np.isfinite(P))
+    if np.any(bad):
+        raise ValueError(f"bubble_point: P = {float(P[bad].ravel()[0])!r} Pa must be a positive finite pressure")
     c1, c2 = mixture.light, mixture.heavy
     if T_guess is None:
         T = x * saturation_temperature(c1, P) + (1.0 - x) * saturation_temperature(c2, P)
