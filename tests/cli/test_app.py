@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import json
 import os
 import re
@@ -16,6 +17,7 @@ from support import PY, one_message, short, toml_of
 
 from batchstill.cli import main
 from batchstill.io import verify_folder
+from batchstill.scenarios import SCENARIOS
 
 
 def run_cli(*args):
@@ -253,17 +255,31 @@ def test_quiet_silences_notes_but_not_warnings(tmp_path, capsys):
     assert "warning: batch stopped" in err and "note:" not in err
 
 
-@pytest.mark.system
-def test_the_first_run_says_it_compiles_the_kernels(tmp_path):
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "empty-cache"))
-    bad = subprocess.run([sys.executable, "-m", "batchstill", "run", "fig99"], capture_output=True, text=True,
-                         env=env, timeout=600)
-    assert bad.returncode == 2 and bad.stderr.startswith("error: unknown scenario") and bad.stderr.count("\n") == 1
-    run = [sys.executable, "-m", "batchstill", "run", "fig2", "--out"]
-    r = subprocess.run(run + [str(tmp_path / "a")], capture_output=True, text=True, env=env, timeout=600)
-    assert r.returncode == 0 and "note: compiling the numerical kernels" in r.stderr
-    r = subprocess.run(run + [str(tmp_path / "b")], capture_output=True, text=True, env=env, timeout=600)
-    assert r.returncode == 0 and "compiling" not in r.stderr  # cached now
+def test_the_first_run_says_it_compiles_the_kernels_after_checking_its_input(tmp_path, monkeypatch, capsys):
+    app = importlib.import_module("batchstill.cli.app")  # the module, not the Typer app of that name
+    monkeypatch.setattr(app, "_kernels_cached", lambda: False)
+    assert main(["run", "fig99"]) == 2  # bad input stays one line
+    assert capsys.readouterr().err.splitlines() == [
+        "error: unknown scenario 'fig99'; known scenarios: " + ", ".join(SCENARIOS)]
+    assert main(["run", "fig2", "--out", str(tmp_path / "a")]) == 0
+    assert capsys.readouterr().err.startswith("note: compiling the numerical kernels for their first use")
+    assert main(["--quiet", "run", "fig2", "--out", str(tmp_path / "b")]) == 0
+    assert "note:" not in capsys.readouterr().err
+    monkeypatch.setattr(app, "_kernels_cached", lambda: True)
+    assert main(["run", "fig2", "--out", str(tmp_path / "c")]) == 0
+    assert "note:" not in capsys.readouterr().err
+
+
+def test_the_kernels_count_as_cached_when_the_cache_holds_the_column_kernel(tmp_path, monkeypatch):
+    from batchstill.cli.app import _kernels_cached
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    assert not _kernels_cached()
+    # the name numba gives the column kernel's index (tests/simulation/test_coldstart.py sees
+    # a cold first run write it)
+    (tmp_path / "batchstill" / "column").mkdir(parents=True)
+    (tmp_path / "batchstill" / "column" / "kernel.flows-112.py311.nbi").write_bytes(b"")
+    assert _kernels_cached()
 
 
 @pytest.mark.system

@@ -67,6 +67,8 @@ def test_the_plan_is_in_call_order_and_split_between_the_two_processes():
 @pytest.mark.skipif(not TWO_CORES, reason="the helper starts only with a second core")
 def test_a_cold_first_run_shares_its_compilation_and_gives_the_same_bits_as_one_process(tmp_path):
     shared = _first_run(tmp_path, "shared")
+    # what the command line looks for to decide whether to announce a first compilation
+    assert any((tmp_path / "shared").rglob("kernel.*.nbi"))
     alone = _first_run(tmp_path, "alone", BATCHSTILL_COMPILE_HELPER="0")
     assert shared["finals"] == alone["finals"]
     helper_items = {it.name for plan in (sundials.compile_plan, compiled.compile_plan)
