@@ -176,6 +176,8 @@ BAD_FILES = [
     (_sub(r"^seed = .*$", "seed = -3"), "measurement.noise.seed"),
     (_sub(r"^interval = .*$", "interval = 0.0"), "measurement.noise.interval"),
     (_sub(r"^alpha1 = .*$", "alpha1 = 0.0"), "estimator.alpha1"),
+    (_sub(r"^alpha_tray = .*$", "alpha_tray = 1e-100"), "controller.cgmc.alpha_tray = 1e-100 1/min is outside the "
+                                                        "allowed range [1e-06, 10000.0]"),
     (_sub(r"^pi_gain = .*$", "pi_gain = -9997.5"), "controller.pi_gain"),
     (_sub(r"^level = .*$", 'level = "tight"'), "controller.level"),
     (_sub(r"^gmc_K1 = .*$", "gmc_K1 = nan"), "controller.gmc_K1"),

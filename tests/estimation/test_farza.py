@@ -84,3 +84,22 @@ def test_first_order_hold_tracks_a_ramp_that_zero_order_hold_cannot():
         zz = obs.step(zz, [y1], h=h)
     assert zf[1] == pytest.approx(0.05, rel=1e-6)
     assert abs(zz[1] - 0.05) > 0.01
+
+
+@pytest.mark.parametrize("alpha", [1e-30, 5e-324, [1.0, 1e-9]])
+def test_a_gain_below_the_least_solved_one_is_refused_naming_it(alpha):
+    # far below 1e-6 1/min a numerical solution of eq. 8 is wrong by orders of magnitude
+    n = 2 if isinstance(alpha, list) else 1
+    with pytest.raises(ValueError, match=r"^alpha = .* must be at least 1e-06 \[1/min\]"):
+        FarzaObserver(n, f=lambda y, u, d: np.eye(n), g1=lambda y, u, d: np.zeros(n), alpha=alpha)
+
+
+def test_the_least_gain_is_solved_to_machine_precision():
+    import warnings
+
+    from batchstill.estimation.farza import MIN_GAIN
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # scipy's warning about the Lyapunov equation is an error
+        obs = FarzaObserver(1, f=lambda y, u, d: 1.0, g1=lambda y, u, d: 0.0, alpha=MIN_GAIN)
+    assert obs.gain(np.zeros(1)).ravel() == pytest.approx([2 * MIN_GAIN, MIN_GAIN**2], rel=1e-15)

@@ -38,6 +38,7 @@ from ..signals import Estimate, Measurement, estimate_array, measurement_array
 from ..thermo.mixture import Mixture
 from ..twins import compiled_twin
 from . import kernels as K
+from ..estimation.farza import MIN_GAIN
 from ..settings import Real, configuration, setting
 from .base import ConditionalIntegrator, OutputLimits
 
@@ -59,8 +60,8 @@ class CascadeTuning:
                                 source=_TUNED)] = 0.55031
     K2: Annotated[Real, setting("cgmc outer GMC integral tuning", "1/min^2", ge=0.0, le=1e3, source=_TUNED)] = 0.0028297
     K3: Annotated[Real, setting("cgmc inner (top tray) GMC tuning", "1/min", gt=0.0, le=1e4, source=_TUNED)] = 8.5649
-    alpha_drum: Annotated[Real, setting("gain of the drum observer", "1/min", gt=0.0, le=1e4, source=_TUNED)] = 1.7424
-    alpha_tray: Annotated[Real, setting("gain of the top-tray observer", "1/min", gt=0.0, le=1e4,
+    alpha_drum: Annotated[Real, setting("gain of the drum observer", "1/min", ge=MIN_GAIN, le=1e4, source=_TUNED)] = 1.7424
+    alpha_tray: Annotated[Real, setting("gain of the top-tray observer", "1/min", ge=MIN_GAIN, le=1e4,
                                         source=_TUNED)] = 12.230
     filter_time: Annotated[Real, setting("time constant of the filter on T_D and T_NT (0: none)", "min", ge=0.0,
                                          le=100.0, source=_TUNED)] = 0.18105

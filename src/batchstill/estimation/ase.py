@@ -35,7 +35,7 @@ from ..thermo.mixture import Mixture
 from ..twins import compiled_twin
 from ..settings import Real, configuration, setting
 from ..validation import is_finite
-from .farza import FarzaObserver
+from .farza import MIN_GAIN, FarzaObserver
 from .kernels import ASE_N_STATE, ASE_PREV, ASE_TH1, ASE_TH2, ASE_XB, ASE_XD, ase_start, ase_update
 from .kernels import still_flows as _still_flows_kernel
 
@@ -54,13 +54,13 @@ class ASETuning:
     ``m_D x_D' = theta1 - (R + D) x_D - x_D dm_D/dt``, exact on a mass-consistent drum.
     """
 
-    alpha1: Annotated[Real, setting("gain of the x_D correction", "1/min", gt=0.0, le=1e5,
+    alpha1: Annotated[Real, setting("gain of the x_D correction", "1/min", ge=MIN_GAIN, le=1e5,
                                     source="paper section 4.1.2")] = 200.0
-    alpha2: Annotated[Real, setting("gain of the V_NT*y_NT correction", "1/min", gt=0.0, le=1e5,
+    alpha2: Annotated[Real, setting("gain of the V_NT*y_NT correction", "1/min", ge=MIN_GAIN, le=1e5,
                                     source="paper section 4.1.2")] = 50.0
-    alpha3: Annotated[Real, setting("gain of the x_B correction", "1/min", gt=0.0, le=1e5,
+    alpha3: Annotated[Real, setting("gain of the x_B correction", "1/min", ge=MIN_GAIN, le=1e5,
                                     source="paper section 4.1.2")] = 30.0
-    alpha4: Annotated[Real, setting("gain of the k_B correction", "1/min", gt=0.0, le=1e5,
+    alpha4: Annotated[Real, setting("gain of the k_B correction", "1/min", ge=MIN_GAIN, le=1e5,
                                     source="paper section 4.1.2")] = 60.0
     drum_term: Annotated[Literal[DRUM_TERMS], setting(
         '"paper" (eq. 24) or "holdup_corrected" (adds x_D dm_D/dt from the measured holdup)')] = "paper"

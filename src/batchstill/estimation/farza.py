@@ -35,6 +35,10 @@ from scipy.linalg import expm, solve_continuous_lyapunov
 
 from ..validation import is_integer
 
+#: The least observer gain alpha [1/min] (a time constant of 1e6 min): far below it a numerical
+#: solution of eq. 8 loses its digits (at 1e-30 the gain is 1e14 times too large).
+MIN_GAIN = 1e-6
+
 
 def lyapunov_S(alpha: float, n: int = 1) -> np.ndarray:
     """Solution ``S`` of ``alpha S + B^T S + S B - C^T C = 0`` (paper eq. 8), 2n x 2n.
@@ -127,6 +131,9 @@ class FarzaObserver:
         self.n = int(n)
         self.f, self.g1, self.g2 = f, g1, g2
         self.alpha = self._gain("alpha", alpha)
+        if np.any(self.alpha < MIN_GAIN):
+            raise ValueError(f"alpha = {alpha!r:.60} must be at least {MIN_GAIN:g} [1/min] (a time constant of at "
+                             f"most {1 / MIN_GAIN:g} min)")
         self.alpha_theta = self.alpha.copy() if alpha_theta is None else self._gain("alpha_theta", alpha_theta)
         self._S_inv_CT = self._lyapunov_gain()
 
