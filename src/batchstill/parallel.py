@@ -231,13 +231,26 @@ def dask_client(address: str, timeout: str = "5s"):
     """A client of the Dask scheduler at ``address`` whose workers were checked
     (:func:`check_workers`); :class:`SchedulerRefused` otherwise."""
     from distributed import Client
+    from distributed.comm.addressing import parse_address
+    from dask.utils import parse_timedelta
 
     try:
         check_scheduler_address(address)
-        try:
-            client = Client(address, timeout=timeout)
-        except (OSError, TimeoutError) as err:
-            raise ValueError(f"--scheduler {address}: cannot reach the Dask scheduler ({err})") from None
+        if parse_address(address)[0] == "tcp":
+            _await_a_handshake(address, parse_timedelta(timeout))
+        failure = None
+        with _half_made_clients_closed_quietly():
+            try:
+                client = Client(address, timeout=timeout)
+            except (OSError, TimeoutError) as err:
+                failure = f"cannot reach the Dask scheduler ({err})"
+            except Exception as err:  # another protocol answered, or a TLS address without Dask's TLS settings
+                tls = " (a TLS address needs Dask's TLS settings, distributed.comm.tls)" if address.startswith("tls") \
+                    else ""
+                failure = f"no Dask scheduler answered there{tls} ({type(err).__name__}: " \
+                          f"{' '.join(str(err).split())[:200]})"
+        if failure is not None:
+            raise ValueError(f"--scheduler {address}: {failure}")
         try:
             check_workers(client, address)
         except BaseException:
@@ -248,6 +261,47 @@ def dask_client(address: str, timeout: str = "5s"):
     except ValueError as err:
         raise SchedulerRefused(str(err)) from None
     return client
+
+
+@contextmanager
+def _half_made_clients_closed_quietly():
+    """Collect, inside the block, a Dask client whose making failed: its ``__del__`` then fails
+    to close a connection that never was, which Python would print as "Exception ignored" with
+    a traceback."""
+    import gc
+
+    previous = sys.unraisablehook
+
+    def hook(unraisable):
+        if getattr(unraisable.object, "__qualname__", "") != "Client.__del__":
+            previous(unraisable)
+
+    sys.unraisablehook = hook
+    try:
+        yield
+        gc.collect()
+    finally:
+        sys.unraisablehook = previous
+
+
+def _await_a_handshake(address: str, seconds: float) -> None:
+    """Raise ``ValueError`` (naming ``--scheduler``) unless what listens at the TCP ``address``
+    speaks first within ``seconds``, as a Dask scheduler does (its handshake): Dask's own client
+    waits without end on a port that accepts and stays silent."""
+    import socket
+
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    host, port = parse_host_port(parse_address(address)[1])
+    try:
+        with socket.create_connection((host, port), timeout=seconds) as conn:
+            conn.settimeout(seconds)
+            if not conn.recv(1):
+                raise ValueError(f"--scheduler {address}: the connection was closed before a Dask handshake")
+    except TimeoutError:
+        raise ValueError(f"--scheduler {address}: nothing answered as a Dask scheduler within {seconds:g} s") from None
+    except OSError as err:
+        raise ValueError(f"--scheduler {address}: cannot reach the Dask scheduler ({err})") from None
 
 
 def check_scheduler_address(address: str) -> None:

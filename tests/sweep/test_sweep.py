@@ -728,6 +728,56 @@ def test_an_unreachable_scheduler_is_refused_before_any_run(tmp_path, capsys):
     assert not (tmp_path / "o").exists()  # the API, too, writes nothing
 
 
+@contextmanager
+def _not_dask(kind: str):
+    """A server on 127.0.0.1 that is not a Dask scheduler: ``silent`` (accepts, says nothing),
+    ``banner`` (speaks first, as SSH does), ``closes`` (hangs up at once); yields its port."""
+    import threading
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(8)
+    conns = []
+
+    def serve():
+        while True:
+            try:
+                c, _ = srv.accept()
+            except OSError:
+                return
+            conns.append(c)
+            if kind == "banner":
+                c.sendall(b"SSH-2.0-OpenSSH_9.2\r\n")
+            elif kind == "closes":
+                c.close()
+
+    if kind != "silent":  # a silent one leaves the connections in its backlog, unanswered
+        threading.Thread(target=serve, daemon=True).start()
+    try:
+        yield srv.getsockname()[1]
+    finally:
+        srv.close()
+        for c in conns:
+            c.close()
+
+
+@pytest.mark.system
+@pytest.mark.parametrize("kind, scheme, needle", [
+    ("silent", "tcp", "nothing answered as a Dask scheduler within 5 s"),
+    ("banner", "tcp", "no Dask scheduler answered there (MemoryError"),
+    ("closes", "tcp", "the connection was closed before a Dask handshake"),
+    ("silent", "tls", "a TLS address needs Dask's TLS settings"),
+])
+def test_a_server_that_is_not_a_dask_scheduler_is_refused_naming_the_option(tmp_path, capsys, kind, scheme, needle):
+    with _not_dask(kind) as port:
+        address = f"{scheme}://127.0.0.1:{port}"
+        assert main(["sweep", str(spec(tmp_path)), "--out", str(tmp_path / "o"), "--scheduler", address]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"error: --scheduler {address}: ") and needle in err, err
+        assert err.count("\n") == 1 and "Traceback" not in err and "Exception ignored" not in err
+        assert not (tmp_path / "o").exists()
+
+
 @pytest.mark.parametrize("address, needle", [
     ("", "--scheduler is empty"),
     ("bogus", "--scheduler bogus: not a Dask scheduler's address"),
