@@ -36,6 +36,45 @@ def test_a_folder_with_foreign_files_is_refused_before_computing(tmp_path, capsy
     assert (out / "thesis.tex").read_text() == "precious"
 
 
+@pytest.mark.parametrize("change, why", [
+    (lambda out: (out / "thesis.tex").write_text("precious"), "thesis.tex: not in the manifest"),
+    (lambda out: (out / "notes").mkdir(), "notes/: not in the manifest"),
+    (lambda out: (out / "metrics.json").write_text('{"mine": 1}'), "metrics.json: differs from the manifest"),
+])
+def test_an_earlier_run_to_which_the_user_added_or_edited_is_kept(tmp_path, capsys, change, why):
+    out = tmp_path / "o"
+    assert main(["run", "fig2", "--out", str(out)]) == 0
+    change(out)
+    before = listing(out)
+    capsys.readouterr()
+    assert main(["run", "fig2", "--out", str(out)]) == 2
+    assert why in one_message(capsys.readouterr().err)
+    assert listing(out) == before
+
+
+def test_an_earlier_run_missing_one_of_its_files_is_replaced(tmp_path):
+    out = tmp_path / "o"
+    assert main(["run", "fig2", "--out", str(out)]) == 0
+    (out / "fig2.png").unlink()  # nothing of the user's is lost
+    assert main(["run", "fig2", "--out", str(out)]) == 0
+    assert verify_folder(out) == []
+
+
+def test_a_link_to_a_folder_keeps_its_link_and_the_run_replaces_the_folder_it_names(tmp_path):
+    target, link = tmp_path / "runs" / "today", tmp_path / "latest"
+    assert main(["run", "fig2", "--out", str(target)]) == 0
+    link.symlink_to(target, target_is_directory=True)
+    assert main(["run", "--config", str(toml_of(short("fig3"), tmp_path)), "--out", str(link)]) == 0
+    assert link.is_symlink() and json.loads((target / "manifest.json").read_text())["scenario"] == "fig3"
+    assert verify_folder(target) == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["latest", "runs", "s.toml"]  # no hidden sibling left
+    assert sorted(p.name for p in target.parent.iterdir()) == ["today"]
+    dangling = tmp_path / "next"
+    dangling.symlink_to(tmp_path / "runs" / "tomorrow")
+    assert main(["run", "fig2", "--out", str(dangling)]) == 0
+    assert dangling.is_symlink() and verify_folder(tmp_path / "runs" / "tomorrow") == []
+
+
 @pytest.mark.system
 def test_a_killed_run_leaves_the_earlier_outputs_intact_and_the_next_run_tidies_up(tmp_path):
     out = tmp_path / "o"

@@ -6,8 +6,9 @@ The folder contract (:func:`output_folder`): a run builds its files in a hidden 
 file with its size and SHA-256) and swaps the folder in.  A run that fails or is interrupted
 leaves the earlier contents of the folder untouched (and removes its staging folder; one left by
 a killed process is removed by the next run into the folder).  A folder is only replaced if it
-is empty or holds an earlier batchstill run (a ``manifest.json`` of ours, or a staging leftover);
-a folder with other files is refused.  Two runs into one folder at once: the second is refused
+is empty or holds an earlier batchstill run and nothing else: every file listed in its
+``manifest.json`` with the size and SHA-256 it has there; a folder with other files, or with
+a file that was edited, is refused.  Two runs into one folder at once: the second is refused
 (:class:`FolderBusy`) before it computes anything.  Files and folders are created with the
 permissions the umask allows (as ``open`` would), not private ones.
 """
@@ -167,13 +168,16 @@ class FolderBusy(ValueError):
 
 
 def check_output_folder(out, option: str = "--out") -> Path:
-    """``out`` if a run may write there (see the module docstring), else ``ValueError``."""
+    """``out`` (the folder it links to, for a symbolic link) if a run may write there (see the
+    module docstring), else ``ValueError``."""
     if str(out) == "":
         raise ValueError(f"{option} is empty: name the output folder")
     p = Path(out)
+    if p.is_symlink():  # the link's folder is the run's: replaced inside, the link kept
+        p = Path(os.path.realpath(p))
     check_parents(p, option, include_self=True)
-    if p.is_dir() and not _replaceable(p):
-        raise ValueError(f"{option} {p}: the folder holds files that are not a batchstill run's; "
+    if p.is_dir() and (why := foreign_entry(p)) is not None:
+        raise ValueError(f"{option} {p}: the folder holds files that are not a batchstill run's ({why}); "
                          "choose a new or empty folder")
     return p
 
@@ -189,17 +193,34 @@ def check_parents(path, option: str, *, include_self: bool = False) -> None:
             break
 
 
-def _replaceable(p: Path) -> bool:
+def foreign_entry(p: Path) -> str | None:
+    """What in folder ``p`` keeps it from being replaced (None: it is empty, or holds an earlier
+    batchstill run and nothing else): no manifest of ours, or a file or folder not in it, or a
+    file that differs from it (a user's edit).  A file of the manifest that is gone is no loss."""
     try:
-        entries = [e.name for e in os.scandir(p)]
-    except OSError:
-        return False
-    if not entries:
-        return True
-    try:
-        return "batchstill" in json.loads((p / MANIFEST).read_text(encoding="utf-8"))
-    except (OSError, ValueError, TypeError):
-        return False
+        if not any(os.scandir(p)):
+            return None
+        man = json.loads((p / MANIFEST).read_text(encoding="utf-8"))
+        files = man["files"] if "batchstill" in man else None
+        listed = {name: (int(info["bytes"]), str(info["sha256"])) for name, info in files.items()}
+    except (OSError, ValueError, TypeError, KeyError, AttributeError):
+        return "no manifest.json of a batchstill run"
+    folders = {q.as_posix() for name in listed for q in Path(name).parents} - {"."}
+    for root, dirs, names in os.walk(p):
+        rel = Path(root).relative_to(p)
+        for d in dirs:
+            if (rel / d).as_posix() not in folders:
+                return f"{(rel / d).as_posix()}/: not in the manifest"
+        for name in names:
+            key = (rel / name).as_posix()
+            if key == MANIFEST:
+                continue
+            if key not in listed:
+                return f"{key}: not in the manifest"
+            f = Path(root) / name
+            if f.is_symlink() or f.stat().st_size != listed[key][0] or _sha256(f) != listed[key][1]:
+                return f"{key}: differs from the manifest"
+    return None
 
 
 def _tidy(p: Path) -> None:
@@ -275,13 +296,15 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def write_manifest(folder: Path, extra: dict | None = None) -> Path:
-    """``folder/manifest.json``: every file below ``folder`` with its size and SHA-256."""
+def write_manifest(folder: Path, extra: dict | None = None, only=None) -> Path:
+    """``folder/manifest.json``: every file below ``folder`` (or the files ``only``, paths
+    relative to it, that exist) with its size and SHA-256."""
     from . import __version__
 
     folder = Path(folder)
+    paths = sorted(folder.rglob("*")) if only is None else sorted(folder / name for name in only)
     files = {}
-    for f in sorted(folder.rglob("*")):
+    for f in paths:
         if f.is_file() and f != folder / MANIFEST:
             files[f.relative_to(folder).as_posix()] = {"bytes": f.stat().st_size, "sha256": _sha256(f)}
     return write_json(folder / MANIFEST, {"batchstill": __version__, "complete": True, **(extra or {}),

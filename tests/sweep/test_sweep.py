@@ -824,6 +824,34 @@ def test_a_folder_of_another_sweep_is_refused(reference, tmp_path, capsys):
         assert "another sweep" in capsys.readouterr().err
 
 
+def test_the_api_refuses_a_folder_of_the_users_files_and_a_file_as_the_command_does(tmp_path):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("precious")
+    with pytest.raises(ValueError, match=r"^out_dir .*mine: the folder holds files that are not a batchstill sweep's"):
+        run_sweep(load_sweep(spec(tmp_path, runs=2)), mine)
+    assert sorted(p.name for p in mine.iterdir()) == ["thesis.tex"]
+    (tmp_path / "f").write_text("a file")
+    for where in ("f", "f/sub"):
+        with pytest.raises(ValueError, match=rf"^out_dir {tmp_path / where}: {tmp_path / 'f'} exists and is not a "
+                                             r"directory"):
+            run_sweep(load_sweep(spec(tmp_path, runs=2)), tmp_path / where)
+
+
+@pytest.mark.system
+def test_a_file_added_to_a_finished_sweep_is_not_its_own(tmp_path, capsys):
+    d = tmp_path / "o"
+    assert main(["--quiet", "sweep", str(spec(tmp_path, runs=2)), "--out", str(d), "--workers", "1"]) == 0
+    (d / "thesis.tex").write_text("precious")  # then resumed: the manifest lists the sweep's files only
+    assert main(["--quiet", "sweep", str(spec(tmp_path, runs=2)), "--out", str(d), "--workers", "1"]) == 0
+    listed = json.loads((d / "manifest.json").read_text())["files"]
+    assert "thesis.tex" not in listed and "runs.parquet" in listed and any(k.startswith("chunks/") for k in listed)
+    capsys.readouterr()
+    assert main(["run", "fig2", "--out", str(d)]) == 2  # a run would have replaced the folder
+    assert "thesis.tex: not in the manifest" in capsys.readouterr().err
+    assert (d / "thesis.tex").read_text() == "precious"
+
+
 @pytest.mark.parametrize("where", ["f", "f/sub", "f/sub/deeper"])
 def test_an_output_folder_at_or_under_a_file_is_refused_naming_the_option(tmp_path, capsys, where):
     (tmp_path / "f").write_text("a file")

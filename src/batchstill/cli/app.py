@@ -427,8 +427,6 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
         check_parents(o, "--out", include_self=True)  # a file on the way: nothing could be written
     except ValueError as err:
         raise UserError(str(err)) from None
-    if o.is_dir() and any(o.iterdir()) and not (o / "sweep.json").exists():
-        raise UserError(f"--out {o}: the folder holds files that are not a batchstill sweep's; choose a new or empty folder")
     if (problem := folder_problem(sw, o)) is not None:
         raise UserError(f"--out {problem}")
     if scheduler is not None and workers is not None:

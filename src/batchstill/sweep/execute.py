@@ -7,11 +7,13 @@ import os
 from pathlib import Path
 
 from ..interrupts import interruptible_task
+from ..io import check_parents
 from ..parallel import (SCHEDULER_HINT, check_worker_count, code_identity, dask_client, how_workers_ended,
                         local_pool)
 from .run import run_chunk
 from .spec import Sweep, sweep_from_dict
-from .store import chunk_name, finished_runs, folder_problem, frame, plan_chunks, remove_strays, write_parquet
+from .store import (chunk_name, finished_runs, folder_problem, frame, own_files, plan_chunks, remove_strays,
+                    write_parquet)
 from .summary import figures, summarize
 
 
@@ -60,6 +62,9 @@ def _check_run_arguments(sweep, out_dir, scheduler, workers, progress) -> None:
         raise ValueError(f"sweep = {sweep!r:.60} must be a Sweep (from load_sweep)")
     if not isinstance(out_dir, (str, os.PathLike)) or str(out_dir) == "":
         raise ValueError(f"out_dir = {out_dir!r:.60} must name a folder (a non-empty str or path)")
+    check_parents(out_dir, "out_dir", include_self=True)
+    if (problem := folder_problem(sweep, out_dir)) is not None:
+        raise ValueError(f"out_dir {problem}")
     check_worker_count(workers)
     if scheduler is not None and not isinstance(scheduler, str):
         raise ValueError(f"scheduler = {scheduler!r:.60} must be {SCHEDULER_HINT} (a str), or None for local processes")
@@ -125,7 +130,7 @@ def _run_sweep(sweep, out_dir, client, scheduler, workers, progress) -> dict:
             write_parquet(out / "runs.parquet", df)
             summary = summarize(df, sweep)
             write_json(out / "summary.json", summary)
-        write_manifest(out, {"sweep": sweep.base})
+        write_manifest(out, {"sweep": sweep.base}, only=own_files(sweep, out))
     return summary
 
 

@@ -53,10 +53,13 @@ def folder_fingerprint(folder) -> str | None:
 
 
 def folder_problem(sweep: Sweep, folder) -> str | None:
-    """Why ``sweep`` cannot resume in ``folder`` (None if it can, or the folder is no sweep's
-    yet): the folder holds another sweep, or runs made by other code."""
+    """Why ``sweep`` cannot run or resume in ``folder`` (None if it can: the folder is new,
+    empty or ``sweep``'s): the folder holds files of no sweep, another sweep, or runs made by
+    other code."""
     out = Path(folder)
     if not (out / "sweep.json").exists():
+        if out.is_dir() and any(out.iterdir()):
+            return f"{out}: the folder holds files that are not a batchstill sweep's; choose a new or empty folder"
         return None
     if not sweep.matches(folder_fingerprint(out)):
         return f"{out} holds the results of another sweep (its sweep.json differs); choose another folder or remove it"
@@ -102,10 +105,8 @@ def finished_runs(chunks_dir: Path, sweep: Sweep) -> dict[int, list[dict]]:
     import pandas as pd
 
     done: dict[int, list[dict]] = {}
-    for f in sorted(chunks_dir.glob("chunk-*.parquet")):
+    for f in chunk_files(chunks_dir):
         m = _CHUNK.match(f.name)
-        if not m:
-            continue
         first, last = int(m.group(1)), int(m.group(2))
         try:
             rows = pd.read_parquet(f).to_dict("records")
@@ -123,6 +124,21 @@ def finished_runs(chunks_dir: Path, sweep: Sweep) -> dict[int, list[dict]]:
             if run < sweep.runs:
                 done.setdefault(run, v)
     return done
+
+
+def chunk_files(chunks_dir: Path) -> list[Path]:
+    """The chunk files in ``chunks_dir`` (by their names), in order."""
+    return sorted(f for f in chunks_dir.glob("chunk-*.parquet") if _CHUNK.match(f.name))
+
+
+def own_files(sweep: Sweep, folder: Path) -> list[str]:
+    """The files of ``sweep``'s folder that the sweep writes (paths relative to it): what its
+    manifest lists, so that a file a user added there is never taken for the sweep's."""
+    from .summary import figure_name
+
+    return (["sweep.json", "runs.parquet", "summary.json"]
+            + [figure_name(path) for path in [None] + [p.path for p in sweep.parameters]]
+            + [f"chunks/{f.name}" for f in chunk_files(folder / "chunks")])
 
 
 def remove_strays(chunks_dir: Path) -> None:

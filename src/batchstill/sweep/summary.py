@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io import safe_name, save_figure
 from ..parallel import local_pool, pool_context
 from .spec import METRICS, Sweep
 
@@ -58,6 +59,12 @@ def summarize(df, sweep: Sweep) -> dict:
 _GRID = dict(left=0.035, right=0.99, bottom=0.07, top=0.92, wspace=0.32, hspace=0.45)
 
 
+def figure_name(path: str | None) -> str:
+    """The file of the figure of every metric per controller (``path`` None) or against the
+    varied parameter at key ``path``."""
+    return "distributions.png" if path is None else f"vs_{safe_name(path)}.png"
+
+
 @contextmanager
 def figures(df, sweep: Sweep, out: Path, workers: int = 1):
     """``distributions.png`` and ``vs_<parameter>.png`` (one figure per varied parameter), all
@@ -94,10 +101,7 @@ def _warm_matplotlib() -> None:
 
 def _figure(df, sweep: Sweep, out: Path, path: str | None) -> None:
     """Draw and save one figure of the sweep (see :func:`sweep_figure`)."""
-    from ..io import safe_name, save_figure
-
-    save_figure(out / ("distributions.png" if path is None else f"vs_{safe_name(path)}.png"),
-                sweep_figure(df, sweep, path))
+    save_figure(out / figure_name(path), sweep_figure(df, sweep, path))
 
 
 #: Panels a row in a sweep figure (one panel per metric of :data:`METRICS`).
