@@ -75,6 +75,21 @@ def test_a_link_to_a_folder_keeps_its_link_and_the_run_replaces_the_folder_it_na
     assert dangling.is_symlink() and verify_folder(tmp_path / "runs" / "tomorrow") == []
 
 
+@pytest.mark.parametrize("length", [200, 226, 240, 255])
+def test_a_folder_name_of_any_legal_length_is_written_and_replaced(tmp_path, length):
+    out = tmp_path / ("r" * (length - 2) + "é")  # 2 bytes: the limit is in bytes
+    for _ in range(2):  # new, then over the earlier run
+        assert main(["--quiet", "run", "fig2", "--out", str(out)]) == 0
+        assert verify_folder(out) == [] and [p.name for p in tmp_path.iterdir()] == [out.name]
+
+
+def test_a_folder_name_longer_than_the_file_system_allows_is_refused_before_computing(tmp_path, capsys):
+    out = tmp_path / ("r" * 256)
+    assert main(["run", "fig2", "--out", str(out)]) == 2
+    assert "is 256 bytes long, more than a file system allows (255)" in one_message(capsys.readouterr().err)
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.system
 def test_a_killed_run_leaves_the_earlier_outputs_intact_and_the_next_run_tidies_up(tmp_path):
     out = tmp_path / "o"

@@ -16,6 +16,7 @@ permissions the umask allows (as ``open`` would), not private ones.
 from __future__ import annotations
 
 import errno
+import glob
 import hashlib
 import json
 import os
@@ -33,6 +34,9 @@ from .interrupts import critical
 _SAFE = re.compile(r"[^A-Za-z0-9_.\-]")
 MANIFEST = "manifest.json"
 _STAGING = ".batchstill-"
+
+#: The longest file or folder name (bytes) that Linux's file systems take.
+NAME_MAX = 255
 
 
 def _umask() -> int:
@@ -54,13 +58,23 @@ def safe_name(name: str) -> str:
     return out
 
 
+def _hidden(name: str) -> str:
+    """The stem of the hidden siblings of file or folder ``name`` (its temporary file, staging
+    folder, lock): ``.name``, or for a name too long to take a suffix within the file system's
+    255 bytes a name of the same start and a hash of the whole."""
+    raw = os.fsencode(name)
+    if len(raw) <= 200:
+        return f".{name}"
+    return "." + os.fsdecode(raw[:150]).rstrip("\udcff") + "~" + hashlib.sha256(raw).hexdigest()[:16]
+
+
 def _atomic(path: Path, write) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = None
     try:
         with critical():  # the temporary file is always known to the clean-up below
-            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+            fd, tmp = tempfile.mkstemp(prefix=f"{_hidden(path.name)}.", suffix=".tmp", dir=path.parent)
         os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; honour the umask like open()
         with os.fdopen(fd, "wb") as fh:
             write(fh)
@@ -173,6 +187,10 @@ def check_output_folder(out, option: str = "--out") -> Path:
     if str(out) == "":
         raise ValueError(f"{option} is empty: name the output folder")
     p = Path(out)
+    for part in p.parts:
+        if len(os.fsencode(part)) > NAME_MAX:
+            raise ValueError(f"{option} {p}: the name {part[:40]!r}... is {len(os.fsencode(part))} bytes long, more "
+                             f"than a file system allows ({NAME_MAX})")
     if p.is_symlink():  # the link's folder is the run's: replaced inside, the link kept
         p = Path(os.path.realpath(p))
     check_parents(p, option, include_self=True)
@@ -225,7 +243,7 @@ def foreign_entry(p: Path) -> str | None:
 
 def _tidy(p: Path) -> None:
     """Remove staging folders left by a killed run into ``p``."""
-    for e in p.parent.glob(f".{p.name}{_STAGING}*"):
+    for e in p.parent.glob(f"{glob.escape(_hidden(p.name))}{_STAGING}*"):
         shutil.rmtree(e, ignore_errors=True)
 
 
@@ -257,7 +275,7 @@ def folder_lock(out):
 
     p = Path(out)
     p.parent.mkdir(parents=True, exist_ok=True)
-    lock = p.parent / f".{p.name}.batchstill-lock"
+    lock = p.parent / f"{_hidden(p.name)}.batchstill-lock"
     with critical():  # an interrupt here would leave the lock file behind
         while True:
             fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
@@ -365,7 +383,7 @@ def output_folder(out, *, lock: bool = True, extra: dict | None = None):
     p = check_output_folder(out)
     cm = folder_lock(p) if lock else _nolock(p)
     with cm:
-        staging = p.parent / f".{p.name}{_STAGING}{os.getpid()}-{os.urandom(4).hex()}"
+        staging = p.parent / f"{_hidden(p.name)}{_STAGING}{os.getpid()}-{os.urandom(4).hex()}"
         try:
             with critical():
                 _tidy(p)
@@ -376,7 +394,7 @@ def output_folder(out, *, lock: bool = True, extra: dict | None = None):
                 write_manifest(staging, extra)
                 check_output_folder(p)  # still ours to replace
                 if p.exists():
-                    old = p.parent / f".{p.name}{_STAGING}old-{os.getpid()}-{os.urandom(4).hex()}"
+                    old = p.parent / f"{_hidden(p.name)}{_STAGING}old-{os.getpid()}-{os.urandom(4).hex()}"
                     os.replace(p, old)
                     os.replace(staging, p)
                     shutil.rmtree(old, ignore_errors=True)
