@@ -81,13 +81,15 @@ def _atomic(path: Path, write) -> Path:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         if tmp is not None:
             with critical():
                 try:
                     os.unlink(tmp)
                 except FileNotFoundError:
                     pass
+        if isinstance(err, OSError) and not isinstance(err, OutputError):
+            raise _output_error(path, err) from None
         raise
     return path
 
@@ -202,13 +204,32 @@ def check_output_folder(out, option: str = "--out") -> Path:
 
 def check_parents(path, option: str, *, include_self: bool = False) -> None:
     """``ValueError`` if the nearest existing one of ``path``'s folders (and ``path`` itself with
-    ``include_self``) is not a folder: nothing could be written there."""
+    ``include_self``) is not a folder, or if that nearest existing parent of ``path`` cannot be
+    written (permissions, a read-only file system): nothing could be written there."""
     p = Path(path)
     for q in ([p] if include_self else []) + list(p.parents):
         if q.exists():
             if not q.is_dir():
                 raise ValueError(f"{option} {p}: {q} exists and is not a directory")
             break
+    for q in p.parents:  # a file, or a folder's hidden staging sibling, is made in the parent
+        if q.exists():
+            if not os.access(q, os.W_OK | os.X_OK):
+                raise ValueError(f"{option} {p}: cannot write in {q} (no permission, or a read-only file system)")
+            break
+
+
+class OutputError(OSError):
+    """A file or folder of the output could not be written (the disk is full, the file system
+    went read-only): the message names the file or folder the user asked for, not a hidden
+    temporary one."""
+
+
+def _output_error(path: Path, err: OSError) -> OutputError:
+    why = getattr(err, "reason", None) or err.strerror or type(err).__name__
+    out = OutputError(err.errno, f"cannot write {path}: {why}")
+    out.path, out.reason = Path(path), why
+    return out
 
 
 def foreign_entry(p: Path) -> str | None:
@@ -384,12 +405,15 @@ def output_folder(out, *, lock: bool = True, extra: dict | None = None):
     cm = folder_lock(p) if lock else _nolock(p)
     with cm:
         staging = p.parent / f"{_hidden(p.name)}{_STAGING}{os.getpid()}-{os.urandom(4).hex()}"
+        ours = True  # an OSError of the staging or the swap is a write failure of the output
         try:
             with critical():
                 _tidy(p)
                 p.parent.mkdir(parents=True, exist_ok=True)
                 os.mkdir(staging, 0o777 & ~_umask())
+            ours = False
             yield staging
+            ours = True
             with critical():  # the swap is never cut in half
                 write_manifest(staging, extra)
                 check_output_folder(p)  # still ours to replace
@@ -400,9 +424,13 @@ def output_folder(out, *, lock: bool = True, extra: dict | None = None):
                     shutil.rmtree(old, ignore_errors=True)
                 else:
                     os.replace(staging, p)
-        except BaseException:
+        except BaseException as err:
             with critical():
                 shutil.rmtree(staging, ignore_errors=True)
+            if isinstance(err, OutputError) and staging in err.path.parents:  # named as it would have been
+                raise _output_error(p / err.path.relative_to(staging), err) from None
+            if ours and isinstance(err, OSError) and not isinstance(err, OutputError):
+                raise _output_error(p, err) from None
             raise
 
 

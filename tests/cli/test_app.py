@@ -13,7 +13,7 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
-from support import PY, one_message, short, toml_of
+from support import PY, listing, one_message, short, toml_of
 
 from batchstill.cli import main
 from batchstill.io import verify_folder
@@ -207,6 +207,62 @@ def test_tune_reports_constants_and_never_worsens_the_objective(capsys, tmp_path
     assert res["start"]["pi_tuned_gain"] == pytest.approx(9997.5)  # from the paper's gains
     text = out.read_text()
     assert text.startswith("[controller]") and "pi_tuned_gain" in text
+
+
+def _disk_full(monkeypatch):
+    import errno
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", full)  # every output file is synced before it is renamed in
+
+
+def test_a_tuning_whose_write_fails_has_printed_its_constants_first(capsys, tmp_path, monkeypatch):
+    out = tmp_path / "tuned.toml"
+    _disk_full(monkeypatch)
+    assert main(["tune", "pi_tuned", "--scenarios", "heat-step", "--max-evals", "3", "--json",
+                 "--write", str(out)]) == 1
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)["keys"] == ["pi_tuned_gain", "pi_tuned_integral_time"]  # nothing lost
+    assert cap.err == f"error: cannot write {out} (--write): No space left on device\n"
+    assert list(tmp_path.iterdir()) == []  # no temporary file left
+
+
+@pytest.mark.parametrize("command", [["run", "fig2"], ["reproduce", "--workers", "1"]])
+def test_a_run_whose_disk_is_full_names_the_file_and_the_option_and_keeps_the_earlier_run(
+        capsys, tmp_path, monkeypatch, command):
+    out = tmp_path / "o"
+    assert main(["--quiet", "run", "fig2", "--out", str(out)]) == 0
+    before = listing(out)
+    _disk_full(monkeypatch)
+    capsys.readouterr()
+    assert main(["--quiet", *command, "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert re.fullmatch(rf"error: cannot write {re.escape(str(out))}/\S+ \(--out\): No space left on device\n", err), err
+    assert listing(out) == before and sorted(p.name for p in tmp_path.iterdir()) == ["o"]
+
+
+def test_an_output_location_that_cannot_be_written_is_refused_before_computing(capsys, tmp_path, monkeypatch):
+    import batchstill.io
+
+    monkeypatch.setattr(batchstill.io.os, "access", lambda path, mode: False)  # as a read-only mount answers
+    for args, option in ((["run", "fig2", "--out", str(tmp_path / "o")], "--out"),
+                         (["vle", "--plot", str(tmp_path / "t.png")], "--plot"),
+                         (["tune", "pi_tuned", "--write", str(tmp_path / "t.toml")], "--write")):
+        assert main(args) == 2
+        err = capsys.readouterr()
+        assert err.out == "" and err.err.startswith(f"error: {option} {tmp_path}") and \
+            f"cannot write in {tmp_path} (no permission, or a read-only file system)" in err.err
+
+
+@pytest.mark.system
+def test_a_full_standard_output_is_a_failed_write_after_the_folder_is_written(tmp_path):
+    with open("/dev/full", "w") as full:
+        r = subprocess.run([sys.executable, "-m", "batchstill", "--quiet", "run", "fig2", "--out", str(tmp_path / "o")],
+                           stdout=full, stderr=subprocess.PIPE, text=True, timeout=300)
+    assert r.returncode == 1 and r.stderr == "error: cannot write the standard output: No space left on device\n"
+    assert verify_folder(tmp_path / "o") == []
 
 
 @pytest.mark.parametrize("args,needle", [

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import errno
 import os
+from pathlib import Path
 import signal
 import sys
 
@@ -28,7 +29,7 @@ def main(argv: list[str] | None = None, *, early_signals: list | None = None) ->
 
     ``early_signals``: where signals that arrived while the program was importing were noted.
     """
-    STATE.update(running=False, quiet=False)
+    STATE.update(running=False, quiet=False, outputs={})
     with interrupts.command_signals():
         if early_signals:
             sig = early_signals[0]
@@ -64,6 +65,20 @@ def _broken_pipe() -> int:
         pass
     say(["error: standard output was closed before everything was printed"])
     return 1
+
+
+def _is_output_error(e: BaseException) -> bool:
+    mod = sys.modules.get("batchstill.io")  # no import here: a signal may be arriving
+    return mod is not None and isinstance(e, mod.OutputError)
+
+
+def _with_option(e) -> str:
+    """An output error's message with the option that named the file or folder."""
+    path = Path(os.path.abspath(e.path))
+    for option, target in STATE.get("outputs", {}).items():
+        if path == target or target in path.parents:
+            return e.strerror.replace(f"cannot write {e.path}", f"cannot write {e.path} ({option})", 1)
+    return e.strerror
 
 
 def _is_config_error(e: BaseException) -> bool:
@@ -124,6 +139,12 @@ def _dispatch(argv) -> int:
             # the command-line parser's usage errors (unknown command or option, bad value)
             say([f"error: {' '.join(e.format_message().split())}"])
             return 2 if e.exit_code == 2 else 1
+        if _is_output_error(e):  # a write failed: one status for every command, before or after its work
+            say([f"error: {_with_option(e)}"])
+            return 1
+        if isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EDQUOT) and not e.filename:
+            say([f"error: cannot write the standard output: {e.strerror}"])
+            return 1
         during = STATE["running"] or STATE.get("failed_in_run") is e
         if isinstance(e, UserError) or _is_config_error(e) or type(e).__name__ == "SweepError" or (not during and isinstance(e, (ValueError, OSError))):
             say([f"error: {line}" for line in (str(e).splitlines() or [type(e).__name__])])

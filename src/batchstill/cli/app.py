@@ -13,7 +13,7 @@ import typer
 
 from .. import __version__
 from ..parallel import MAX_WORKERS
-from .common import STATE, UserError, running
+from .common import STATE, UserError, output_target, running
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Simulate, estimate and control batch distillation columns "
@@ -58,9 +58,11 @@ def _check_out_dir(path, option: str = "--out") -> Path:
     from ..io import check_output_folder
 
     try:
-        return check_output_folder(path, option)
+        p = check_output_folder(path, option)
     except ValueError as err:
         raise UserError(str(err)) from None
+    output_target(option, p)
+    return p
 
 
 @contextmanager
@@ -93,6 +95,7 @@ def _check_file_target(path: Path, option: str, suffixes: tuple[str, ...]) -> No
         check_parents(path, option)
     except ValueError as err:
         raise UserError(str(err)) from None
+    output_target(option, path)
 
 
 class Fmt(str, Enum):
@@ -389,10 +392,15 @@ def tune_cmd(controller: str = typer.Argument(..., metavar="CONTROLLER", help="p
         task = prog.add_task(f"tuning {controller}", total=max_evals)
         res = tune(controller, scenarios=tuple(names), max_evals=max_evals, workers=workers,
                    progress=lambda n, total: prog.update(task, completed=n, refresh=True))
+    _print_tuning(controller, res, as_json)  # the result first: a failed --write loses nothing
     if write is not None:
         from ..io import write_text
 
-        write_text(write, res.toml())
+        with running():
+            write_text(write, res.toml())
+
+
+def _print_tuning(controller: str, res, as_json: bool) -> None:
     if as_json:
         typer.echo(json.dumps(res.as_dict(), indent=2))
         return
@@ -429,6 +437,7 @@ def sweep(spec: Path = typer.Argument(..., metavar="SPEC.toml", help="the sweep 
         raise UserError(str(err)) from None
     if (problem := folder_problem(sw, o)) is not None:
         raise UserError(f"--out {problem}")
+    output_target("--out", o)
     if scheduler is not None and workers is not None:
         raise UserError("--workers sets the number of local processes; with --scheduler the cluster's "
                         "workers run the sweep: give one of the two")

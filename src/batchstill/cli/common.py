@@ -14,7 +14,16 @@ class RunFailed(Exception):
     """A failure during a run, reported as one line (exit 1)."""
 
 
-STATE = {"running": False, "quiet": False, "compile_note": False}
+STATE = {"running": False, "quiet": False, "compile_note": False, "outputs": {}}
+
+
+def output_target(option: str, path) -> None:
+    """Note that ``option`` names the output file or folder ``path`` (for a write failure's
+    message)."""
+    import os
+    from pathlib import Path
+
+    STATE["outputs"][option] = Path(os.path.abspath(path))
 
 
 @contextmanager
