@@ -218,6 +218,53 @@ def test_a_chunk_file_cut_short_by_a_kill_is_removed_and_recomputed(reference, t
     pd.testing.assert_frame_equal(results(d), reference)
 
 
+def _other_schema(f: Path) -> None:
+    pd.read_parquet(f).drop(columns=["run", "controller"]).to_parquet(f)
+
+
+def _nan_run(f: Path) -> None:
+    df = pd.read_parquet(f)
+    df["run"] = np.nan
+    df.to_parquet(f)
+
+
+def _edited_value(f: Path) -> None:  # as a user would edit it: read, change, write back
+    df = pd.read_parquet(f)
+    df.loc[0, "ise"] *= 0.5
+    df.to_parquet(f, index=False)
+
+
+def _edited_keeping_the_checksum(f: Path) -> None:  # the recorded checksum copied into the edited table
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(f)
+    df = table.to_pandas()
+    df.loc[0, "ise"] *= 0.5
+    pq.write_table(pa.Table.from_pandas(df, preserve_index=False).replace_schema_metadata(table.schema.metadata), f)
+
+
+@pytest.mark.system
+@pytest.mark.parametrize("damage, why", [
+    (_other_schema, "its columns are not this sweep's"),
+    (_nan_run, "its values differ from the checksum it was written with"),
+    (_edited_value, "its values differ from the checksum it was written with"),
+    (_edited_keeping_the_checksum, "its values differ from the checksum it was written with"),
+])
+def test_a_chunk_that_is_not_the_sweeps_own_is_recomputed_with_a_warning(reference, tmp_path, capsys, damage, why):
+    f = spec(tmp_path, runs=4)
+    d = tmp_path / "o"
+    assert main(["--quiet", "sweep", str(f), "--out", str(d), "--workers", "1"]) == 0
+    chunk = sorted((d / "chunks").glob("chunk-*.parquet"))[1]
+    damage(chunk)
+    capsys.readouterr()
+    assert main(["--quiet", "sweep", str(f), "--out", str(d), "--workers", "1"]) == 0
+    err = capsys.readouterr().err
+    assert f"warning: {chunk}: {why}; removed, its runs are computed again" in err and "Traceback" not in err
+    pd.testing.assert_frame_equal(results(d), reference[reference.run < 4].reset_index(drop=True))
+    assert verify_folder(d) == []
+
+
 @contextmanager
 def counting_runs():
     """The runs a serial sweep computes in this process, in order (run_one counted)."""

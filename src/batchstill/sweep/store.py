@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import re
+import warnings
 from pathlib import Path
 
 from ..parallel import identity_difference
@@ -32,14 +34,59 @@ def frame(rows: list[dict], sweep: Sweep):
     return df.sort_values(["run", "_o"]).drop(columns="_o").reset_index(drop=True)
 
 
+#: The key of a table's checksum in its parquet file's metadata.
+CHECKSUM_KEY = b"batchstill.sha256"
+
+
+def checksum(df) -> str:
+    """SHA-256 of a table's columns, types and values (what a chunk file records of itself)."""
+    import pandas as pd
+
+    h = hashlib.sha256(json.dumps([list(map(str, df.columns)), [str(t) for t in df.dtypes]]).encode())
+    h.update(pd.util.hash_pandas_object(df, index=False).to_numpy().tobytes())
+    return h.hexdigest()
+
+
 def write_parquet(path: Path, df) -> None:
+    """``df`` as a parquet file (written atomically) that records its own :func:`checksum`."""
     import io as _io
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
 
     from ..io import write_bytes
 
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}), CHECKSUM_KEY: checksum(df).encode()})
     buf = _io.BytesIO()
-    df.to_parquet(buf, index=False, engine="pyarrow", compression="zstd")
+    pq.write_table(table, buf, compression="zstd")
     write_bytes(path, buf.getvalue())
+
+
+def read_chunk(f: Path, sweep: Sweep, first: int, last: int) -> tuple[list[dict] | None, str]:
+    """The rows of chunk file ``f`` of runs ``first`` to ``last``, or None and why it is not one
+    of ``sweep``'s: not parquet, other columns, values that differ from its checksum, or not
+    each of its runs with one row per controller."""
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(f)
+        df = table.to_pandas()
+    except Exception as err:  # noqa: BLE001 - whatever the file holds, it is recomputed
+        return None, f"not a readable parquet file ({type(err).__name__})"
+    if list(df.columns) != columns(sweep):
+        return None, "its columns are not this sweep's"
+    recorded = (table.schema.metadata or {}).get(CHECKSUM_KEY)
+    if recorded is None or recorded.decode(errors="replace") != checksum(df):
+        return None, "its values differ from the checksum it was written with"
+    rows = df.to_dict("records")
+    by_run: dict[int, list[dict]] = {}
+    for row in rows:
+        by_run.setdefault(int(row["run"]), []).append(row)
+    if (sorted(by_run) != list(range(first, last + 1))
+            or any(sorted(r["controller"] for r in v) != sorted(sweep.controllers) for v in by_run.values())):
+        return None, f"it does not hold runs {first}-{last} with one row per controller"
+    return rows, ""
 
 
 def folder_fingerprint(folder) -> str | None:
@@ -99,30 +146,23 @@ def chunk_name(runs: list[int]) -> str:
 
 def finished_runs(chunks_dir: Path, sweep: Sweep) -> dict[int, list[dict]]:
     """The rows of every run below ``sweep.runs`` that a chunk file holds, whatever chunks
-    made them (another number of workers, a cluster, another ``runs``).  A file that cannot be
-    read, or that does not hold its runs with one row per controller each, is removed (its
-    runs are computed again)."""
-    import pandas as pd
-
+    made them (another number of workers, a cluster, another ``runs``).  A file that is not a
+    chunk of ``sweep``'s (:func:`read_chunk`) is removed with a warning: its runs are computed
+    again."""
     done: dict[int, list[dict]] = {}
     for f in chunk_files(chunks_dir):
         m = _CHUNK.match(f.name)
-        first, last = int(m.group(1)), int(m.group(2))
-        try:
-            rows = pd.read_parquet(f).to_dict("records")
-        except Exception:  # noqa: BLE001 - a damaged chunk is recomputed
+        rows, why = read_chunk(f, sweep, int(m.group(1)), int(m.group(2)))
+        if rows is None:
+            warnings.warn(f"{f}: {why}; removed, its runs are computed again", stacklevel=2)
             f.unlink()
             continue
         by_run: dict[int, list[dict]] = {}
         for row in rows:
             by_run.setdefault(int(row["run"]), []).append(row)
-        if (sorted(by_run) != list(range(first, last + 1))
-                or any(sorted(r["controller"] for r in v) != sorted(sweep.controllers) for v in by_run.values())):
-            f.unlink()
-            continue
         for run, v in by_run.items():
             if run < sweep.runs:
-                done.setdefault(run, v)
+                done.setdefault(run, v)  # a run two chunk plans both hold: the first file's
     return done
 
 
