@@ -134,3 +134,33 @@ def test_an_interrupt_that_python_remembers_does_not_turn_the_status_into_killed
     r = subprocess.run([PY, "-m", "interrupted_entry"], capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert r.returncode == 143, (r.returncode, r.stderr)
     assert r.stderr.strip().endswith("error: terminated"), r.stderr
+
+
+@pytest.mark.system
+def test_a_ctrl_c_inside_a_callback_from_c_in_a_local_worker_prints_no_traceback(tmp_path):
+    # numba compiling in a sweep's worker calls back from C (llvmlite's object cache) through
+    # ctypes; a Ctrl-C raised there cannot propagate: it must be delivered again in ordinary code
+    # (where the idle worker keeps it for its next task), not printed as "Exception ignored"
+    script = tmp_path / "callback.py"
+    script.write_text(textwrap.dedent("""
+        import ctypes, time
+        from batchstill import interrupts
+        interrupts.worker_signals()
+
+        @ctypes.CFUNCTYPE(None)
+        def from_c():
+            interrupts._worker["busy"] = True
+            try:
+                interrupts._interrupt_in_task(2, None)  # the SIGINT handler, as the signal runs it
+            finally:
+                interrupts._worker["busy"] = False
+
+        from_c()
+        deadline = time.time() + 10
+        while not interrupts._worker["pending"] and time.time() < deadline:
+            time.sleep(0.01)
+        print("kept for the next task" if interrupts._worker["pending"] else "lost")
+    """))
+    r = subprocess.run([PY, str(script)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == "kept for the next task", r.stderr
+    assert r.stderr == ""

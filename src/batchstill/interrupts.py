@@ -197,10 +197,23 @@ def worker_signals(ignore_interrupts: bool = False) -> None:
     """A local worker's signal handling: a new interpreter's (a forked worker inherits the
     command's handlers), but for Ctrl-C, which stops a task only inside it, or is ignored with
     ``ignore_interrupts``."""
-    _worker.update(busy=False, pending=False)
+    _worker.update(busy=False, pending=False, interrupted=False)
     signal.signal(signal.SIGINT, signal.SIG_IGN if ignore_interrupts else _interrupt_in_task)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    sys.unraisablehook = sys.__unraisablehook__
+    sys.unraisablehook = _worker_unraisable
+
+
+def _worker_unraisable(info) -> None:
+    """A local worker's hook for what Python cannot raise (see :func:`_unraisable`): a Ctrl-C
+    raised inside a callback from C (llvmlite's, while numba compiles) is delivered again a
+    moment later, in ordinary code, instead of printed as "Exception ignored" with a traceback;
+    once a Ctrl-C came, finalisers' failures are its consequences and not printed either."""
+    if issubclass(info.exc_type, KeyboardInterrupt):
+        _worker["interrupted"] = True
+        threading.Timer(0.05, os.kill, (os.getpid(), signal.SIGINT)).start()
+        return
+    if not _worker.get("interrupted"):
+        sys.__unraisablehook__(info)
 
 
 @contextmanager
