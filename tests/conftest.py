@@ -4,6 +4,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")  # the tests' figures never need a sc
 
 import numpy as np
 import pytest
+from support import patience
 
 from batchstill.column import Charge, Column, Operation
 from batchstill.thermo.mixture import ethanol_water
@@ -119,7 +120,7 @@ def in_new_process(tmp_path):
 
     def run(code: str, *args) -> str:
         r = subprocess.run([sys.executable, "-c", textwrap.dedent(code), *map(str, args)], capture_output=True,
-                           text=True, cwd=tmp_path, timeout=600)
+                           text=True, cwd=tmp_path, timeout=patience(600))
         assert r.returncode == 0, (r.returncode, r.stderr[-3000:])
         return r.stdout
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 import re
 import sys
 from pathlib import Path
@@ -24,6 +25,18 @@ LIM = OutputLimits(0.0, 225.0)
 
 
 PY = sys.executable
+
+
+def patience(seconds: float) -> float:
+    """A bound against a hang, ``seconds`` on a quiet machine, stretched by the machine's load
+    (the 1-minute load average per core, when above one): a loaded CI machine is slower, not
+    broken."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    try:
+        load = os.getloadavg()[0]
+    except OSError:
+        load = 0.0
+    return seconds * max(1.0, load / cores)
 
 
 def short(sid="fig8", t_end=142.0, dt=0.1, **changes):

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 import tomli_w
-from support import PY
+from support import PY, patience
 
 from batchstill.cli import main
 from batchstill.configfile import ConfigError, load_scenario, scenario_to_toml
@@ -278,7 +278,7 @@ def _cli_cases(n: int, seed: int, tmp_path: Path) -> int:
             (case / name).write_bytes((tmp_path / name).read_bytes())
         t0 = time.monotonic()
         code, out, err = run_main(args, case)
-        assert time.monotonic() - t0 < 120, args
+        assert time.monotonic() - t0 < patience(120), args
         created = {p.name for p in case.iterdir()} - fixed
         assert code in EXIT_CODES, (args, code, err)
         assert "Traceback" not in err and "internal error" not in err, (args, err)
@@ -312,7 +312,7 @@ def _signal_case(tmp_path: Path, rng: random.Random, command: list[str], max_del
     time.sleep(delay)
     p.send_signal(sig)
     try:
-        _, err = p.communicate(timeout=60)
+        _, err = p.communicate(timeout=patience(60))
     except subprocess.TimeoutExpired:
         p.kill()
         pytest.fail(f"{command} did not stop within 60 s of signal {sig} at {delay:.2f} s")
@@ -359,7 +359,7 @@ def _concurrent_case(tmp_path: Path, rng: random.Random, n: int) -> None:
         procs.append(subprocess.Popen([PY, "-m", "batchstill", "run", sid, "--out", str(out)],
                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
         time.sleep(rng.uniform(0, 0.3))
-    results = [(p.wait(timeout=180), p.stderr.read()) for p in procs]
+    results = [(p.wait(timeout=patience(180)), p.stderr.read()) for p in procs]
     assert any(c == 0 for c, _ in results), results
     for c, err in results:
         assert c in (0, 2) and "Traceback" not in err, (c, err)

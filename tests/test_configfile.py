@@ -10,7 +10,7 @@ import sys
 import tomllib
 
 import pytest
-from support import one_message, short_fig3, sub, toml_of
+from support import one_message, patience, short_fig3, sub, toml_of
 
 from batchstill.cli import main
 from batchstill.configfile import ConfigError, load_scenario, scenario_from_dict, scenario_to_toml
@@ -235,7 +235,7 @@ def test_cli_reports_config_errors_with_status_2_and_no_traceback(tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text(_sub(r"^drum_holdup = .*$", "drum_holdup = -5.0")(_fig8_toml()) + "\n[pumps]\n")
     r = subprocess.run([sys.executable, "-m", "batchstill.cli", "run", "--config", str(f), "--out",
-                        str(tmp_path / "o")], capture_output=True, text=True, timeout=300)
+                        str(tmp_path / "o")], capture_output=True, text=True, timeout=patience(300))
     assert r.returncode == 2
     assert "Traceback" not in r.stderr
     lines = r.stderr.strip().splitlines()
@@ -244,7 +244,7 @@ def test_cli_reports_config_errors_with_status_2_and_no_traceback(tmp_path):
     for args, needle in ((["run", "--config", str(tmp_path / "missing.toml")], "no such file"),
                          (["run", "fig3", "--config", str(f)], "not both"),
                          (["config", "fig99"], "unknown scenario")):
-        r = subprocess.run([sys.executable, "-m", "batchstill.cli", *args], capture_output=True, text=True, timeout=300)
+        r = subprocess.run([sys.executable, "-m", "batchstill.cli", *args], capture_output=True, text=True, timeout=patience(300))
         assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr
 
 

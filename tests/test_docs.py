@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from support import patience
 
 pytestmark = pytest.mark.system  # a Sphinx build
 
@@ -19,7 +20,7 @@ pytest.importorskip("myst_parser")
 def test_the_docs_build_with_warnings_as_errors(tmp_path):
     out = tmp_path / "html"
     r = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", str(ROOT / "docs"),
-                        str(out)], capture_output=True, text=True, timeout=900, cwd=ROOT)
+                        str(out)], capture_output=True, text=True, timeout=patience(900), cwd=ROOT)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     examples = sorted(p.relative_to(ROOT / "examples").with_suffix("") for p in (ROOT / "examples").rglob("*.py"))
     assert len(examples) >= 20

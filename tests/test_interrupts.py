@@ -9,7 +9,7 @@ import textwrap
 import time
 
 import pytest
-from support import PY, listing
+from support import PY, listing, patience
 
 from batchstill.io import verify_folder
 
@@ -23,7 +23,7 @@ def test_an_interrupted_run_says_so_and_leaves_nothing_half_written(tmp_path, si
                          stderr=subprocess.PIPE, text=True)
     time.sleep(delay)
     p.send_signal(sig)
-    _, err = p.communicate(timeout=60)
+    _, err = p.communicate(timeout=patience(60))
     if p.returncode == 0:  # it finished first: a complete folder
         assert verify_folder(out) == []
         return
@@ -108,7 +108,7 @@ def test_a_signal_swallowed_in_a_finaliser_does_not_kill_the_process_after_the_c
         time.sleep(0.3)  # a delivery that outlived main would land here
         sys.exit(code)
     """))
-    r = subprocess.run([PY, str(script)], capture_output=True, text=True, timeout=120)
+    r = subprocess.run([PY, str(script)], capture_output=True, text=True, timeout=patience(120))
     assert r.returncode == 130, (r.returncode, r.stderr)
     assert "Traceback" not in r.stderr and r.stderr.count("error: interrupted") == 1, r.stderr
 
@@ -131,7 +131,7 @@ def test_an_interrupt_that_python_remembers_does_not_turn_the_status_into_killed
         cli._main = interrupted
         sys.exit(entry_point.entry())
     """))
-    r = subprocess.run([PY, "-m", "interrupted_entry"], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    r = subprocess.run([PY, "-m", "interrupted_entry"], capture_output=True, text=True, timeout=patience(120), cwd=tmp_path)
     assert r.returncode == 143, (r.returncode, r.stderr)
     assert r.stderr.strip().endswith("error: terminated"), r.stderr
 
@@ -156,11 +156,11 @@ def test_a_ctrl_c_inside_a_callback_from_c_in_a_local_worker_prints_no_traceback
                 interrupts._worker["busy"] = False
 
         from_c()
-        deadline = time.time() + 10
+        deadline = time.time() + patience(10)
         while not interrupts._worker["pending"] and time.time() < deadline:
             time.sleep(0.01)
         print("kept for the next task" if interrupts._worker["pending"] else "lost")
     """))
-    r = subprocess.run([PY, str(script)], capture_output=True, text=True, timeout=120)
+    r = subprocess.run([PY, str(script)], capture_output=True, text=True, timeout=patience(120))
     assert r.returncode == 0 and r.stdout.strip() == "kept for the next task", r.stderr
     assert r.stderr == ""

@@ -8,7 +8,7 @@ import subprocess
 import time
 
 import pytest
-from support import PY, listing, one_message, short, sub, toml_of
+from support import PY, listing, one_message, patience, short, sub, toml_of
 
 from batchstill.cli import main
 from batchstill.io import verify_folder
@@ -99,7 +99,7 @@ def test_a_killed_run_leaves_the_earlier_outputs_intact_and_the_next_run_tidies_
                          stderr=subprocess.DEVNULL)
     time.sleep(2.0)
     p.kill()
-    p.wait(timeout=30)
+    p.wait(timeout=patience(30))
     if not (out / "fig8.png").exists():  # killed before the swap: the old run is intact
         assert {n: (out / n).read_bytes() for n in listing(out)} == before
     assert verify_folder(out) == []
@@ -112,7 +112,7 @@ def test_two_runs_into_one_folder_at_once_never_mix(tmp_path):
     out = tmp_path / "o"
     procs = [subprocess.Popen([PY, "-m", "batchstill", "run", sid, "--out", str(out)], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True) for sid in ("fig8", "fig3")]
-    res = [(p.wait(timeout=120), p.stderr.read()) for p in procs]
+    res = [(p.wait(timeout=patience(120)), p.stderr.read()) for p in procs]
     codes = sorted(c for c, _ in res)
     assert codes in ([0, 0], [0, 2]), res
     for c, err in res:
@@ -155,7 +155,7 @@ def test_outputs_honour_the_umask(tmp_path, umask, file_mode, dir_mode):
     out = tmp_path / "o"
     r = subprocess.run([PY, "-c", f"import os, sys; os.umask({umask}); from batchstill.cli import main; "
                                   f"sys.exit(main(['run', 'fig2', '--out', {str(out)!r}]))"],
-                       capture_output=True, text=True, timeout=120)
+                       capture_output=True, text=True, timeout=patience(120))
     assert r.returncode == 0, r.stderr
     assert stat.S_IMODE(out.stat().st_mode) == dir_mode
     for f in out.iterdir():

@@ -8,6 +8,7 @@ import sys
 import textwrap
 
 import pytest
+from support import patience
 
 pytestmark = pytest.mark.system  # new interpreters with other backends
 
@@ -16,7 +17,7 @@ def _run(code: str, **env):
     e = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
     e.update(env)
     p = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, env=e,
-                       timeout=300)
+                       timeout=patience(300))
     assert p.returncode == 0, p.stderr
     return p.stdout
 

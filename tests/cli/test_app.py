@@ -13,7 +13,7 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
-from support import PY, listing, one_message, short, toml_of
+from support import PY, listing, one_message, patience, short, toml_of
 
 from batchstill.cli import main
 from batchstill.io import verify_folder
@@ -23,7 +23,7 @@ from batchstill.scenarios import SCENARIOS
 def run_cli(*args):
     """Run the installed entry point in a subprocess (what a user runs)."""
     return subprocess.run([sys.executable, "-m", "batchstill.cli", *args], capture_output=True,
-                          text=True, timeout=300)
+                          text=True, timeout=patience(300))
 
 
 def test_list_names_fig2(capsys):
@@ -260,7 +260,7 @@ def test_an_output_location_that_cannot_be_written_is_refused_before_computing(c
 def test_a_full_standard_output_is_a_failed_write_after_the_folder_is_written(tmp_path):
     with open("/dev/full", "w") as full:
         r = subprocess.run([sys.executable, "-m", "batchstill", "--quiet", "run", "fig2", "--out", str(tmp_path / "o")],
-                           stdout=full, stderr=subprocess.PIPE, text=True, timeout=300)
+                           stdout=full, stderr=subprocess.PIPE, text=True, timeout=patience(300))
     assert r.returncode == 1 and r.stderr == "error: cannot write the standard output: No space left on device\n"
     assert verify_folder(tmp_path / "o") == []
 
@@ -340,13 +340,13 @@ def test_the_kernels_count_as_cached_when_the_cache_holds_the_column_kernel(tmp_
 
 @pytest.mark.system
 def test_python_dash_m_and_version():
-    r = subprocess.run([sys.executable, "-m", "batchstill", "--version"], capture_output=True, text=True, timeout=60)
+    r = subprocess.run([sys.executable, "-m", "batchstill", "--version"], capture_output=True, text=True, timeout=patience(60))
     from batchstill import __version__
 
     assert r.returncode == 0 and r.stdout.strip() == f"batchstill {__version__}"
 
 
-def cli(*args, timeout=120, **kw):
+def cli(*args, timeout=patience(120), **kw):
     return subprocess.run([PY, "-m", "batchstill", *map(str, args)], capture_output=True, text=True,
                           timeout=timeout, **kw)
 
@@ -489,7 +489,7 @@ def test_a_closed_stdout_pipe_is_reported_on_stderr():
     p.stdout.read(10)
     p.stdout.close()
     err = p.stderr.read().decode()
-    assert p.wait(timeout=60) == 1
+    assert p.wait(timeout=patience(60)) == 1
     assert "error: standard output was closed" in err and "Traceback" not in err
 
 

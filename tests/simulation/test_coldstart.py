@@ -10,6 +10,7 @@ import sys
 import time
 
 import pytest
+from support import patience
 
 from batchstill.simulation import coldstart, compiled, sundials
 from batchstill.simulation.engine import simulate_startup
@@ -48,7 +49,7 @@ def _first_run(tmp_path, name: str, **env) -> dict:
     cache.mkdir()
     run_env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), **env)
     out = subprocess.run([sys.executable, "-c", FIRST_RUN], env=run_env, capture_output=True, text=True,
-                         timeout=300, check=True)
+                         timeout=patience(300), check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -110,7 +111,7 @@ def test_waiting_ends_when_the_other_process_is_gone_and_then_this_one_compiles(
     t0 = time.monotonic()
     coldstart._walk(items, coldstart.MAIN, other_alive=lambda: time.monotonic() < t0 + 0.05)
     assert done == ["mine"]  # never the other's item; and it did not wait for PATIENCE
-    assert time.monotonic() - t0 < 5.0
+    assert time.monotonic() - t0 < patience(5.0)
 
 
 def _children(pid: int) -> list[int]:
@@ -137,7 +138,7 @@ def _alive(pid: int) -> bool:
 
 def _helper_of(main: subprocess.Popen) -> int:
     """The pid of the compile helper ``main`` starts (within a minute)."""
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + patience(60)
     while time.monotonic() < deadline and main.poll() is None:
         kids = _children(main.pid)
         if kids:
@@ -181,7 +182,7 @@ def test_an_interrupt_while_compiling_stops_the_helper_and_exits_130(tmp_path):
         helper = _helper_of(main)
         time.sleep(0.3)  # inside the compilation
         main.send_signal(signal.SIGINT)
-        _, err = main.communicate(timeout=60)
+        _, err = main.communicate(timeout=patience(60))
         assert main.returncode == 130, err
         assert "error: interrupted" in err
         assert _gone(helper)

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from support import runs, short
+from support import patience, runs, short
 
 from batchstill.scenarios import get_scenario
 from batchstill.scenarios.runner import run_scenario
@@ -101,7 +101,7 @@ def test_a_long_schedule_costs_about_the_same_as_a_short_one():
     t0 = time.perf_counter()
     oc = run_scenario(scn, figures=False)
     assert oc.message is None
-    assert time.perf_counter() - t0 < 120  # a bound against a hang, not a speed figure
+    assert time.perf_counter() - t0 < patience(120)  # a bound against a hang, not a speed figure
 
 
 def test_hold_and_ramp_actuation_agree():

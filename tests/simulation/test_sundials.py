@@ -7,6 +7,7 @@ import sys
 import textwrap
 
 import pytest
+from support import patience
 
 
 @pytest.mark.system
@@ -25,7 +26,7 @@ def test_a_solver_failure_prints_nothing_of_sundials_own():
         except IntegrationError as e:
             print("failed:", e)
     """)
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=patience(300))
     assert p.returncode == 0, p.stderr
     assert p.stdout.startswith("failed: CVODE failed after t = 140.0000 min: "), p.stdout
     assert p.stdout.count("\n") == 1 and "WARNING" not in p.stdout + p.stderr, (p.stdout, p.stderr)

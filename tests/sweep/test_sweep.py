@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from support import PY
+from support import PY, patience
 
 from batchstill.cli import main
 from batchstill.io import verify_folder
@@ -180,7 +180,7 @@ def _sweep_until(f: Path, d: Path, workers: int, *, chunks: int, poll: float = 0
     popen = popen or dict(stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     p = subprocess.Popen([PY, "-m", "batchstill", "sweep", str(f), "--out", str(d), "--workers", str(workers)],
                          **popen)
-    deadline = time.time() + 120
+    deadline = time.time() + patience(120)
     while time.time() < deadline and len(list((d / "chunks").glob("*.parquet"))) < chunks:
         time.sleep(poll)
     return p
@@ -193,7 +193,7 @@ def test_killed_half_way_the_same_command_finishes_with_the_same_results(referen
     p = _sweep_until(f, d, 2, chunks=2, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                      start_new_session=True)
     os.killpg(p.pid, signal.SIGKILL)
-    p.wait(timeout=30)
+    p.wait(timeout=patience(30))
     kept = len(list((d / "chunks").glob("*.parquet")))
     assert 2 <= kept < 8 and not (d / "runs.parquet").exists()
     assert main(["sweep", str(f), "--out", str(d), "--workers", "2"]) == 0
@@ -362,7 +362,7 @@ def test_a_local_worker_that_dies_loses_only_its_chunks(reference, tmp_path):
     # the pool breaks with its worker: the unfinished chunks go to a new pool, with a warning
     d = tmp_path / "o"
     p = subprocess.run([PY, "-c", _DYING, str(tmp_path / "died"), "once", "sweep", str(spec(tmp_path)),
-                        "--out", str(d), "--workers", "2"], capture_output=True, text=True, timeout=300,
+                        "--out", str(d), "--workers", "2"], capture_output=True, text=True, timeout=patience(300),
                        check=False)
     assert p.returncode == 0, p.stderr
     assert (tmp_path / "died").exists()
@@ -375,7 +375,7 @@ def test_a_local_worker_that_dies_loses_only_its_chunks(reference, tmp_path):
 def test_a_chunk_that_always_kills_its_worker_stops_the_sweep_with_the_rest_kept(tmp_path):
     d = tmp_path / "o"
     p = subprocess.run([PY, "-c", _DYING, str(tmp_path / "died"), "always", "sweep", str(spec(tmp_path)),
-                        "--out", str(d), "--workers", "2"], capture_output=True, text=True, timeout=300,
+                        "--out", str(d), "--workers", "2"], capture_output=True, text=True, timeout=patience(300),
                        check=False)
     assert p.returncode == 1, p.stderr
     assert "error: a local worker died 4 times (killed by SIGKILL); the sweep stops" in p.stderr
@@ -425,9 +425,9 @@ def test_a_command_killed_alone_leaves_no_worker_behind_and_its_folder_free(refe
     workers = [int(w) for w in subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True,
                                               text=True).stdout.split()]
     p.kill()
-    p.wait(timeout=30)
+    p.wait(timeout=patience(30))
     assert workers
-    deadline = time.time() + 15
+    deadline = time.time() + patience(15)
     while time.time() < deadline and any(_alive(w) for w in workers):
         time.sleep(0.1)
     assert not any(_alive(w) for w in workers)
@@ -441,7 +441,7 @@ def test_an_interrupted_sweep_exits_130_and_resumes(reference, tmp_path):
     d = tmp_path / "o"
     p = _sweep_until(f, d, 2, chunks=1)
     p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=60)
+    _, err = p.communicate(timeout=patience(60))
     assert p.returncode in (0, 130) and "Traceback" not in err, err
     assert main(["sweep", str(f), "--out", str(d), "--workers", "1"]) == 0
     pd.testing.assert_frame_equal(results(d), reference)
@@ -460,7 +460,7 @@ def _interrupted_and_resumed(reference, tmp_path, rng) -> tuple:
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     time.sleep(delay)
     os.killpg(p.pid, sig)
-    _, err = p.communicate(timeout=60)
+    _, err = p.communicate(timeout=patience(60))
     code = p.returncode
     assert "Traceback" not in err and "internal error" not in err, err
     if sig == signal.SIGKILL:
@@ -505,7 +505,7 @@ def test_an_interrupt_inside_a_serial_run_is_not_recorded_as_a_failed_run(refere
     p = _sweep_until(f, d, 1, chunks=runs_done, poll=0.005)
     time.sleep(0.03 * runs_done)  # inside the next run's production loop
     p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=60)
+    _, err = p.communicate(timeout=patience(60))
     assert p.returncode in (0, 130) and "Traceback" not in err, err
     kept = [pd.read_parquet(c) for c in sorted((d / "chunks").glob("*.parquet"))]
     assert kept and all((c.status == "ok").all() for c in kept), [c.error.tolist() for c in kept]
@@ -551,7 +551,7 @@ def _wait_for_workers(addr: str, n: int) -> None:
     from distributed import Client
 
     with Client(addr, timeout="30s") as c:
-        c.wait_for_workers(n, timeout=60)
+        c.wait_for_workers(n, timeout=patience(60))
 
 
 def _stop(procs) -> None:
@@ -560,7 +560,7 @@ def _stop(procs) -> None:
             os.killpg(p.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
-        p.wait(timeout=30)
+        p.wait(timeout=patience(30))
 
 
 @pytest.fixture
@@ -674,11 +674,11 @@ def test_a_dask_worker_that_dies_loses_only_its_chunk(reference, cluster, tmp_pa
     d = tmp_path / "o"
     p = subprocess.Popen([PY, "-m", "batchstill", "sweep", str(spec(tmp_path)), "--out", str(d), "--scheduler", addr],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
+    deadline = time.time() + patience(120)
     while time.time() < deadline and len(list((d / "chunks").glob("*.parquet"))) < 1:
         time.sleep(0.05)
     os.killpg(procs[1].pid, signal.SIGKILL)  # one of the two workers
-    _, err = p.communicate(timeout=300)
+    _, err = p.communicate(timeout=patience(300))
     assert p.returncode == 0, err
     pd.testing.assert_frame_equal(results(d), reference)
 
@@ -1021,21 +1021,21 @@ def test_ctrl_c_leaves_a_figure_worker_drawing_and_stops_a_runs_worker_inside_a_
     q, inbox = ctx.Queue(), ctx.Queue()
     proc = ctx.Process(target=_a_local_worker, args=(os.getpid(), q, inbox, task, task is None, idle))
     proc.start()
-    assert q.get(timeout=60) == "ready"
+    assert q.get(timeout=patience(60)) == "ready"
     time.sleep(0.5)  # idle: waiting on the queue; a task: inside its runs
     os.kill(proc.pid, signal.SIGINT)
     if idle:
         time.sleep(0.5)
         assert proc.is_alive()
         inbox.put("the next task")
-        assert q.get(timeout=60) == "got the next task"
+        assert q.get(timeout=patience(60)) == "got the next task"
     if task is not None:
         t0 = time.perf_counter()
-        assert q.get(timeout=60) == "interrupted inside the task"
+        assert q.get(timeout=patience(60)) == "interrupted inside the task"
         assert not chunk.exists()
         if idle:  # at the chunk's start: 40 runs take seconds
-            assert time.perf_counter() - t0 < 1.0
-    proc.join(timeout=60)
+            assert time.perf_counter() - t0 < patience(1.0)
+    proc.join(timeout=patience(60))
     err = capfd.readouterr().err
     assert proc.exitcode == 0, (case, proc.exitcode, err)
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
@@ -1131,14 +1131,14 @@ def test_the_example_script_plots_a_sweeps_folder_and_says_when_there_is_none(tm
     script = Path(__file__).resolve().parents[2] / "examples" / "sweep" / "plot_sweep_results.py"
     env = dict(os.environ, MPLBACKEND="Agg")
     missing = subprocess.run([PY, str(script), str(tmp_path / "none")], capture_output=True, text=True, env=env,
-                             cwd=tmp_path, timeout=120)
+                             cwd=tmp_path, timeout=patience(120))
     assert missing.returncode == 1 and "no runs.parquet here" in missing.stderr
     assert "Traceback" not in missing.stderr and not list(tmp_path.iterdir())
     d = tmp_path / "o"
     assert main(["--quiet", "sweep", str(spec(tmp_path, runs=2)), "--out", str(d), "--workers", "1"]) == 0
     before = sorted(p.name for p in d.rglob("*"))
     done = subprocess.run([PY, str(script), str(d), str(tmp_path / "ise.png")], capture_output=True, text=True,
-                          env=env, cwd=tmp_path, timeout=120)
+                          env=env, cwd=tmp_path, timeout=patience(120))
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "ise.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "lower ISE in" in done.stdout and sorted(p.name for p in d.rglob("*")) == before
