@@ -535,3 +535,94 @@ def test_mutated_sweep_files_keep_the_promise(tmp_path):
 def test_mutated_sweep_files_keep_the_promise_long(tmp_path):
     stats = _sweep_cases(400, seed=77, tmp_path=tmp_path, run_every=3)
     print(f"\nFUZZ sweep files: {stats}")
+
+
+# --- the Python API's arguments ------------------------------------------------------------
+
+#: Values that a caller may pass by mistake: other types, numbers out of range, numpy's numbers.
+API_VALUES = [None, "fig8", "", 5, -1, 0, 2.5, -0.0, math.nan, math.inf, -math.inf, 10**400, True, b"x", [], [1.0],
+              {}, {"a": 1}, object(), type, Path("/nonexistent"), 1e-300, 1e300]
+
+
+def _api_calls(tmp_path: Path):
+    """(name of the argument, a call that takes its value): the public entry points' arguments."""
+    import numpy as np
+
+    from batchstill.envs import BatchDistillationEnv
+    from batchstill.scenarios.runner import run_scenario
+    from batchstill.simulation.integrators import Tolerances
+    from batchstill.simulation.simulator import Simulator
+    from batchstill.sweep import load_sweep, run_sweep
+    from batchstill.thermo.mixture import ethanol_water
+    from batchstill.thermo.vle import bubble_point
+
+    scn, mix = shortened("fig8"), ethanol_water()
+    sweep_file = tmp_path / "api-sweep.toml"
+    sweep_file.write_text('base = "fig8"\nruns = 2\nseed = 1\ncontrollers = ["pi"]\n'
+                          '[parameters."column.murphree_efficiency"]\ndistribution = "uniform"\nlow = 0.6\nhigh = 0.9\n')
+
+    def stepped(**kw):
+        sim = Simulator(scn)
+        sim.reset()
+        sim.step(**{"reflux": 50.0, **kw})
+
+    def reset_env(seed):
+        BatchDistillationEnv(scn).reset(seed=seed)
+
+    return [
+        ("scenario", lambda v: Simulator(v)),
+        ("tolerances", lambda v: Simulator(scn, tolerances=v)),
+        ("integrator", lambda v: Simulator(scn, integrator=v)),
+        ("reflux", lambda v: stepped(reflux=v)),
+        ("dt", lambda v: stepped(dt=v)),
+        ("estimate", lambda v: stepped(estimate=v)),
+        ("seed", lambda v: Simulator(scn).reset(seed=v)),
+        ("scenario", lambda v: BatchDistillationEnv(v)),
+        ("action", lambda v: BatchDistillationEnv(scn, action=v)),
+        ("seed", reset_env),
+        ("scenario", lambda v: run_scenario(v)),
+        ("tolerances", lambda v: run_scenario(scn, tolerances=v)),
+        ("figures", lambda v: run_scenario(scn, figures=v)),
+        ("x", lambda v: bubble_point(mix, v, 101325.0)),
+        ("P", lambda v: bubble_point(mix, 0.3, v)),
+        ("rtol", lambda v: Tolerances(rtol=v)),
+        ("out_dir", lambda v: run_sweep(load_sweep(sweep_file), v)),
+        ("workers", lambda v: run_sweep(load_sweep(sweep_file), tmp_path / "api-out", workers=v)),
+        ("scheduler", lambda v: run_sweep(load_sweep(sweep_file), tmp_path / "api-out", scheduler=v)),
+        ("seed", lambda v: np.random.default_rng(0) if v is None else None),  # a control: numpy's own
+    ][:-1]
+
+
+def _api_cases(n: int, seed: int, tmp_path: Path) -> dict:
+    """Each case: one public call, one argument given a value of :data:`API_VALUES`.  The call
+    works, or raises ``TypeError``/``ValueError`` whose message names the argument; never
+    another exception from batchstill's insides, a warning on stderr, or a file outside
+    ``tmp_path``."""
+    rng = random.Random(seed)
+    calls = _api_calls(tmp_path)
+    seen = {"worked": 0, "refused": 0}
+    for _ in range(n):
+        name, call = rng.choice(calls)
+        value = rng.choice(API_VALUES)
+        err = io.StringIO()
+        with redirect_stderr(err), warnings.catch_warnings():
+            warnings.simplefilter("error")
+            try:
+                call(value)
+                seen["worked"] += 1
+            except (TypeError, ValueError) as e:
+                assert name in str(e), (name, value, e)
+                seen["refused"] += 1
+        assert "Traceback" not in err.getvalue(), (name, value, err.getvalue())
+    return seen
+
+
+def test_the_apis_arguments_keep_the_promise(tmp_path):
+    seen = _api_cases(80, seed=3, tmp_path=tmp_path)
+    assert seen["refused"] > 0 and seen["worked"] > 0
+
+
+@pytest.mark.fuzz
+def test_the_apis_arguments_keep_the_promise_long(tmp_path):
+    seen = _api_cases(1000, seed=30, tmp_path=tmp_path)
+    print(f"API arguments: {seen}")

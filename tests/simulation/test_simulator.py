@@ -152,3 +152,15 @@ def test_the_simulator_refuses_tolerances_and_an_estimate_of_another_type():
     n = len(sim.samples())
     sim.step(50.0)  # the refused step left the batch as it was
     assert len(sim.samples()) == n + 1 and sim.data.x_D.notna().any()
+
+
+def test_a_demand_beyond_any_columns_flows_is_refused_naming_it():
+    from batchstill.simulation.simulator import Simulator
+
+    sim = Simulator(get_scenario("fig8"))
+    sim.reset()
+    for kw, name in (({"reflux": 1e300}, "reflux"), ({"reflux": 50.0, "distillate": -1e12}, "distillate")):
+        with pytest.raises(ValueError, match=rf"^{name} = .* mol/min is beyond any column's flows"):
+            sim.step(**kw)
+    m = sim.step(1e6)  # a large demand is limited by what the drum gives
+    assert 0.0 < m.R < 1e3 and m.m_D > 0.0

@@ -151,3 +151,16 @@ def test_fitted_set_agrees_with_an_independent_unifac_prediction(mixture):
         yu = x * gammas(x, Tu)[0] * vle.vapor_pressure(ETHANOL, Tu) / P
         assert abs(T - Tu) < 1.2
         assert abs(y - yu) < 0.03
+
+
+@pytest.mark.parametrize("name, x, P, needle", [
+    ("x", "fig8", 101325.0, "x = 'fig8' must be a number or an array of numbers"),
+    ("x", {}, 101325.0, "x = {} must be a number or an array of numbers"),
+    ("P", 0.3, object(), "P = <object object at"),
+    ("P", [0.1, 0.2, 0.3], [1e5, 1e5], "must be one pressure or one for each x (3,)"),
+    ("P", 0.3, 1e300, "P = 1e+300 Pa is beyond ethanol's Antoine equation"),
+])
+def test_bubble_point_names_an_argument_that_is_not_a_number_it_can_take(mixture, name, x, P, needle):
+    with pytest.raises(ValueError, match=rf"^bubble_point: {name} = ") as err:
+        vle.bubble_point(mixture, x, P)
+    assert needle in str(err.value)

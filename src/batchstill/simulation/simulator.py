@@ -67,6 +67,10 @@ class LoopSettings:
                    actuation=scenario.actuation)
 
 
+#: The largest reflux or distillate demand [mol/min] a step takes: a hundred times the largest
+#: ``Operation.reflux_max``; what the drum cannot give is limited by its holdup.
+MAX_DEMAND = 1e9
+
 #: What a scenario holds that the simulator reads.
 _SCENARIO_PARTS = ("column", "charge", "operation", "schedule", "control", "t_end", "control_interval")
 
@@ -387,6 +391,9 @@ class Simulator:
         for label, v in (("reflux", reflux), ("distillate", distillate)):
             if (v is not None or label == "reflux") and not is_finite(v):  # the distillate may be left out
                 raise ValueError(f"{label} = {v!r} must be a finite number [mol/min]")
+            if v is not None and abs(float(v)) > MAX_DEMAND:  # the drum's limit loses its digits beyond
+                raise ValueError(f"{label} = {v!r} mol/min is beyond any column's flows (at most {MAX_DEMAND:g} "
+                                 "in magnitude)")
         level_ff = bool(self.settings.level_feedforward and distillate is None)
         low, high = (self.level.limits.low, self.level.limits.high) if level_ff else (0.0, math.inf)
         R, D = actuate(float(reflux), float(self.level_demand(dt) if distillate is None else distillate),

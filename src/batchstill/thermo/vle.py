@@ -37,6 +37,14 @@ def dln_vapor_pressure_dT(component: Component, T):
     return component.antoine_b / (T - T0_C + component.antoine_c) ** 2
 
 
+def _numbers(name: str, value) -> np.ndarray:
+    """``value`` as an array of floats, or ``ValueError`` naming ``name``."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"bubble_point: {name} = {value!r:.60} must be a number or an array of numbers") from None
+
+
 def saturation_temperature(component: Component, P):
     """Inverse Antoine: temperature [K] at which the pure component boils at ``P`` [Pa]."""
     P = np.asarray(P, dtype=float)
@@ -144,16 +152,26 @@ def bubble_point(mixture: Mixture, x, P, *, T_guess=None, tol: float = 1e-11,
     BubblePoint
         The temperature, the vapour composition and their derivatives.
     """
-    x = np.asarray(x, dtype=float)
+    x = _numbers("x", x)
     bad = ~((x >= -1e-9) & (x <= 1.0 + 1e-9))
     if np.any(bad):
         raise ValueError(f"bubble_point: x = {float(x[bad].ravel()[0])!r} is outside the allowed range [0, 1]")
     x = np.clip(x, 0.0, 1.0)
-    P = np.broadcast_to(np.asarray(P, dtype=float), x.shape)
+    try:
+        P = np.broadcast_to(_numbers("P", P), x.shape)
+    except ValueError as err:
+        if str(err).startswith("bubble_point"):
+            raise
+        raise ValueError(f"bubble_point: P = {P!r:.60} must be one pressure or one for each x {x.shape}") from None
     bad = ~((P > 0.0) & np.isfinite(P))
     if np.any(bad):
         raise ValueError(f"bubble_point: P = {float(P[bad].ravel()[0])!r} Pa must be a positive finite pressure")
     c1, c2 = mixture.light, mixture.heavy
+    for c in (c1, c2):  # past the asymptote of its Antoine equation the branch is another
+        beyond = ~(c.antoine_a - np.log(P / 1000.0) > 0.0)
+        if np.any(beyond):
+            raise ValueError(f"bubble_point: P = {float(P[beyond].ravel()[0])!r} Pa is beyond {c.name}'s Antoine "
+                             "equation (it gives no boiling temperature there)")
     if T_guess is None:
         T = x * saturation_temperature(c1, P) + (1.0 - x) * saturation_temperature(c2, P)
     else:
