@@ -156,7 +156,7 @@ def test_a_ctrl_c_inside_a_callback_from_c_in_a_local_worker_prints_no_traceback
                 interrupts._worker["busy"] = False
 
         from_c()
-        deadline = time.time() + patience(10)
+        deadline = time.time() + 10
         while not interrupts._worker["pending"] and time.time() < deadline:
             time.sleep(0.01)
         print("kept for the next task" if interrupts._worker["pending"] else "lost")
