@@ -70,9 +70,9 @@ def _hidden(name: str) -> str:
 
 def _atomic(path: Path, write) -> Path:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
         with critical():  # the temporary file is always known to the clean-up below
             fd, tmp = tempfile.mkstemp(prefix=f"{_hidden(path.name)}.", suffix=".tmp", dir=path.parent)
         os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; honour the umask like open()

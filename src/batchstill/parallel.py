@@ -230,9 +230,9 @@ class SchedulerRefused(ValueError):
 def dask_client(address: str, timeout: str = "5s"):
     """A client of the Dask scheduler at ``address`` whose workers were checked
     (:func:`check_workers`); :class:`SchedulerRefused` otherwise."""
+    from dask.utils import parse_timedelta
     from distributed import Client
     from distributed.comm.addressing import parse_address
-    from dask.utils import parse_timedelta
 
     try:
         check_scheduler_address(address)

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import errno
 import os
-from pathlib import Path
 import signal
 import sys
+from pathlib import Path
 
 import typer
 
