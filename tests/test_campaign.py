@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import errno
 import dataclasses
 import io
 import json
@@ -626,3 +627,109 @@ def test_the_apis_arguments_keep_the_promise(tmp_path):
 def test_the_apis_arguments_keep_the_promise_long(tmp_path):
     seen = _api_cases(1000, seed=30, tmp_path=tmp_path)
     print(f"API arguments: {seen}")
+
+
+# --- output folders on the file system -------------------------------------------------------
+
+def _snapshot(root: Path) -> dict:
+    """Every entry below ``root``: a file's bytes, a link's target, a folder's mark."""
+    out = {}
+    for p in sorted(root.rglob("*")):
+        rel = p.relative_to(root).as_posix()
+        out[rel] = ("link", os.readlink(p)) if p.is_symlink() else ("dir",) if p.is_dir() else ("file", p.read_bytes())
+    return out
+
+
+def _a_name(rng: random.Random) -> str:
+    """A folder name: short or near the 255-byte limit (or past it), ASCII or multibyte, odd
+    characters."""
+    alphabet = ["a", "Z", "0", "_", "-", ".", " ", "é", "日", "~", "[", "]", "*", "?", "$", "'"]
+    length = rng.choice([1, 5, 20, 120, 200, 226, 240, 250, 255, 256, 300])
+    name = ""
+    while len(os.fsencode(name + "x")) <= length:
+        name += rng.choice(alphabet)
+    return name if name.strip(". ") else "n" + name
+
+
+def _a_target(case: Path, rng: random.Random) -> tuple[Path, bool]:
+    """An ``--out`` in ``case`` and whether it holds something of the user's (an earlier run to
+    which files were added or edited, a folder of other files, a file on the way, links)."""
+    name = _a_name(rng)
+    kind = rng.choice(["new", "nested", "earlier", "earlier+file", "earlier+edit", "foreign", "file", "under-file",
+                       "link", "dangling-link", "link-to-file", "link-loop"])
+    out = case / name
+    try:
+        if kind == "nested":
+            out = case / _a_name(rng) / name
+        elif kind.startswith("earlier") or kind == "link":
+            target = case / "earlier" if kind == "link" else out
+            code, _, err = run_main(["--quiet", "run", "fig2", "--out", target], case)
+            assert code == 0, err
+            if kind == "earlier+file":
+                (out / "thesis.tex").write_text("mine")
+            elif kind == "earlier+edit":
+                (out / "metrics.json").write_text("{}")
+            elif kind == "link":
+                out.symlink_to(target, target_is_directory=True)
+        elif kind == "foreign":
+            out.mkdir()
+            (out / "notes.txt").write_text("mine")
+        elif kind == "file":
+            out.write_text("a file")
+        elif kind == "under-file":
+            (case / "f").write_text("a file")
+            out = case / "f" / name
+        elif kind == "dangling-link":
+            out.symlink_to(case / "elsewhere")
+        elif kind == "link-to-file":
+            (case / "f").write_text("a file")
+            out.symlink_to(case / "f")
+        elif kind == "link-loop":
+            out.symlink_to(out)
+    except OSError as err:  # a name the file system takes for the run only: no setting up
+        assert err.errno == errno.ENAMETOOLONG, err
+        return out, False
+    return out, kind not in ("new", "nested")
+
+
+def _folder_cases(n: int, seed: int, tmp_path: Path) -> dict:
+    """``run fig2 --out`` at a generated location.  The promise: exit 0 with the folder
+    complete (its manifest verifies), or exit 2 with one ``error:`` line naming ``--out``; never
+    another status or a traceback; nothing of the user's changed or lost, nothing written
+    outside the folder (and the hidden siblings, which are gone afterwards)."""
+    rng = random.Random(seed)
+    seen = {"written": 0, "refused": 0}
+    for i in range(n):
+        case = tmp_path / f"fs{i}"
+        case.mkdir()
+        out, users = _a_target(case, rng)
+        before = _snapshot(case)
+        code, _, err = run_main(["--quiet", "run", "fig2", "--out", out], case)
+        assert code in (0, 2) and "Traceback" not in err and "internal error" not in err, (out, code, err)
+        after = _snapshot(case)
+        if code == 2:
+            assert err.startswith("error: --out ") and err.count("\n") == 1, (out, err)
+            assert after == before, out
+            seen["refused"] += 1
+            continue
+        written = Path(os.path.realpath(out))
+        assert verify_folder(written) == [], (out, verify_folder(written))
+        mine = {k: v for k, v in before.items() if not (case / k).resolve().is_relative_to(written)
+                or (case / k).is_symlink()}
+        assert all(after.get(k) == v for k, v in mine.items()), out  # the user's entries are as they were
+        hidden = [k for k in after if ".batchstill-" in k]
+        assert not hidden, (out, hidden)
+        seen["written"] += 1
+        if users:
+            assert not any(k.endswith(("thesis.tex", "notes.txt")) for k in before if k not in after), out
+    return seen
+
+
+def test_output_folders_on_the_file_system_keep_the_promise(tmp_path):
+    seen = _folder_cases(30, seed=5, tmp_path=tmp_path)
+    assert seen["written"] > 0 and seen["refused"] > 0
+
+
+@pytest.mark.fuzz
+def test_output_folders_on_the_file_system_keep_the_promise_long(tmp_path):
+    print(f"output folders: {_folder_cases(1000, seed=50, tmp_path=tmp_path)}")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import stat
 import subprocess
 import time
@@ -69,6 +70,10 @@ def test_a_link_to_a_folder_keeps_its_link_and_the_run_replaces_the_folder_it_na
     assert verify_folder(target) == []
     assert sorted(p.name for p in tmp_path.iterdir()) == ["latest", "runs", "s.toml"]  # no hidden sibling left
     assert sorted(p.name for p in target.parent.iterdir()) == ["today"]
+    loop = tmp_path / "loop"
+    loop.symlink_to(loop)
+    assert main(["run", "fig2", "--out", str(loop)]) == 2  # refused, the link left as it was
+    assert loop.is_symlink() and os.readlink(loop) == str(loop)
     dangling = tmp_path / "next"
     dangling.symlink_to(tmp_path / "runs" / "tomorrow")
     assert main(["run", "fig2", "--out", str(dangling)]) == 0

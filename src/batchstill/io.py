@@ -194,7 +194,12 @@ def check_output_folder(out, option: str = "--out") -> Path:
             raise ValueError(f"{option} {p}: the name {part[:40]!r}... is {len(os.fsencode(part))} bytes long, more "
                              f"than a file system allows ({NAME_MAX})")
     if p.is_symlink():  # the link's folder is the run's: replaced inside, the link kept
-        p = Path(os.path.realpath(p))
+        try:
+            p = Path(os.path.realpath(p, strict=True))
+        except FileNotFoundError:  # a dangling link: its target is made
+            p = Path(os.path.realpath(p))
+        except OSError as err:
+            raise ValueError(f"{option} {p}: a symbolic link that leads nowhere ({err.strerror})") from None
     check_parents(p, option, include_self=True)
     if p.is_dir() and (why := foreign_entry(p)) is not None:
         raise ValueError(f"{option} {p}: the folder holds files that are not a batchstill run's ({why}); "
