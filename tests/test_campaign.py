@@ -16,7 +16,7 @@ import subprocess
 import time
 import tomllib
 import warnings
-from contextlib import redirect_stderr, redirect_stdout
+from contextlib import contextmanager, redirect_stderr, redirect_stdout
 from pathlib import Path
 
 import pytest
@@ -658,6 +658,8 @@ def _a_target(case: Path, rng: random.Random) -> tuple[Path, bool]:
     kind = rng.choice(["new", "nested", "earlier", "earlier+file", "earlier+edit", "foreign", "file", "under-file",
                        "link", "dangling-link", "link-to-file", "link-loop"])
     out = case / name
+    if len(os.fsencode(name)) > 255:  # nothing can be set up under a name no file system takes
+        return out, False
     try:
         if kind == "nested":
             out = case / _a_name(rng) / name
@@ -733,3 +735,64 @@ def test_output_folders_on_the_file_system_keep_the_promise(tmp_path):
 @pytest.mark.fuzz
 def test_output_folders_on_the_file_system_keep_the_promise_long(tmp_path):
     print(f"output folders: {_folder_cases(1000, seed=50, tmp_path=tmp_path)}")
+
+
+# --- a full disk and a read-only file system ---------------------------------------------------
+
+@contextmanager
+def _mounted(where: Path, size_k: int):
+    """A tmpfs of ``size_k`` KiB at ``where`` (root only; skipped where mounting is not allowed)."""
+    where.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size_k}k", "tmpfs", str(where)], capture_output=True,
+                       text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here ({r.stderr.strip() or r.returncode}): the full-disk family needs root")
+    try:
+        yield where
+    finally:
+        subprocess.run(["umount", "-l", str(where)], capture_output=True)
+
+
+def _full_disk_cases(n: int, seed: int, tmp_path: Path) -> dict:
+    """``run`` into a tmpfs of a random size, sometimes over an earlier run, sometimes remounted
+    read-only first.  The promise: exit 0 with the folder complete; or exit 1 with one line
+    ``error: cannot write PATH (--out): reason`` naming no hidden file (2 for a read-only
+    location, found before computing); the earlier run as it was, no hidden sibling left."""
+    rng = random.Random(seed)
+    seen = {"written": 0, "full": 0, "read-only": 0}
+    for i in range(n):
+        sid = rng.choice(["fig2", "fig3", "fig8"])
+        with _mounted(tmp_path / f"disk{i}", rng.choice([64, 200, 400, 800, 1600, 4000])) as disk:
+            out = disk / "o"
+            earlier = rng.random() < 0.5 and run_main(["--quiet", "run", "fig2", "--out", out], tmp_path)[0] == 0
+            before = _snapshot(disk)
+            read_only = rng.random() < 0.2
+            if read_only:
+                subprocess.run(["mount", "-o", "remount,ro", str(disk)], check=True)
+            code, _, err = run_main(["--quiet", "run", sid, "--out", out], tmp_path)
+            after = _snapshot(disk)
+            assert "Traceback" not in err and "internal error" not in err and ".batchstill-" not in err, err
+            if code == 0:
+                assert verify_folder(out) == [] and not any(".batchstill-" in k for k in after), (sid, err)
+                seen["written"] += 1
+            elif read_only:
+                assert code == 2 and err.startswith("error: --out ") and "read-only file system" in err, err
+                assert after == before
+                seen["read-only"] += 1
+            else:
+                assert code == 1 and err.count("\n") == 1, err
+                assert re.match(rf"error: cannot write {re.escape(str(out))}(/\S+)? \(--out\): No space left on device$",
+                                err.strip()), err
+                assert after == before, (sid, earlier)  # the earlier run, or nothing, as it was
+                seen["full"] += 1
+    return seen
+
+
+def test_a_full_disk_and_a_read_only_file_system_keep_the_promise(tmp_path):
+    seen = _full_disk_cases(8, seed=2, tmp_path=tmp_path)
+    assert seen["full"] > 0
+
+
+@pytest.mark.fuzz
+def test_a_full_disk_and_a_read_only_file_system_keep_the_promise_long(tmp_path):
+    print(f"full disk: {_full_disk_cases(120, seed=20, tmp_path=tmp_path)}")
