@@ -547,8 +547,6 @@ API_VALUES = [None, "fig8", "", 5, -1, 0, 2.5, -0.0, math.nan, math.inf, -math.i
 
 def _api_calls(tmp_path: Path):
     """(name of the argument, a call that takes its value): the public entry points' arguments."""
-    import numpy as np
-
     from batchstill.envs import BatchDistillationEnv
     from batchstill.scenarios.runner import run_scenario
     from batchstill.simulation.integrators import Tolerances
@@ -590,8 +588,7 @@ def _api_calls(tmp_path: Path):
         ("out_dir", lambda v: run_sweep(load_sweep(sweep_file), v)),
         ("workers", lambda v: run_sweep(load_sweep(sweep_file), tmp_path / "api-out", workers=v)),
         ("scheduler", lambda v: run_sweep(load_sweep(sweep_file), tmp_path / "api-out", scheduler=v)),
-        ("seed", lambda v: np.random.default_rng(0) if v is None else None),  # a control: numpy's own
-    ][:-1]
+    ]
 
 
 def _api_cases(n: int, seed: int, tmp_path: Path) -> dict:
