@@ -740,8 +740,11 @@ def test_output_folders_on_the_file_system_keep_the_promise_long(tmp_path):
 def _mounted(where: Path, size_k: int):
     """A tmpfs of ``size_k`` KiB at ``where`` (root only; skipped where mounting is not allowed)."""
     where.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size_k}k", "tmpfs", str(where)], capture_output=True,
-                       text=True)
+    try:
+        r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size_k}k", "tmpfs", str(where)], capture_output=True,
+                           text=True)
+    except FileNotFoundError:
+        pytest.skip("no mount command here: the full-disk family needs one, and root")
     if r.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs here ({r.stderr.strip() or r.returncode}): the full-disk family needs root")
     try:
