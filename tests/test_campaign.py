@@ -542,7 +542,7 @@ def test_mutated_sweep_files_keep_the_promise_long(tmp_path):
 
 #: Values that a caller may pass by mistake: other types, numbers out of range, numpy's numbers.
 API_VALUES = [None, "fig8", "", 5, -1, 0, 2.5, -0.0, math.nan, math.inf, -math.inf, 10**400, True, b"x", [], [1.0],
-              {}, {"a": 1}, object(), type, Path("/nonexistent"), 1e-300, 1e300]
+              {}, {"a": 1}, object(), type, Path("nonexistent/deeper"), 1e-300, 1e300]
 
 
 def _api_calls(tmp_path: Path):
@@ -599,19 +599,27 @@ def _api_cases(n: int, seed: int, tmp_path: Path) -> dict:
     rng = random.Random(seed)
     calls = _api_calls(tmp_path)
     seen = {"worked": 0, "refused": 0}
-    for _ in range(n):
-        name, call = rng.choice(calls)
-        value = rng.choice(API_VALUES)
-        err = io.StringIO()
-        with redirect_stderr(err), warnings.catch_warnings():
-            warnings.simplefilter("error")
-            try:
-                call(value)
-                seen["worked"] += 1
-            except (TypeError, ValueError) as e:
-                assert name in str(e), (name, value, e)
-                seen["refused"] += 1
-        assert "Traceback" not in err.getvalue(), (name, value, err.getvalue())
+    here, before = os.getcwd(), sorted(os.listdir())
+    work = tmp_path / "cwd"  # where a relative path among the values lands
+    work.mkdir()
+    os.chdir(work)
+    try:
+        for _ in range(n):
+            name, call = rng.choice(calls)
+            value = rng.choice(API_VALUES)
+            err = io.StringIO()
+            with redirect_stderr(err), warnings.catch_warnings():
+                warnings.simplefilter("error")
+                try:
+                    call(value)
+                    seen["worked"] += 1
+                except (TypeError, ValueError) as e:
+                    assert name in str(e), (name, value, e)
+                    seen["refused"] += 1
+            assert "Traceback" not in err.getvalue(), (name, value, err.getvalue())
+    finally:
+        os.chdir(here)
+    assert sorted(os.listdir(here)) == before  # nothing written where the suite runs
     return seen
 
 

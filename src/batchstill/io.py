@@ -65,7 +65,7 @@ def _hidden(name: str) -> str:
     raw = os.fsencode(name)
     if len(raw) <= 200:
         return f".{name}"
-    return "." + os.fsdecode(raw[:150]).rstrip("\udcff") + "~" + hashlib.sha256(raw).hexdigest()[:16]
+    return "." + os.fsdecode(raw[:150]) + "~" + hashlib.sha256(raw).hexdigest()[:16]
 
 
 def _atomic(path: Path, write) -> Path:
