@@ -180,8 +180,8 @@ def _numbers_differ(ours, ref, path=""):
 
 def _same_numbers_as_stored(out):
     """Every ``metrics.json`` of a reproduction equals the stored copy of main's outputs
-    (``tests/data/reproduce_metrics``, written by ``batchstill reproduce`` at 808a9fc): a
-    restructuring of the code changes no number."""
+    (``tests/data/reproduce_metrics``, written by ``batchstill reproduce``; the folder's git log
+    names each deliberate change of a result): a restructuring of the code changes no number."""
     stored = sorted(p.stem for p in REFERENCE.glob("*.json"))
     written = sorted(p.parent.name for p in out.glob("*/metrics.json"))
     assert written == stored

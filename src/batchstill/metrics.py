@@ -125,6 +125,26 @@ def time_at_bounds(u, dt: float, low: float, high: float, tol: float = 1e-6) -> 
     return float(np.sum((u >= high - tol) | (u <= low + tol)) * dt)
 
 
+def bound_visits(u, condensate, low: float, high: float, tol: float = 1e-6) -> np.ndarray:
+    """Per sample of the command ``u``: -1 at the lower bound, +1 at the upper bound or at total
+    reflux (``u`` at least the condensate ``condensate`` of the same sample), 0 in between."""
+    u = np.asarray(u, dtype=float)
+    v = np.asarray(condensate, dtype=float)
+    top = (u >= high - tol) | (np.isfinite(v) & (u >= v - tol))
+    return np.where(u <= low + tol, -1, np.where(top, 1, 0))
+
+
+def reflux_swings(visits) -> int:
+    """Passages from one bound to the other in :func:`bound_visits` (time between bounds in
+    between, however long, still makes one swing).
+
+    >>> reflux_swings([-1, 0, 1, 1, 0, 0, -1, 1])
+    3
+    """
+    at = np.asarray(visits)[np.asarray(visits) != 0]
+    return int(np.sum(at[1:] != at[:-1]))
+
+
 def setpoint_settling(t, x, sp, band: float = STEADY_STATE_BAND) -> list[dict]:
     """Per set-point step: the time [min after the step] after which ``|x - sp|`` <= band holds
     until the next step (None if never)."""
@@ -254,6 +274,7 @@ def run_metrics(ts, *, drum: int, t_p: float, dt: float, reflux_bounds: tuple[fl
     grid = np.abs((t - t_p) / dt - np.round((t - t_p) / dt)) < 1e-6
     cmd = col("R_cmd")[grid]
     condensate = col("V_NT")[grid]
+    visits = bound_visits(cmd[:-1], condensate[:-1], *reflux_bounds)
     heat = col("Q_R")
     received = col("receiver_mol")
     return {
@@ -265,6 +286,8 @@ def run_metrics(ts, *, drum: int, t_p: float, dt: float, reflux_bounds: tuple[fl
         "reflux_total_variation": total_variation(cmd),
         "time_at_reflux_bound_min": time_at_bounds(cmd, dt, *reflux_bounds),
         "time_at_total_reflux_min": float(np.sum(cmd[:-1] >= condensate[:-1] - 1e-6) * dt),
+        "time_at_bound_min": float(np.sum(visits != 0) * dt),
+        "reflux_swings": reflux_swings(visits),
         "reflux_min": _nan_or(np.nanmin, cmd), "reflux_max": _nan_or(np.nanmax, cmd),
         "drum_holdup_range_pct": float((m_D.max() - m_D.min()) / m_D_ref * 100.0),
         "drum_at_minimum_min": float(np.sum(col("drum_limit")[grid][1:] < 1.0) * dt),

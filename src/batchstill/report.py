@@ -133,6 +133,8 @@ METRIC_LABELS = {
     "reflux_total_variation": ("reflux total variation Σ|ΔR|", "mol/min"),
     "time_at_reflux_bound_min": ("time with R at 0 or R_max", "min"),
     "time_at_total_reflux_min": ("time with R at the condensate (total reflux)", "min"),
+    "time_at_bound_min": ("time with R at a bound: 0, R_max or the condensate (total reflux)", "min"),
+    "reflux_swings": ("swings of R from one bound to the other", "–"),
     "drum_holdup_range_pct": ("drum holdup range", "% of nominal"),
     "drum_at_minimum_min": ("time with the drum at its minimum", "min"),
     "distillate_mol": ("distillate collected", "mol"), "distillate_purity": ("distillate purity", "–"),
@@ -145,7 +147,7 @@ METRIC_LABELS = {
 }
 PAPER_STARTUP = {"x_D_end": 0.87, "steady_state_min": 140.0, "Vy_at_tp": 118.12, "kB_at_tp": 2.395}
 RUN_KEYS = ("ise", "iae", "max_abs_error", "reflux_total_variation", "time_at_reflux_bound_min",
-            "time_at_total_reflux_min", "drum_holdup_range_pct", "drum_at_minimum_min", "distillate_mol",
+            "time_at_total_reflux_min", "time_at_bound_min", "reflux_swings", "drum_holdup_range_pct", "drum_at_minimum_min", "distillate_mol",
             "distillate_on_spec_mol", "distillate_purity", "energy_used_kJ", "x_D_end",
             "conservation_ethanol_rel_error")
 RUN_NAMES = {"gmc_ase": "GMC–ASE (paper)", "cgmc_ase": "cascade GMC", "pi": "PI (paper gains)",
@@ -355,11 +357,13 @@ def _benchmark_summary(entries: list[Entry]) -> list[str]:
     for e in entries:
         for name, r in e.outcome.metrics.get("runs", {}).items():
             rows.append((e.outcome.scenario.id, RUN_NAMES.get(name, name), _num(r["ise"]), _num(r["iae"]),
-                         _num(r["reflux_total_variation"], ".0f"), _num(r["time_at_reflux_bound_min"], ".1f"),
-                         _num(r["distillate_on_spec_mol"], ".0f"), _num(r["drum_holdup_range_pct"], ".2f")))
-    return ["Summary (error metrics from `assessment_start` where a scenario sets one):", ""] + _table(
+                         _num(r["reflux_total_variation"], ".0f"), _num(r["time_at_bound_min"], ".1f"),
+                         _num(r["reflux_swings"], "d"), _num(r["distillate_on_spec_mol"], ".0f"),
+                         _num(r["drum_holdup_range_pct"], ".2f")))
+    return ["Summary (error metrics from `assessment_start` where a scenario sets one; a bound is R = 0, "
+            "R_max or the condensate, total reflux):", ""] + _table(
         ("scenario", "run", "ISE [min]", "IAE [min]", "reflux TV [mol/min]", "at a bound [min]",
-         "on spec [mol]", "drum range [%]"), rows)
+         "swings", "on spec [mol]", "drum range [%]"), rows)
 
 
 # -- HTML ----------------------------------------------------------------------------------------

@@ -75,16 +75,21 @@ class CascadeTuning:
     noise_ref_tray: Annotated[Real | None, setting("T_NT noise at which the top-tray observer's gain halves; "
                                                    "leave out for none", "K", gt=0.0, le=10.0,
                                                    source=_TUNED)] = 0.019251
+    calibration_time: Annotated[Real, setting("the last minutes of the total-reflux startup over which T_D and "
+                                              "T_NT are calibrated against the model (0: no calibration)",
+                                              "min", ge=0.0, le=1e4)] = 20.0
 
-    def observer(self, mixture: Mixture, pressure: float, efficiency: float):
+
+    def observer(self, mixture: Mixture, pressure: float, efficiency: float, calibration=None):
         """The :class:`~batchstill.estimation.CascadeObserver` with these gains, for a column of
-        nominal Murphree ``efficiency``."""
+        nominal Murphree ``efficiency``, with the thermometers' ``calibration`` at total reflux
+        (:func:`batchstill.estimation.calibration.calibrate`; None: none)."""
         from ..estimation.cascade import CascadeObserver
 
         return CascadeObserver(mixture, pressure, efficiency=efficiency, alpha_drum=self.alpha_drum,
                                alpha_tray=self.alpha_tray, filter_time=self.filter_time,
                                tray_holdup=self.tray_holdup, noise_ref=self.noise_ref,
-                               noise_ref_tray=self.noise_ref_tray)
+                               noise_ref_tray=self.noise_ref_tray, calibration=calibration)
 
 
 #: The design point of docs/cgmc.md (from the column's time scales), where tuning starts.

@@ -51,7 +51,13 @@ from ..thermo.mixture import Mixture
 from ..thermo.sensor import SensorModel
 from ..twins import compiled_twin
 from . import kernels as K
+from .calibration import Calibration
 from .farza import FarzaObserver
+
+
+def _variance(sd: float) -> float:
+    """``sd**2`` [K^2], 0 for an unknown (NaN) noise."""
+    return 0.0 if math.isnan(sd) else sd * sd
 
 
 @compiled_twin()
@@ -82,13 +88,19 @@ class CascadeObserver:
     noise_lag : float
         Time lag of the second differences the noise is measured from [min] (the time between
         independent readings).
+    calibration : Calibration, optional
+        The thermometers' calibration at total reflux
+        (:func:`batchstill.estimation.calibration.calibrate`): its corrected offsets are taken
+        out of every T_D and T_NT reading, and the observer starts from its filtered
+        temperatures and noise; None: no offsets, the first reading and no noise.
     """
 
     name = "cascade_observer"
 
     def __init__(self, mixture: Mixture, pressure: float, *, efficiency: float, alpha_drum: float,
                  alpha_tray: float, filter_time: float, tray_holdup: float, noise_ref: float | None = None,
-                 noise_ref_tray: float | None = None, noise_memory: float = 2.0, noise_lag: float = 0.1):
+                 noise_ref_tray: float | None = None, noise_memory: float = 2.0, noise_lag: float = 0.1,
+                 calibration: Calibration | None = None):
         sm = SensorModel(mixture, pressure)
         self._packed, self.x_top, self._P = sm._packed, sm.x_top, pressure
         self.efficiency, self.filter_time, self.tray_holdup = efficiency, filter_time, tray_holdup
@@ -99,11 +111,17 @@ class CascadeObserver:
         self.tray = FarzaObserver(1, f=lambda y, u, d: u[1] / tray_holdup, g1=lambda y, u, d: 0.0, alpha=alpha_tray)
         hot, cold = reversed(sm.temperature_range)
         nan = math.nan
+        self.calibration = calibration
+        cal = [0.0, 0.0, nan, nan, 0.0, 0.0]
+        if calibration is not None:
+            d, t = calibration.of("T_D"), calibration.of("T_NT")
+            cal = [d["corrected_K"], t["corrected_K"], d["start_temperature_K"], t["start_temperature_K"],
+                   _variance(d["noise_K"]), _variance(t["noise_K"])]
         self.par = np.concatenate([[pressure, sm.x_top, efficiency, filter_time, tray_holdup,
                                     nan if noise_ref is None else noise_ref,
                                     nan if noise_ref_tray is None else noise_ref_tray, noise_memory, noise_lag,
                                     self.drum._S_inv_CT[0, 0], self.drum._S_inv_CT[1, 0],
-                                    self.tray._S_inv_CT[0, 0], self.tray._S_inv_CT[1, 0], hot, cold],
+                                    self.tray._S_inv_CT[0, 0], self.tray._S_inv_CT[1, 0], hot, cold, *cal],
                                    self._packed])
         self.state = np.zeros(K.CO_N_STATE)
         self._est = np.full(N_EST, np.nan)

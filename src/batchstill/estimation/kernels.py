@@ -168,7 +168,10 @@ HIST = 256  # ring buffer of recent readings (t, T_D, T_NT) for the noise estima
  CO_PR, CO_PMD, CO_PV, CO_PXD, CO_PXNT, CO_HEAD, CO_COUNT, CO_HIST) = range(20)
 CO_N_STATE = CO_HIST + 3 * HIST
 (CP_P, CP_XTOP, CP_E, CP_FILTER, CP_MNT, CP_NREF, CP_NREF_T, CP_NMEM, CP_NLAG, CP_AXD, CP_ATD, CP_AXT, CP_ATT,
- CP_HOT, CP_COLD, CP_MIX) = range(16)
+ CP_HOT, CP_COLD, CP_BD, CP_BT, CP_T0D, CP_T0T, CP_V0D, CP_V0T, CP_MIX) = range(22)
+# CP_BD, CP_BT: the offsets subtracted from T_D, T_NT [K]; CP_T0D, CP_T0T: the filtered
+# temperatures at the start [K] (NaN: the first reading); CP_V0D, CP_V0T: the noise variances
+# at the start [K^2] (see batchstill.estimation.calibration)
 
 
 @nb.njit(**_JIT)
@@ -221,18 +224,22 @@ def _push(st, t, TD, TNT):
 def cascade_obs_start(st, par, m, est):
     st[:] = 0.0
     st[CO_T] = m[M_T]
-    st[CO_TFD], st[CO_TFT] = m[M_TD], m[M_TNT]
-    st[CO_W_D], st[CO_W_T] = 1.0, 1.0
+    T_D, T_NT = m[M_TD] - par[CP_BD], m[M_TNT] - par[CP_BT]
+    st[CO_TFD] = T_D if math.isnan(par[CP_T0D]) else par[CP_T0D]
+    st[CO_TFT] = T_NT if math.isnan(par[CP_T0T]) else par[CP_T0T]
+    st[CO_VAR_D], st[CO_VAR_T] = par[CP_V0D], par[CP_V0T]
+    for s in range(2):
+        st[CO_W_D + s] = 1.0 if math.isnan(par[CP_NREF]) else 1.0 / (1.0 + math.sqrt(st[CO_VAR_D + s]) / par[CP_NREF])
     packed = par[CP_MIX:]
     P, x_top = par[CP_P], par[CP_XTOP]
-    x_D = composition_from_temperature_ends(m[M_TD], P, packed, x_top, par[CP_HOT], par[CP_COLD])
-    x_NT = composition_from_temperature_ends(m[M_TNT], P, packed, x_top, par[CP_HOT], par[CP_COLD])
+    x_D = composition_from_temperature_ends(st[CO_TFD], P, packed, x_top, par[CP_HOT], par[CP_COLD])
+    x_NT = composition_from_temperature_ends(st[CO_TFT], P, packed, x_top, par[CP_HOT], par[CP_COLD])
     E = par[CP_E]
     # production starts from (quasi) steady total reflux: both derivatives ~ 0
     st[CO_XD], st[CO_THD] = x_D, x_D - E * y_star(x_NT, P, packed)
     st[CO_XNT], st[CO_THT] = x_NT, E * y_star(x_NT, P, packed) - m[M_R] * (x_D - x_NT) / m[M_VNT]
     st[CO_PR], st[CO_PMD], st[CO_PV], st[CO_PXD], st[CO_PXNT] = m[M_R], m[M_MD], m[M_VNT], x_D, x_NT
-    _push(st, m[M_T], m[M_TD], m[M_TNT])
+    _push(st, m[M_T], T_D, T_NT)
     st[CO_FRESH] = 1.0 if _usable(m) else 0.0
     cascade_estimate(st, par, est)
 
@@ -250,8 +257,9 @@ def cascade_obs_update(st, par, m, est):
         cascade_estimate(st, par, est)
         return 0
     t = m[M_T]
+    T_new = (m[M_TD] - par[CP_BD], m[M_TNT] - par[CP_BT])
     # second differences over a fixed time lag: drop readings older than 2 lags (keeping two)
-    _push(st, t, m[M_TD], m[M_TNT])
+    _push(st, t, T_new[0], T_new[1])
     lag = par[CP_NLAG]
     while st[CO_COUNT] > 2:
         j = int((st[CO_HEAD] + 1) % HIST)
@@ -268,7 +276,6 @@ def cascade_obs_update(st, par, m, est):
             best, i1 = d, i
     i2 = int(st[CO_HEAD])
     b = -math.expm1(-h / par[CP_NMEM])
-    T_new = (m[M_TD], m[M_TNT])
     for s in range(2):
         d2 = T_new[s] - 2.0 * st[CO_HIST + 3 * i1 + 1 + s] + st[CO_HIST + 3 * i2 + 1 + s]
         st[CO_VAR_D + s] += b * (d2 * d2 / 6.0 - st[CO_VAR_D + s])

@@ -135,9 +135,9 @@ def at_bound_more_than_half(run: str, window_min: float):
     window is not smoother, it is saturated."""
 
     def guard(m):
-        t = get(m, ("runs", run, "time_at_reflux_bound_min"))
+        t = get(m, ("runs", run, "time_at_bound_min"))
         if t is not None and t > 0.5 * window_min:
-            return f"{run} sits at a reflux bound for {t:.0f} of {window_min:.0f} min"
+            return f"{run} sits at a reflux bound (0, R_max or total reflux) for {t:.0f} of {window_min:.0f} min"
         return None
 
     return guard
@@ -268,6 +268,10 @@ def paper_drum_claims(sid: str, *, window_min: float, reflux_max: float) -> tupl
     return tuple(out)
 
 
+#: The most swings of the reflux between its bounds that a controller may make and be no relay.
+MAX_SWINGS = 10
+
+
 def benchmark_claims(sid: str, *, window_min: float, noisy: bool) -> tuple[Claim, ...]:
     """The benchmark's claims for ``cgmc_ase`` (docs/cgmc.md)."""
     out = [less(f"{sid}: cgmc_ase has lower ISE than pi", "(beyond the paper)", "cgmc_ase", "pi", "ise", kind="beyond"),
@@ -280,10 +284,13 @@ def benchmark_claims(sid: str, *, window_min: float, noisy: bool) -> tuple[Claim
                         "cgmc_ase", "pi_tuned", "reflux_total_variation", kind="beyond", spec=".0f", unit=" mol/min"))
 
     def parks(m):
-        t = get(m, ("runs", "cgmc_ase", "time_at_reflux_bound_min"))
-        return t < 0.25 * window_min, f"{t:.1f} of {window_min:.0f} min at a bound"
+        r = get(m, ("runs", "cgmc_ase"))
+        t, n = r["time_at_bound_min"], r["reflux_swings"]
+        return t < 0.5 * window_min and n <= MAX_SWINGS, (
+            f"{t:.1f} of {window_min:.0f} min at a bound (0, R_max or total reflux), {n} swings between them")
 
-    out.append(Claim(f"{sid}: cgmc_ase does not park at a reflux bound (< a quarter of the window)",
+    out.append(Claim(f"{sid}: cgmc_ase is no relay: less than half the production at a reflux bound (0, R_max "
+                     f"or total reflux) and at most {MAX_SWINGS} swings between R = 0 and the top",
                      "(beyond the paper)", "beyond", parks))
 
     def held(m):

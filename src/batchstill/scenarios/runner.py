@@ -321,6 +321,10 @@ class RunContext:
         True V_NT·y_NT [mol/min] and k_B at t_p (for "estimates start at the true values").
     Vy0, kB0 : float
         The initial estimates the scenario declares (the true values if it declares none).
+    calibration : Calibration or None
+        The thermometers' calibration at total reflux over the startup's last
+        ``controller.cgmc.calibration_time`` minutes
+        (:func:`batchstill.estimation.calibration.calibrate`), None without one.
     """
 
     scenario: Scenario
@@ -329,6 +333,7 @@ class RunContext:
     true_kB: float
     Vy0: float
     kB0: float
+    calibration: object = None
 
     def ase(self):
         """The paper's ASE with the scenario's gains and initial estimates."""
@@ -365,7 +370,7 @@ def builtin_run(name: str, ctx: RunContext):
     if name == "cgmc_ase":
         col = scn.column
         return (CascadeGMC(col.mixture, col.pressure, col.murphree_efficiency, tuning=c.cgmc, limits=lim),
-                c.cgmc.observer(col.mixture, col.pressure, col.murphree_efficiency))
+                c.cgmc.observer(col.mixture, col.pressure, col.murphree_efficiency, ctx.calibration))
     if name in ("pi", "pi_tuned"):
         gain, ti = (c.pi_gain, c.pi_integral_time) if name == "pi" else (c.pi_tuned_gain, c.pi_tuned_integral_time)
         # physical: more reflux when the distillate is too lean; paper: the literal K_c < 0
@@ -403,10 +408,13 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
                                 RunStatus.STOPPED if isinstance(err, BatchStopped) else RunStatus.FAILED)
     R_s = float(start["V_NT"]) - op.distillate_flow
     Vy0, kB0 = scn.estimator_initial or (float(start["Vy"]), float(start["k_B"]))
-    ctx = RunContext(scn, R_s, float(start["Vy"]), float(start["k_B"]), Vy0, kB0)
+    names = list(scn.controllers) + [n for n in extra if n not in scn.controllers]
+    cal = _calibration(scn, base) if "cgmc_ase" in names else None
+    ctx = RunContext(scn, R_s, float(start["Vy"]), float(start["k_B"]), Vy0, kB0, cal)
     metrics["meta"]["at_t_p"] = {"reflux_bias": R_s, "true_Vy": ctx.true_Vy, "true_kB": ctx.true_kB,
                                  "Vy0": Vy0, "kB0": kB0}
-    names = list(scn.controllers) + [n for n in extra if n not in scn.controllers]
+    if cal is not None:
+        metrics["meta"]["at_t_p"]["calibration"] = cal.summary()
     series, messages, statuses = {}, [], {}
     for i, name in enumerate(names):
         controller, estimator = _plugin_run(name, extra[name], ctx) if name in extra else builtin_run(name, ctx)
@@ -429,6 +437,15 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
     figs = _production_figures(scn, series, names) if figures else {}
     return ScenarioOutcome(scn, files, metrics, figs, metrics["message"], RunStatus.worst(statuses.values()),
                            statuses)
+
+
+def _calibration(scn: Scenario, startup):
+    """The thermometers' calibration over the last minutes of ``startup`` (a Plant at t_p)."""
+    from ..estimation.calibration import calibrate
+
+    t, y = startup.states()
+    return calibrate(scn.column, t, y, window=scn.control.cgmc.calibration_time, noise=scn.schedule.noise,
+                     faults=scn.schedule.faults)
 
 
 def _startup_stopped(scn: Scenario, sim, metrics: dict, err, figures: bool, status: RunStatus) -> ScenarioOutcome:

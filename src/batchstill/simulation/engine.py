@@ -176,6 +176,10 @@ class Plant:
         """Relative drift of total and ethanol moles over everything recorded (no table built)."""
         return conservation_errors(self.column, self.charge, np.vstack(self._y))
 
+    def states(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every recorded time [min] and state (rows), without the table's algebraic values."""
+        return np.concatenate(self._t), np.vstack(self._y)
+
     def table(self) -> tuple[np.ndarray, np.ndarray]:
         """Everything recorded so far as ``(block, states)``: the values of the time series
         (rows x :func:`~batchstill.simulation.result.table_names`) and the states, without a

@@ -136,3 +136,27 @@ def read_instruments(t, y, ns, P_true, P_sensor, noise, faults, frozen, p, x_top
                 frozen[i] = clean[j]
             total[j] = frozen[i] - (clean[j] - noise[j])
     return _read(y, ns, P_true, P_sensor, total, p, x_top, T_lo, T_hi)
+
+
+def read_instruments_at(column: Column, t: np.ndarray, y: np.ndarray, noise: np.ndarray,
+                        faults: tuple[SensorFault, ...] = ()) -> np.ndarray:
+    """The thermometers' readings [K] (rows of ``t``, columns
+    :data:`~batchstill.simulation.schedule.SENSORS`) of the states ``y`` at the nominal
+    pressure, with ``noise`` [K] (same shape) and the ``faults`` in force at each time; what
+    :func:`read_instruments` reads, for a record of states (the calibration's readings)."""
+    s = Sensors(column, Noise(), faults)
+    T_lo, T_hi = s.temperature_ends
+    out = np.empty((len(t), len(SENSORS)))
+    for k in range(len(t)):
+        r = read_instruments(float(t[k]), np.ascontiguousarray(y[k], dtype=float), column.n_stages,
+                             column.pressure, column.pressure, np.ascontiguousarray(noise[k], dtype=float),
+                             s.fault_table, s.frozen, s.packed, s.model.x_top, T_lo, T_hi)
+        out[k] = r[:4]
+    return out
+
+
+def model_temperatures(column: Column, y: np.ndarray) -> np.ndarray:
+    """The bubble temperatures [K] of the thermometers' stages (columns
+    :data:`~batchstill.simulation.schedule.SENSORS`) in the states ``y`` (rows) at the nominal
+    pressure: what a perfect thermometer reads on the model."""
+    return read_instruments_at(column, np.zeros(len(y)), y, np.zeros((len(y), len(SENSORS))))
