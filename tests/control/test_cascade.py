@@ -1,5 +1,6 @@
 """The cascade GMC (batchstill.control.cascade) and its tuning."""
 
+import numpy as np
 import pytest
 from support import LIM, meas
 
@@ -59,3 +60,44 @@ def test_cascade_tuning_rejects_bad_values(field, value):
 
     with pytest.raises(ValueError, match=f"CascadeTuning.{field}"):
         CascadeTuning(**{field: value})
+
+
+def _rates(setpoints, dt=0.05):
+    from batchstill.control import kernels as K
+
+    st = np.zeros(K.CG_N_STATE)
+    K.cascade_start(st, np.zeros(K.CGP_MIX), np.zeros(16), setpoints[0], 0.0)
+    return np.array([K.setpoint_rate(st, sp, dt) for sp in setpoints[1:]])
+
+
+def test_a_staircase_is_a_ramp_and_a_step_is_not():
+    dt = 0.05
+    # a ramp of -0.04 in 30 min written as a step every sample, then held
+    stairs = list(0.87 - 0.04 * np.arange(601) / 600) + [0.83] * 40
+    r = _rates(stairs, dt)
+    assert r[0] == 0.0  # its first step is a step
+    assert np.allclose(r[1:600], -0.04 / 30.0, rtol=1e-9)
+    assert np.all(r[602:] == 0.0)  # held: the ramp is over once the next step is overdue
+    # a step every 0.5 min: the rate is the step over the interval
+    coarse = np.repeat(0.87 - 0.002 * np.arange(20), 10)
+    assert np.allclose(_rates(list(coarse), dt)[19:195], -0.002 / 0.5)
+    # single steps, steps far apart, and steps that turn back have no rate
+    assert np.all(_rates([0.87] * 10 + [0.85] * 10, dt) == 0.0)
+    assert np.all(_rates([0.87] * 10 + [0.85] * 300 + [0.83] * 10, dt) == 0.0)
+    assert np.all(_rates([0.85, 0.86, 0.85, 0.86, 0.85], dt) == 0.0)
+
+
+@pytest.mark.parametrize("start,end", [(0.87, 0.83), (0.83, 0.86)])
+def test_cgmc_ase_follows_a_set_point_ramp_no_worse_than_either_pi(start, end):
+    """The outer GMC asks x_D' = r' + K1 e + K2 int e: on a ramp it does not lag by r'/K1."""
+    import dataclasses
+
+    from batchstill.configfile import scenario_with
+    from batchstill.scenarios import get_scenario
+    from batchstill.scenarios.runner import run_scenario
+
+    steps = [[140.0, start]] + [[150.0 + 0.5 * k, start + (end - start) * k / 60] for k in range(1, 61)]
+    scn = scenario_with(dataclasses.replace(get_scenario("servo"), controllers=("cgmc_ase", "pi", "pi_tuned")),
+                        {"schedule.setpoint": steps, "scenario.assessment_start": 150.0})
+    runs = run_scenario(scn, figures=False, series=False).metrics["runs"]
+    assert runs["cgmc_ase"]["ise"] <= 1.03 * min(runs["pi"]["ise"], runs["pi_tuned"]["ise"])

@@ -9,8 +9,9 @@ the top tray's vapour the Murphree blend ``y_NT = theta_drum + E y*(x_NT)`` (``E
 column's nominal efficiency, ``y*`` the equilibrium vapour):
 
 * **outer loop, reflux drum** (``m_D x_D' = V_NT (y_NT - x_D)``): GMC asks
-  ``x_D' = K1 e + K2 int e`` (e = x_Dsp - x_D), i.e. the top vapour
-  ``y_NT* = x_D + m_D (K1 e + K2 int e) / V_NT``, and so the top tray's target::
+  ``x_D' = r' + K1 e + K2 int e`` (e = x_Dsp - x_D, r' the set point's rate on a ramp, see
+  :func:`~batchstill.control.kernels.setpoint_rate`), i.e. the top vapour
+  ``y_NT* = x_D + m_D (r' + K1 e + K2 int e) / V_NT``, and so the top tray's target::
 
       x_NT* = y*^-1((y_NT* - theta_drum^) / E)
 
@@ -129,11 +130,13 @@ class CascadeGMC:
         self.par = np.concatenate([[tn.K1, tn.K2, tn.K3, math.nan if tn.K1_up is None else tn.K1_up,
                                     tn.tray_holdup, tn.min_difference, limits.low, limits.high, efficiency,
                                     pressure, sm.x_top], sm._packed])
-        self.state = np.array([0.0, math.nan, 0.0, math.nan])
+        self.state = np.zeros(K.CG_N_STATE)
+        self.state[[K.CG_OUT, K.CG_TARGET, K.CG_SP]] = math.nan
 
     output = property(lambda self: float(self.state[K.CG_OUT]))
     fallbacks = property(lambda self: int(self.state[K.CG_FALLBACKS]))
     target = property(lambda self: float(self.state[K.CG_TARGET]))
+    setpoint_rate = property(lambda self: float(self.state[K.CG_RATE]))
 
     @property
     def integral(self) -> ConditionalIntegrator:

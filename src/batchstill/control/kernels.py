@@ -104,7 +104,9 @@ def gmc_update(st, par, m, est, setpoint, dt):
 
 # -- the cascade GMC (cgmc_ase) -------------------------------------------------------------------------
 
-CG_I, CG_OUT, CG_FALLBACKS, CG_TARGET, CG_N_STATE = range(5)
+CG_I, CG_OUT, CG_FALLBACKS, CG_TARGET, CG_SP, CG_AGE, CG_GAP, CG_STEP, CG_RATE, CG_N_STATE = range(10)
+#: Set-point changes at most this far apart [min], in the same direction, make a ramp.
+RAMP_GAP = 2.0
 (CGP_K1, CGP_K2, CGP_K3, CGP_K1UP, CGP_MNT, CGP_DMIN, CGP_LOW, CGP_HIGH, CGP_E, CGP_P, CGP_XTOP,
  CGP_MIX) = range(12)
 
@@ -115,6 +117,28 @@ def cascade_start(st, par, m, setpoint, bias):
     st[CG_OUT] = min(max(bias, par[CGP_LOW]), par[CGP_HIGH])
     st[CG_FALLBACKS] = 0.0
     st[CG_TARGET] = math.nan
+    st[CG_SP], st[CG_AGE], st[CG_GAP], st[CG_STEP], st[CG_RATE] = setpoint, math.inf, math.inf, 0.0, 0.0
+
+
+@nb.njit(**_JIT)
+def setpoint_rate(st, setpoint, dt):
+    """Follow the set point over one sample of ``dt`` [min]; returns its rate [1/min].
+
+    A set point that moves in steps at most :data:`RAMP_GAP` apart, each in the direction of
+    the one before, is a ramp (a staircase, as a schedule of steps writes one): its rate is the
+    last step over the time since the step before, held until the next step is overdue (1.5
+    times that interval).  A single step, or steps further apart, has no rate: the error
+    takes it.
+    """
+    st[CG_AGE] += dt
+    if math.isfinite(setpoint) and setpoint != st[CG_SP]:
+        step = setpoint - st[CG_SP] if math.isfinite(st[CG_SP]) else 0.0
+        ramp = st[CG_AGE] <= RAMP_GAP + 1e-9 and step * st[CG_STEP] > 0.0
+        st[CG_RATE] = step / st[CG_AGE] if ramp else 0.0
+        st[CG_GAP], st[CG_STEP], st[CG_SP], st[CG_AGE] = st[CG_AGE], step, setpoint, 0.0
+    elif st[CG_AGE] > 1.5 * st[CG_GAP] + 1e-9:
+        st[CG_RATE] = 0.0
+    return st[CG_RATE]
 
 
 @nb.njit(**_JIT)
@@ -126,6 +150,7 @@ def cascade_usable(m, est):
 
 @nb.njit(**_JIT)
 def cascade_update(st, par, m, est, setpoint, dt):
+    rate = setpoint_rate(st, setpoint, dt)
     if not (cascade_usable(m, est) and math.isfinite(setpoint)):
         st[CG_FALLBACKS] += 1.0
         return st[CG_OUT]
@@ -135,7 +160,8 @@ def cascade_update(st, par, m, est, setpoint, dt):
     K1 = par[CGP_K1] if (e <= 0 or math.isnan(par[CGP_K1UP])) else par[CGP_K1UP]
     E = par[CGP_E]
     packed = par[CGP_MIX:]
-    y_target = x_D + m[M_MD] * (K1 * e + par[CGP_K2] * cand) / m[M_VNT]
+    # GMC on a moving set point asks x_D' = dx_Dsp/dt + K1 e + K2 int e
+    y_target = x_D + m[M_MD] * (rate + K1 * e + par[CGP_K2] * cand) / m[M_VNT]
     target = composition_from_vapour((y_target - est[E_TD]) / E, par[CGP_P], packed, par[CGP_XTOP])
     st[CG_TARGET] = target
     y_star = bubble_point_1(min(max(x_NT, 0.0), 1.0), par[CGP_P], packed)[1]
