@@ -41,6 +41,9 @@ class Measurement(NamedTuple):
     V_NT : float
         Condensate flow into the drum [mol/min]: the drum balance R + D + dm_D/dt from the
         flow meters and the level.
+    P : float
+        Measured column pressure [Pa] (noise ``measurement.noise.P``, faults ``sensor = "P"``);
+        ``pressure`` is what the sensor model assumes, this is what the gauge reads.
     """
 
     t: float
@@ -59,6 +62,7 @@ class Measurement(NamedTuple):
     T_NT: float = float("nan")
     x_NT: float = float("nan")
     V_NT: float = float("nan")
+    P: float = float("nan")
 
     def with_flows(self, R: float, D: float) -> "Measurement":
         """The same reading with other flows."""
@@ -107,8 +111,8 @@ class Estimate(NamedTuple):
 
 #: Positions of the :class:`Measurement` fields in its float vector (``np.array(measurement)``).
 (M_T, M_TD, M_TB, M_T1, M_XD, M_XB, M_X1, M_MD, M_MB, M_R, M_D, M_QR, M_P, M_TNT, M_XNT,
- M_VNT) = range(16)
-N_MEAS = 16
+ M_VNT, M_PM) = range(17)
+N_MEAS = 17
 #: Positions of the :class:`Estimate` fields in its float vector (None as NaN, valid as 0/1).
 E_T, E_VY, E_KB, E_XD, E_XB, E_VALID, E_XNT, E_TD, E_TT = range(9)
 N_EST = 9

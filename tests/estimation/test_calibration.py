@@ -32,14 +32,14 @@ def test_a_noise_free_offset_is_found_exactly_and_corrected(startup):
     cal = calibrate(column, t, y, window=20.0, noise=Noise(), faults=(_bias("T_D", 0.3), _bias("T_NT", -0.27)))
     assert cal.t_start == pytest.approx(120.0) and cal.t_end == pytest.approx(140.0) and cal.readings == 21
     d, nt, b = cal.of("T_D"), cal.of("T_NT"), cal.of("T_B")
-    assert d["offset_K"] == pytest.approx(0.3, abs=1e-9) and d["corrected_K"] == d["offset_K"]
-    assert nt["offset_K"] == pytest.approx(-0.27, abs=1e-9) and nt["corrected_K"] == nt["offset_K"]
-    assert b["offset_K"] == pytest.approx(0.0, abs=1e-9) and d["standard_error_K"] < 1e-9
+    assert d["offset"] == pytest.approx(0.3, abs=1e-9) and d["corrected"] == d["offset"]
+    assert nt["offset"] == pytest.approx(-0.27, abs=1e-9) and nt["corrected"] == nt["offset"]
+    assert b["offset"] == pytest.approx(0.0, abs=1e-9) and d["standard_error"] < 1e-9
     # the observers start from the model's temperature at t_p: the unbiased reading
     from batchstill.simulation.sensors import model_temperatures
 
     T_tp = model_temperatures(column, y[-1:])[0]
-    assert d["start_temperature_K"] == T_tp[0] and nt["start_temperature_K"] == T_tp[3]
+    assert d["start"] == T_tp[0] and nt["start"] == T_tp[3]
 
 
 def test_noise_is_measured_and_an_offset_inside_it_is_not_corrected(startup):
@@ -49,24 +49,24 @@ def test_noise_is_measured_and_an_offset_inside_it_is_not_corrected(startup):
         cal = calibrate(column, t, y, window=20.0, noise=dataclasses.replace(noise, seed=seed))
         for s in ("T_D", "T_NT"):
             c = cal.of(s)
-            assert 0.02 < c["noise_K"] < 0.09  # 21 readings of sigma 0.05
-            assert c["standard_error_K"] == pytest.approx(c["noise_K"] / math.sqrt(21))
-            assert (c["corrected_K"] == 0.0) == (abs(c["offset_K"]) <= SIGNIFICANCE * c["standard_error_K"])
-        assert cal.of("T_B")["noise_K"] == 0.0
+            assert 0.02 < c["noise"] < 0.09  # 21 readings of sigma 0.05
+            assert c["standard_error"] == pytest.approx(c["noise"] / math.sqrt(21))
+            assert (c["corrected"] == 0.0) == (abs(c["offset"]) <= SIGNIFICANCE * c["standard_error"])
+        assert cal.of("T_B")["noise"] == 0.0
     # a real offset stands out of that noise and is corrected, to within its standard error
     cal = calibrate(column, t, y, window=20.0, noise=noise, faults=(_bias("T_NT", -0.3),))
     c = cal.of("T_NT")
-    assert c["corrected_K"] == c["offset_K"] and abs(c["offset_K"] + 0.3) < 4 * c["standard_error_K"]
+    assert c["corrected"] == c["offset"] and abs(c["offset"] + 0.3) < 4 * c["standard_error"]
 
 
 def test_what_happens_after_the_window_and_a_missing_reading(startup):
     column, t, y = startup
     later = calibrate(column, t, y, window=20.0, noise=Noise(), faults=(_bias("T_NT", -0.3, start=160.0),))
-    assert later.of("T_NT")["offset_K"] == 0.0
+    assert later.of("T_NT")["offset"] == 0.0
     gone = calibrate(column, t, y, window=20.0, noise=Noise(),
                      faults=(SensorFault(sensor="T_NT", kind="missing", start=100.0, end=200.0),))
     c = gone.of("T_NT")
-    assert math.isnan(c["offset_K"]) and c["corrected_K"] == 0.0 and math.isnan(c["start_temperature_K"])
+    assert math.isnan(c["offset"]) and c["corrected"] == 0.0 and math.isnan(c["start"])
     assert calibrate(column, t, y, window=0.0, noise=Noise()) is None
     assert calibrate(column, t[-1:], y[-1:], window=20.0, noise=Noise()) is None
 

@@ -35,8 +35,9 @@ SIGNIFICANCE = 3.0
 
 @dataclass(frozen=True)
 class Calibration:
-    """The thermometers' calibration at total reflux (one entry per sensor of
-    :data:`~batchstill.simulation.schedule.SENSORS`).
+    """The instruments' calibration at total reflux (one entry per sensor of
+    :data:`~batchstill.simulation.schedule.SENSORS`; [K] for a thermometer, [Pa] for the
+    pressure gauge, which is calibrated against the nominal pressure of the startup).
 
     Attributes
     ----------
@@ -45,16 +46,16 @@ class Calibration:
     readings : int
         Number of readings in the window.
     offset : tuple of float
-        Mean reading minus model temperature [K].
+        Mean reading minus the model's value.
     standard_error : tuple of float
-        Standard error of that mean [K] (0 without noise).
+        Standard error of that mean (0 without noise).
     corrected : tuple of float
-        The offset subtracted from every later reading [K] (0 where it does not stand out of
-        the noise).
-    start_temperature : tuple of float
-        The filtered reading at t_p, with the corrected offset taken out [K].
+        The offset subtracted from every later reading (0 where it does not stand out of the
+        noise).
+    start : tuple of float
+        The filtered reading at t_p, with the corrected offset taken out: the model's value.
     noise : tuple of float
-        Standard deviation of the readings about the model [K].
+        Standard deviation of the readings about the model.
     """
 
     t_start: float
@@ -63,15 +64,14 @@ class Calibration:
     offset: tuple
     standard_error: tuple
     corrected: tuple
-    start_temperature: tuple
+    start: tuple
     noise: tuple
 
     def of(self, sensor: str) -> dict:
-        """The numbers of one sensor (``"T_D"``, ``"T_NT"``, ...)."""
+        """The numbers of one sensor (``"T_D"``, ``"T_NT"``, ..., ``"P"``)."""
         i = SENSORS.index(sensor)
-        return {"offset_K": self.offset[i], "standard_error_K": self.standard_error[i],
-                "corrected_K": self.corrected[i], "start_temperature_K": self.start_temperature[i],
-                "noise_K": self.noise[i]}
+        return {"offset": self.offset[i], "standard_error": self.standard_error[i],
+                "corrected": self.corrected[i], "start": self.start[i], "noise": self.noise[i]}
 
     def summary(self) -> dict:
         """What ``metrics.json`` records (``meta.at_t_p.calibration``)."""
@@ -93,8 +93,8 @@ def calibrate(column, startup_t: np.ndarray, startup_y: np.ndarray, *, window: f
     window : float
         Length of the calibration window [min].
     noise : Noise
-        The thermometers' noise; the calibration's readings draw from a stream of their own
-        (seed ``[noise.seed, 2]``), so that production's noise is unchanged.
+        The instruments' noise; the calibration's readings draw from streams of their own
+        (seed ``[noise.seed, 2, i]`` for sensor i), so that production's noise is unchanged.
     faults : tuple of SensorFault
         The sensor faults; those in force during the window act on its readings.
 
@@ -112,9 +112,8 @@ def calibrate(column, startup_t: np.ndarray, startup_y: np.ndarray, *, window: f
     t, y = t[keep], np.asarray(startup_y, dtype=float)[keep]
     if t.size < 2:
         return None
-    rng = np.random.default_rng([noise.seed, 2])
-    sd = np.array([getattr(noise, s) for s in SENSORS])
-    draws = sd * rng.standard_normal((t.size, len(SENSORS)))
+    draws = np.column_stack([getattr(noise, s) * np.random.default_rng([noise.seed, 2, i]).standard_normal(t.size)
+                             for i, s in enumerate(SENSORS)])
     measured = read_instruments_at(column, t, y, draws, faults)
     model = model_temperatures(column, y)
     resid = measured - model

@@ -27,7 +27,10 @@ step) is absorbed by them.
 
 Measurements: T_D and T_NT (the top-tray thermometer this observer adds to the paper's
 instruments), the drum holdup m_D, the metered reflux R and the condensate V_NT = R + D +
-dm_D/dt (the drum balance).  Both temperatures are low-pass filtered (first order, exact over
+dm_D/dt (the drum balance), and the column pressure where it is measured (``Measurement.P``):
+each temperature is compensated to the sensor model's pressure, ``T - [T_bubble(x^, P) -
+T_bubble(x^, P_nominal)]`` at the estimate x^, so that a pressure change is not read as a
+composition change.  Both temperatures are low-pass filtered (first order, exact over
 the sample), then turned into compositions linearly about the observers' estimates,
 ``x = x^ + (T - T_bubble(x^)) / (dT/dx)(x^)``: near the azeotrope the sensor model's
 inversion is flat and clips at x_az, so that noise becomes a bias; the linearised reading
@@ -91,7 +94,7 @@ class CascadeObserver:
     calibration : Calibration, optional
         The thermometers' calibration at total reflux
         (:func:`batchstill.estimation.calibration.calibrate`): its corrected offsets are taken
-        out of every T_D and T_NT reading, and the observer starts from its filtered
+        out of every T_D, T_NT and pressure reading, and the observer starts from its filtered
         temperatures and noise; None: no offsets, the first reading and no noise.
     """
 
@@ -112,11 +115,11 @@ class CascadeObserver:
         hot, cold = reversed(sm.temperature_range)
         nan = math.nan
         self.calibration = calibration
-        cal = [0.0, 0.0, nan, nan, 0.0, 0.0]
+        cal = [0.0, 0.0, nan, nan, 0.0, 0.0, 0.0]
         if calibration is not None:
             d, t = calibration.of("T_D"), calibration.of("T_NT")
-            cal = [d["corrected_K"], t["corrected_K"], d["start_temperature_K"], t["start_temperature_K"],
-                   _variance(d["noise_K"]), _variance(t["noise_K"])]
+            cal = [d["corrected"], t["corrected"], d["start"], t["start"], _variance(d["noise"]),
+                   _variance(t["noise"]), calibration.of("P")["corrected"]]
         self.par = np.concatenate([[pressure, sm.x_top, efficiency, filter_time, tray_holdup,
                                     nan if noise_ref is None else noise_ref,
                                     nan if noise_ref_tray is None else noise_ref_tray, noise_memory, noise_lag,

@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import _jitcache  # noqa: F401 - numba's cache keyed on every kernel module (see there)
 from ..signals import (E_KB, E_T, E_TD, E_TT, E_VALID, E_VY, E_XB, E_XD, E_XNT, M_D, M_MB, M_MD, M_P,
-                       M_QR, M_R, M_T, M_T1, M_TB, M_TD, M_TNT, M_VNT, M_X1, M_XB, M_XD, N_MEAS)
+                       M_PM, M_QR, M_R, M_T, M_T1, M_TB, M_TD, M_TNT, M_VNT, M_X1, M_XB, M_XD, N_MEAS)
 from ..thermo.kernels import (bubble_point_1, bubble_T_y, composition_from_temperature_ends,
                               liquid_enthalpy_1, vapor_enthalpy_1)
 
@@ -168,10 +168,11 @@ HIST = 256  # ring buffer of recent readings (t, T_D, T_NT) for the noise estima
  CO_PR, CO_PMD, CO_PV, CO_PXD, CO_PXNT, CO_HEAD, CO_COUNT, CO_HIST) = range(20)
 CO_N_STATE = CO_HIST + 3 * HIST
 (CP_P, CP_XTOP, CP_E, CP_FILTER, CP_MNT, CP_NREF, CP_NREF_T, CP_NMEM, CP_NLAG, CP_AXD, CP_ATD, CP_AXT, CP_ATT,
- CP_HOT, CP_COLD, CP_BD, CP_BT, CP_T0D, CP_T0T, CP_V0D, CP_V0T, CP_MIX) = range(22)
+ CP_HOT, CP_COLD, CP_BD, CP_BT, CP_T0D, CP_T0T, CP_V0D, CP_V0T, CP_BP, CP_MIX) = range(23)
 # CP_BD, CP_BT: the offsets subtracted from T_D, T_NT [K]; CP_T0D, CP_T0T: the filtered
 # temperatures at the start [K] (NaN: the first reading); CP_V0D, CP_V0T: the noise variances
-# at the start [K^2] (see batchstill.estimation.calibration)
+# at the start [K^2]; CP_BP: the offset subtracted from the pressure reading [Pa] (see
+# batchstill.estimation.calibration)
 
 
 @nb.njit(**_JIT)
@@ -187,6 +188,19 @@ def reading(T, x_hat, P, packed, x_top):
     xl = min(max(x_hat, 0.0), x_top - 0.01)
     r = bubble_point_1(xl, P, packed)
     return xl + (T - r[0]) / r[3]
+
+
+@nb.njit(**_JIT)
+def compensated(T, x_hat, m, par):
+    """``T`` [K] at the sensor model's pressure: the measured temperature less the shift of the
+    bubble point at ``x_hat`` from that pressure to the gauge's reading (its calibrated offset
+    taken out); ``T`` itself without a pressure reading."""
+    P_m = m[M_PM] - par[CP_BP]
+    P = par[CP_P]
+    if not (math.isfinite(P_m) and P_m > 0.0) or P_m == P:
+        return T
+    xl = min(max(x_hat, 0.0), 1.0)
+    return T - (bubble_point_1(xl, P_m, par[CP_MIX:])[0] - bubble_point_1(xl, P, par[CP_MIX:])[0])
 
 
 @nb.njit(**_JIT)
@@ -224,16 +238,18 @@ def _push(st, t, TD, TNT):
 def cascade_obs_start(st, par, m, est):
     st[:] = 0.0
     st[CO_T] = m[M_T]
+    packed = par[CP_MIX:]
+    P, x_top, hot, cold = par[CP_P], par[CP_XTOP], par[CP_HOT], par[CP_COLD]
     T_D, T_NT = m[M_TD] - par[CP_BD], m[M_TNT] - par[CP_BT]
+    T_D = compensated(T_D, composition_from_temperature_ends(T_D, P, packed, x_top, hot, cold), m, par)
+    T_NT = compensated(T_NT, composition_from_temperature_ends(T_NT, P, packed, x_top, hot, cold), m, par)
     st[CO_TFD] = T_D if math.isnan(par[CP_T0D]) else par[CP_T0D]
     st[CO_TFT] = T_NT if math.isnan(par[CP_T0T]) else par[CP_T0T]
     st[CO_VAR_D], st[CO_VAR_T] = par[CP_V0D], par[CP_V0T]
     for s in range(2):
         st[CO_W_D + s] = 1.0 if math.isnan(par[CP_NREF]) else 1.0 / (1.0 + math.sqrt(st[CO_VAR_D + s]) / par[CP_NREF])
-    packed = par[CP_MIX:]
-    P, x_top = par[CP_P], par[CP_XTOP]
-    x_D = composition_from_temperature_ends(st[CO_TFD], P, packed, x_top, par[CP_HOT], par[CP_COLD])
-    x_NT = composition_from_temperature_ends(st[CO_TFT], P, packed, x_top, par[CP_HOT], par[CP_COLD])
+    x_D = composition_from_temperature_ends(st[CO_TFD], P, packed, x_top, hot, cold)
+    x_NT = composition_from_temperature_ends(st[CO_TFT], P, packed, x_top, hot, cold)
     E = par[CP_E]
     # production starts from (quasi) steady total reflux: both derivatives ~ 0
     st[CO_XD], st[CO_THD] = x_D, x_D - E * y_star(x_NT, P, packed)
@@ -257,7 +273,8 @@ def cascade_obs_update(st, par, m, est):
         cascade_estimate(st, par, est)
         return 0
     t = m[M_T]
-    T_new = (m[M_TD] - par[CP_BD], m[M_TNT] - par[CP_BT])
+    T_new = (compensated(m[M_TD] - par[CP_BD], st[CO_XD], m, par),
+             compensated(m[M_TNT] - par[CP_BT], st[CO_XNT], m, par))
     # second differences over a fixed time lag: drop readings older than 2 lags (keeping two)
     _push(st, t, T_new[0], T_new[1])
     lag = par[CP_NLAG]

@@ -52,7 +52,7 @@ SIG_SP, SIG_HEAT, SIG_EFF, SIG_P = range(4)
 @nb.njit(cache=True, error_model="numpy")
 def _measure(t, y, ns, p_mix, P_true, sens, draws, faults, stuck, R, D, V, Q_told, m):
     """Fill ``m`` with the instruments' reading at ``t`` (as :class:`Sensors.read`)."""
-    noise = np.zeros(4)
+    noise = np.zeros(5)
     if sens[SE_NOISE_ON] > 0.5:
         k = ST.noise_row(t, sens[SE_NOISE_T0], sens[SE_NOISE_DT])
         for i in range(noise.shape[0]):  # loops, not slice assignments (a much shorter compile)
@@ -61,8 +61,8 @@ def _measure(t, y, ns, p_mix, P_true, sens, draws, faults, stuck, R, D, V, Q_tol
     r = read_instruments(t, y, ns, P_true, P_sensor, noise, faults, stuck, p_mix, sens[SE_XTOP], sens[SE_TLO],
                          sens[SE_THI])
     m[0], m[1], m[2], m[3], m[4], m[5], m[6] = t, r[0], r[1], r[2], r[4], r[5], r[6]
-    m[7], m[8], m[9], m[10], m[11], m[12], m[13], m[14], m[15] = (y[ns - 1], y[0], R, D, Q_told, P_sensor, r[3],
-                                                                  r[7], V)
+    m[7], m[8], m[9], m[10], m[11], m[12], m[13], m[14], m[15], m[16] = (y[ns - 1], y[0], R, D, Q_told, P_sensor,
+                                                                         r[3], r[7], V, r[8])
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -438,7 +438,7 @@ def _samples_frame(S, have_estimate: bool, sp_t, sp_v):
     """:meth:`Simulator.samples` from the compiled lane's sample rows, vectorised."""
     import pandas as pd
 
-    from ..signals import E_KB, E_VY, E_XB, E_XD, M_T, M_T1, M_TB, M_TD, M_TNT, M_X1, M_XB, M_XNT
+    from ..signals import E_KB, E_VY, E_XB, E_XD, M_PM, M_T, M_T1, M_TB, M_TD, M_TNT, M_X1, M_XB, M_XNT
     from .events import SAMPLE_COLUMNS
 
     t = S[:, M_T]
@@ -450,7 +450,7 @@ def _samples_frame(S, have_estimate: bool, sp_t, sp_v):
         est[present] = np.column_stack([e[:, E_VY], e[:, E_KB], e[:, E_XD], e[:, E_XB],
                                         (e[:, E_VALID] > 0.5).astype(float)])[present]
     data = np.column_stack([t, sp, S[:, M_XD], S[:, M_XB], S[:, M_X1], S[:, M_XNT], S[:, M_TD], S[:, M_TB],
-                            S[:, M_T1], S[:, M_TNT], est, S[:, N_MEAS + N_EST], S[:, N_MEAS + N_EST + 1]])
+                            S[:, M_T1], S[:, M_TNT], S[:, M_PM], est, S[:, N_MEAS + N_EST], S[:, N_MEAS + N_EST + 1]])
     return pd.DataFrame(data, columns=("t_min",) + SAMPLE_COLUMNS)
 
 

@@ -35,7 +35,7 @@ class RunStatus(str, enum.Enum):
 
 #: The per-sample columns of the time series (besides the plant's).
 SAMPLE_COLUMNS = ("x_D_sp", "x_D_meas", "x_B_meas", "x_1_meas", "x_NT_meas", "T_D_meas_K", "T_B_meas_K",
-                  "T_1_meas_K", "T_NT_meas_K", "Vy_hat", "kB_hat", "x_D_hat", "x_B_hat", "estimate_valid",
+                  "T_1_meas_K", "T_NT_meas_K", "P_meas_Pa", "Vy_hat", "kB_hat", "x_D_hat", "x_B_hat", "estimate_valid",
                   "R_cmd", "D_cmd")
 
 

@@ -22,8 +22,11 @@ from ..validation import is_finite
 #: ``"hold"`` (at once, held to the next sample).
 ACTUATIONS = ("ramp", "hold")
 
-#: The temperature sensors: reflux drum, still pot, tray 1, top tray (stage n_trays).
-SENSORS = ("T_D", "T_B", "T_1", "T_NT")
+#: The instruments with noise and faults: the thermometers of the reflux drum, still pot, tray 1
+#: and top tray (stage n_trays) [K], and the column's pressure gauge [Pa].
+SENSORS = ("T_D", "T_B", "T_1", "T_NT", "P")
+#: The thermometers among :data:`SENSORS`.
+THERMOMETERS = SENSORS[:4]
 
 
 def _check_steps(name: str, steps: Steps, low: float, high: float, *, low_open=False) -> None:
@@ -88,13 +91,13 @@ class StepSignal:
 
 @configuration("measurement.noise")
 class Noise:
-    """Additive Gaussian measurement noise on the temperatures, seeded.
+    """Additive Gaussian measurement noise on the temperatures and the pressure, seeded.
 
     The paper's "amp T_D = +-0.05" is read as a standard deviation of 0.05 K
     (docs/deviations.md).  The noise is a sequence of independent values on a fixed time grid
     of ``interval`` [min] (held in between), so that changing the control interval samples the
-    same noise.  The top-tray sensor draws from a stream of its own (same seed), so adding it
-    leaves the other three sequences unchanged.
+    same noise.  The top-tray thermometer and the pressure gauge draw from streams of their own
+    (same seed), so adding them leaves the other sequences unchanged.
     """
 
     T_D: Annotated[Real, setting("standard deviation of the drum temperature noise", "K", ge=0.0, le=10.0)] = 0.0
@@ -102,6 +105,7 @@ class Noise:
     T_1: Annotated[Real, setting("standard deviation of the tray-1 temperature noise", "K", ge=0.0, le=10.0)] = 0.0
     T_NT: Annotated[Real, setting("standard deviation of the top-tray temperature noise", "K", ge=0.0,
                                   le=10.0)] = 0.0
+    P: Annotated[Real, setting("standard deviation of the pressure gauge's noise", "Pa", ge=0.0, le=1e4)] = 0.0
     seed: Annotated[Integer, setting("seed of the noise generator", "-", ge=0)] = 2007
     interval: Annotated[Real, setting("the noise holds each value for this long", "min", ge=0.01, le=10.0)] = 0.1
 
@@ -125,21 +129,25 @@ FAULT_KINDS = tuple(k.name.lower() for k in FaultKind)
 
 @configuration("measurement.faults[]")
 class SensorFault:
-    """A temperature sensor fault over ``[start, end)`` [min]: the reading freezes at its value
-    when the fault starts (``"stuck"``), is missing (NaN, ``"missing"``) or is off by ``value``
-    [K] (``"bias"``); :class:`FaultKind`."""
+    """A sensor fault over ``[start, end)`` [min]: the reading freezes at its value when the
+    fault starts (``"stuck"``), is missing (NaN, ``"missing"``) or is off by ``value`` [K; Pa
+    for the pressure gauge] (``"bias"``); :class:`FaultKind`."""
 
     sensor: Annotated[Literal[SENSORS], setting(
-        'faulty sensor: "T_D", "T_B", "T_1" or "T_NT"')] = "T_D"
+        'faulty sensor: the thermometer "T_D", "T_B", "T_1" or "T_NT", or the pressure gauge "P"')] = "T_D"
     kind: Annotated[Literal[FAULT_KINDS], setting(
         '"stuck" (frozen reading), "missing" (no reading) or "bias"')] = "stuck"
     start: Annotated[Real, setting("fault begins", "min", ge=0.0, le=1e5)] = 160.0
     end: Annotated[Real, setting("fault ends, after start", "min", ge=0.0, le=1e5)] = 170.0
-    value: Annotated[Real, setting('offset of a "bias" fault', "K", ge=-100.0, le=100.0)] = 0.0
+    value: Annotated[Real, setting('offset of a "bias" fault: [-100, 100] K on a thermometer, [-1e5, 1e5] Pa '
+                                   'on the pressure gauge', "K or Pa", ge=-1e5, le=1e5)] = 0.0
 
     def __post_init__(self) -> None:
         if not self.end > self.start:
             raise ValueError(f"SensorFault.end = {self.end!r} min must be after start = {self.start!r} min")
+        if self.sensor != "P" and abs(self.value) > 100.0:
+            raise ValueError(f"SensorFault.value = {self.value!r} K on the thermometer {self.sensor} is outside the "
+                             "allowed range [-100, 100] K")
 
     @property
     def code(self) -> FaultKind:

@@ -468,7 +468,7 @@ class Simulator:
         rows = []
         for meas, est, cmd in self._records() + [tuple(self._row)]:
             rows.append((meas.t, self._sp.at(meas.t), meas.x_D, meas.x_B, meas.x_1, meas.x_NT, meas.T_D, meas.T_B,
-                         meas.T_1, meas.T_NT,
+                         meas.T_1, meas.T_NT, meas.P,
                          *((_num(est.Vy), _num(est.k_B), _num(est.x_D), _num(est.x_B), float(est.valid))
                            if est is not None else (np.nan,) * 5), *cmd))
         return pd.DataFrame(rows, columns=("t_min",) + SAMPLE_COLUMNS)
