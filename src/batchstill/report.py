@@ -19,7 +19,7 @@ from importlib import resources
 from pathlib import Path
 
 from .io import check_output_folder, output_folder, write_manifest, write_text
-from .scenarios import BENCHMARK, PAPER_SCENARIOS, SCENARIOS
+from .scenarios import BENCHMARK, PAPER_SCENARIOS, SCENARIOS, TRUST
 from .scenarios.claims import Verdict, evaluate
 from .scenarios.runner import ScenarioOutcome, run_scenario, software_versions
 
@@ -104,6 +104,16 @@ BENCHMARK_TEXT = (
     "disturbance.")
 
 
+TRUST_TEXT = (
+    "The benchmark's four scenarios are the tuner's training set. These are cases of the kinds a plant "
+    "meets, on the same plant and loops, that no controller was tuned on: a top-tray thermometer reading "
+    "0.3 K cold or warm from the start (a class-A Pt100 is within ±0.31 K at 80 °C), the same offset "
+    "appearing at 160 min, a set-point ramp (0.87 → 0.83 over 30 min), the heat step under twice the noise "
+    "and a measured change of the column pressure. A scenario with noise runs 20 noise seeds; its claims "
+    "hold only where they hold at the median and at the 90th percentile (`over_seeds` in metrics.json). "
+    "\"At a bound\" counts R = 0, R_max and total reflux.")
+
+
 def sections() -> tuple[Section, ...]:
     paper = tuple(PAPER_SCENARIOS.values())
     return (
@@ -114,6 +124,7 @@ def sections() -> tuple[Section, ...]:
                 tuple(paper_drum(SCENARIOS[s]) for s in ("fig8", "fig9", "fig10", "fig11")),
                 {"pi_physical_sign": _physical_sign_pi}),
         Section("benchmark", "Beyond the paper: a controller that works", BENCHMARK_TEXT, BENCHMARK),
+        Section("trust", "Trust: cases no controller was tuned on", TRUST_TEXT, TRUST),
         Section("level", "Sensitivity: retuned level controller", SUPPLEMENT_TEXT,
                 tuple(level_retuned(SCENARIOS[s]) for s in ("fig3", "fig5", "fig8"))),
     )
@@ -305,6 +316,12 @@ def _headline(results: dict[str, list[Entry]], verdicts: dict[str, list[Verdict]
             f"{_num(rb.get('pi', {}).get('ise'))} for the paper's PI and {_num(rb.get('pi_tuned', {}).get('ise'))} "
             "for a PI tuned with the same optimiser, budget and objective; the section \"Beyond the paper\" "
             "gives every scenario.", ""]
+    if verdicts.get("trust"):
+        tv = [v for v in verdicts["trust"] if v.claim.kind == "beyond"]
+        t_ok, t_n = _count(tv)
+        lines += [f"**Where it is not yet to be trusted.** On {len(results['trust'])} cases that no controller was "
+                  f"tuned on (thermometer offsets, a ramp, more noise, a pressure change) `cgmc_ase` holds {t_ok} of "
+                  f"its {t_n} claims; the section \"Trust\" names the ones that fail.", ""]
     return lines
 
 
@@ -330,7 +347,7 @@ def build_markdown(results: dict[str, list[Entry]]) -> str:
     lines += ["## Our self-checks", "",
               f"Properties of our simulation, not claims of the paper: {c_ok} of {c_n} hold.", ""]
     lines += _table(("check", "criterion", "measured", "verdict"), _verdict_rows(checks))
-    for key in ("paper", "ase", "paper_drum", "benchmark", "level"):
+    for key in ("paper", "ase", "paper_drum", "benchmark", "trust", "level"):
         if key not in results:
             continue
         sec = secs[key]
@@ -341,7 +358,7 @@ def build_markdown(results: dict[str, list[Entry]]) -> str:
             sv = [v for v in verdicts[key] if v.claim.kind != "self-check"]
             if sv:
                 lines += _table(("claim", "criterion", "ours", "verdict"), _verdict_rows(sv))
-        if key == "benchmark":
+        if key in ("benchmark", "trust"):
             lines += _benchmark_summary(results[key])
         for e in results[key]:
             lines += _scenario_md(e)
@@ -356,13 +373,16 @@ def _benchmark_summary(entries: list[Entry]) -> list[str]:
     rows = []
     for e in entries:
         for name, r in e.outcome.metrics.get("runs", {}).items():
-            rows.append((e.outcome.scenario.id, RUN_NAMES.get(name, name), _num(r["ise"]), _num(r["iae"]),
+            over = r.get("over_seeds")
+            seeds = "—" if over is None else f"{_num(over['median']['ise'])} / {_num(over['p90']['ise'])}"
+            rows.append((e.outcome.scenario.id, RUN_NAMES.get(name, name), _num(r["ise"]), seeds, _num(r["iae"]),
                          _num(r["reflux_total_variation"], ".0f"), _num(r["time_at_bound_min"], ".1f"),
                          _num(r["reflux_swings"], "d"), _num(r["distillate_on_spec_mol"], ".0f"),
                          _num(r["drum_holdup_range_pct"], ".2f")))
     return ["Summary (error metrics from `assessment_start` where a scenario sets one; a bound is R = 0, "
             "R_max or the condensate, total reflux):", ""] + _table(
-        ("scenario", "run", "ISE [min]", "IAE [min]", "reflux TV [mol/min]", "at a bound [min]",
+        ("scenario", "run", "ISE [min]", "ISE median / p90 over seeds", "IAE [min]", "reflux TV [mol/min]",
+         "at a bound [min]",
          "swings", "on spec [mol]", "drum range [%]"), rows)
 
 
@@ -460,7 +480,7 @@ def reproduce_all(out_dir, *, integrator: str = "cvode", progress: bool = False,
             chosen = [SCENARIOS[s] for s in ids if s in PAPER_SCENARIOS]
         elif not supplements:
             continue
-        elif sec.key == "benchmark":
+        elif sec.key in ("benchmark", "trust"):
             chosen = [s for s in sec.scenarios if scenario_ids is None or s.id in ids]
         else:
             chosen = [s for s in sec.scenarios if any(s.id.startswith(b + "_") for b in ids)]

@@ -92,7 +92,8 @@ def run_metrics(scenario: Scenario, run: str, control=None) -> tuple[float, floa
     same numbers: ``run_scenario``'s ``startup_cache``)."""
     from .scenarios.runner import run_scenario
 
-    scn = replace(scenario, controllers=(run,), control=control or scenario.control)
+    # the scenario's own noise seed: its further seeds are for judging, not for the objective
+    scn = replace(scenario, controllers=(run,), control=control or scenario.control, noise_seeds=1)
     r = run_scenario(scn, figures=False, series=False, startup_cache=_STARTUPS).metrics["runs"][run]
     for key in list(_STARTUPS)[:-_STARTUPS_KEPT]:
         _STARTUPS.pop(key, None)

@@ -67,11 +67,17 @@ def test_a_controller_listed_twice_is_refused(tmp_path, capsys):
     assert "more than once" in one_message(capsys.readouterr().err)
 
 
-def test_registry_has_one_scenario_per_figure_and_the_benchmark():
-    from batchstill.scenarios import PAPER_SCENARIOS
+def test_registry_has_one_scenario_per_figure_the_benchmark_and_the_trust_cases():
+    from batchstill.scenarios import PAPER_SCENARIOS, TRUST
+    from batchstill.tuning import TUNING_SCENARIOS
 
     assert list(PAPER_SCENARIOS) == [f"fig{i}" for i in range(2, 12)]
-    assert list(SCENARIOS) == list(PAPER_SCENARIOS) + ["servo", "heat-step", "efficiency-step", "noisy-servo"]
+    trust = ["sensor-bias", "sensor-bias-warm", "bias-onset", "ramp", "noisy-heat", "pressure-step"]
+    assert list(SCENARIOS) == list(PAPER_SCENARIOS) + ["servo", "heat-step", "efficiency-step", "noisy-servo"] + trust
+    # the tuner never sees a case of trust, and every noisy case is judged over 20 seeds
+    assert not set(TUNING_SCENARIOS) & {s.id for s in TRUST}
+    assert all(s.noise_seeds == 20 for s in SCENARIOS.values() if s.kind == "control" and s.schedule.noise.active
+               and s.id in trust + ["noisy-servo"])
     assert {SCENARIOS[f"fig{i}"].kind for i in range(3, 8)} == {"estimator"}
     assert {SCENARIOS[f"fig{i}"].kind for i in range(8, 12)} == {"control"}
 

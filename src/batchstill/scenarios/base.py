@@ -13,7 +13,7 @@ from ..control.cascade import CascadeTuning
 from ..estimation.ase import ASETuning
 from ..simulation.schedule import ACTUATIONS, Schedule
 from ..thermo.sensor import SensorModel
-from ..settings import Flag, Real, configuration, setting, tuple_of
+from ..settings import Flag, Integer, Real, configuration, setting, tuple_of
 from ..validation import check_range
 
 #: The set-point steps of the paper's Fig. 8 (x_Dsp 0.87 -> 0.85 at 155 min -> 0.83 at 170 min),
@@ -135,6 +135,10 @@ class Scenario:
     assessment_start: Annotated[Real | None, setting(
         'start of the error metrics (ISE, IAE, ...); "t_p" (None) for the start of production', "min",
         ge=0.0, le=1e5), BeforeValidator(_start)] = None
+    noise_seeds: Annotated[Integer, setting(
+        "noise seeds a control scenario with noise runs, from measurement.noise.seed on; with more than one "
+        "each run's metrics also hold their median and 90th percentile over the seeds", "-", ge=1,
+        le=1000)] = 1
 
     def __post_init__(self) -> None:
         if not _ID.fullmatch(self.id):

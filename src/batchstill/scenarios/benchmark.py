@@ -19,7 +19,7 @@ their error metrics start at 155 min, after the approach from the startup's 0.86
 (which would otherwise make up almost all of their ISE) and 5 min before the disturbance.
 """
 
-from ..simulation.schedule import Noise, Schedule
+from ..simulation.schedule import Noise, Schedule, SensorFault
 from .base import CONTROLLERS, SERVO, ControlSettings, Scenario
 
 #: Level PI that holds the drum and the reflux ceiling at the condensate.
@@ -29,6 +29,8 @@ HELD_DRUM = ControlSettings(level="retuned", level_gain=1.0, level_integral_time
 REGULATION_SETPOINT = ((140.0, 0.83),)
 #: Start of the error metrics of the disturbance scenarios [min].
 REGULATION_ASSESSMENT = 155.0
+#: Noise seeds a noisy scenario is judged over.
+SEEDS = 20
 
 SERVO_BENCH = Scenario(
     id="servo", figure="Fig. 8 (benchmark)", kind="control", controllers=CONTROLLERS, control=HELD_DRUM,
@@ -51,6 +53,44 @@ EFFICIENCY_STEP = Scenario(
 NOISY_SERVO = Scenario(
     id="noisy-servo", figure="Fig. 11 (benchmark)", kind="control", controllers=CONTROLLERS, control=HELD_DRUM,
     title="the servo set points with Gaussian noise on T_D and T_NT (0.05 K), drum held",
-    schedule=Schedule(setpoint=SERVO, noise=Noise(T_D=0.05, T_NT=0.05, seed=2007)))
+    schedule=Schedule(setpoint=SERVO, noise=Noise(T_D=0.05, T_NT=0.05, seed=2007)), noise_seeds=SEEDS)
 
 BENCHMARK = (SERVO_BENCH, HEAT_STEP, EFFICIENCY_STEP, NOISY_SERVO)
+
+
+def _always(sensor: str, value: float, start: float = 0.0) -> tuple[SensorFault, ...]:
+    """A thermometer offset of ``value`` [K] from ``start`` [min] to the end of any batch."""
+    return (SensorFault(sensor=sensor, kind="bias", start=start, end=1e5, value=value),)
+
+
+#: x_Dsp 0.87 to 150 min, then down to 0.83 over 30 min in steps of 0.5 min.
+RAMP = ((140.0, 0.87),) + tuple((150.0 + 0.5 * k, round(0.87 - 0.04 * k / 60, 6)) for k in range(1, 61))
+
+#: Cases of the kinds a plant meets that no controller was tuned on (the tuner's scenarios are
+#: :data:`BENCHMARK`): thermometer offsets from the start and appearing mid-batch, a set-point
+#: ramp, a heat step under twice the noise, a measured pressure change (docs/cgmc.md).
+TRUST = (
+    Scenario(id="sensor-bias", figure="trust", kind="control", controllers=CONTROLLERS, control=HELD_DRUM,
+             title="the servo set points with T_NT reading 0.3 K cold from the start, drum held",
+             schedule=Schedule(setpoint=SERVO, faults=_always("T_NT", -0.3))),
+    Scenario(id="sensor-bias-warm", figure="trust", kind="control", controllers=CONTROLLERS, control=HELD_DRUM,
+             title="the servo set points with T_NT reading 0.3 K warm from the start, drum held",
+             schedule=Schedule(setpoint=SERVO, faults=_always("T_NT", 0.3))),
+    Scenario(id="bias-onset", figure="trust", kind="control", controllers=CONTROLLERS, control=HELD_DRUM,
+             title="x_Dsp 0.83; T_NT reads 0.3 K cold from 160 min, drum held",
+             assessment_start=REGULATION_ASSESSMENT,
+             schedule=Schedule(setpoint=REGULATION_SETPOINT, faults=_always("T_NT", -0.3, 160.0))),
+    Scenario(id="ramp", figure="trust", kind="control", controllers=CONTROLLERS, control=HELD_DRUM,
+             title="x_Dsp 0.87, ramped down to 0.83 from 150 to 180 min (steps of 0.5 min), drum held",
+             assessment_start=150.0, schedule=Schedule(setpoint=RAMP)),
+    Scenario(id="noisy-heat", figure="trust", kind="control", controllers=CONTROLLERS, control=HELD_DRUM,
+             title="the heat-step disturbance with Gaussian noise on T_D and T_NT (0.1 K), drum held",
+             assessment_start=REGULATION_ASSESSMENT, noise_seeds=SEEDS,
+             schedule=Schedule(setpoint=REGULATION_SETPOINT, heat_input=((160.3, 4000.0), (165.0, 5000.0)),
+                               noise=Noise(T_D=0.1, T_NT=0.1, seed=2007))),
+    Scenario(id="pressure-step", figure="trust", kind="control", controllers=CONTROLLERS, control=HELD_DRUM,
+             title="x_Dsp 0.83; column pressure 760 -> 780 mmHg at 160.3 min (measured), back at 175, drum held",
+             assessment_start=REGULATION_ASSESSMENT,
+             schedule=Schedule(setpoint=REGULATION_SETPOINT,
+                               pressure=((160.3, 780.0 / 760.0 * 101325.0), (175.0, 101325.0)))),
+)

@@ -112,9 +112,10 @@ def in_range(text, paper, path, low, high, *, spec=".0f", unit="", kind="paper",
 
 def less(text, paper, a: str, b: str, metric: str, *, kind="paper", spec=".3g", unit="",
          guard: Callable[[dict], str | None] | None = None) -> Claim:
-    """Run ``a``'s ``metric`` below run ``b``'s.  ``guard(metrics)`` may return a reason why
-    a numerical win does not count (e.g. ``a`` sits at a bound): the claim then fails and
-    says so."""
+    """Run ``a``'s ``metric`` below run ``b``'s; where both ran over several noise seeds
+    (``over_seeds``), at the median and at the 90th percentile alike.  ``guard(metrics)`` may
+    return a reason why a numerical win does not count (e.g. ``a`` sits at a bound): the claim
+    then fails and says so."""
 
     def decide(m):
         va, vb = get(m, ("runs", a, metric)), get(m, ("runs", b, metric))
@@ -122,6 +123,14 @@ def less(text, paper, a: str, b: str, metric: str, *, kind="paper", spec=".3g", 
             return None, "run missing"
         ours = f"{a} {_fmt(va, spec, unit)}, {b} {_fmt(vb, spec, unit)}"
         ok = va < vb
+        qa, qb = get(m, ("runs", a, "over_seeds")), get(m, ("runs", b, "over_seeds"))
+        if qa is not None and qb is not None and metric in qa["median"]:
+            parts, ok = [], True
+            for q in ("median", "p90"):
+                x, y = qa[q][metric], qb[q][metric]
+                ok = ok and x < y
+                parts.append(f"{q} {a} {_fmt(x, spec, unit)}, {b} {_fmt(y, spec, unit)}")
+            ours = f"over {len(qa['seeds'])} seeds: " + "; ".join(parts)
         why = guard(m) if guard is not None else None
         if ok and why:
             return False, ours + f" (but {why})"
@@ -285,9 +294,13 @@ def benchmark_claims(sid: str, *, window_min: float, noisy: bool) -> tuple[Claim
 
     def parks(m):
         r = get(m, ("runs", "cgmc_ase"))
-        t, n = r["time_at_bound_min"], r["reflux_swings"]
+        over = r.get("over_seeds")
+        t, n = (r["time_at_bound_min"], r["reflux_swings"]) if over is None else (
+            over["p90"]["time_at_bound_min"], over["p90"]["reflux_swings"])
+        where = "" if over is None else f"90th percentile over {len(over['seeds'])} seeds: "
         return t < 0.5 * window_min and n <= MAX_SWINGS, (
-            f"{t:.1f} of {window_min:.0f} min at a bound (0, R_max or total reflux), {n} swings between them")
+            f"{where}{t:.1f} of {window_min:.0f} min at a bound (0, R_max or total reflux), {n:.0f} swings "
+            "between them")
 
     out.append(Claim(f"{sid}: cgmc_ase is no relay: less than half the production at a reflux bound (0, R_max "
                      f"or total reflux) and at most {MAX_SWINGS} swings between R = 0 and the top",
@@ -327,8 +340,10 @@ def claims_for(scenario) -> tuple[Claim, ...]:
                               pi_bound=base == "fig8") + (conserved(sid),)
     if base.endswith("_paper_drum"):
         return paper_drum_claims(sid, window_min=window, reflux_max=rmax)
-    if base in ("servo", "heat-step", "efficiency-step", "noisy-servo"):
-        return benchmark_claims(sid, window_min=window, noisy=base == "noisy-servo")
+    from .benchmark import BENCHMARK, TRUST
+
+    if base in {s.id for s in BENCHMARK + TRUST}:
+        return benchmark_claims(sid, window_min=window, noisy=scenario.schedule.noise.active)
     return (completes(sid), conserved(sid))
 
 

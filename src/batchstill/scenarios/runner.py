@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 import platform
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -416,6 +416,7 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
     if cal is not None:
         metrics["meta"]["at_t_p"]["calibration"] = cal.summary()
     series, messages, statuses = {}, [], {}
+    seeds = _seeds(scn)
     for i, name in enumerate(names):
         controller, estimator = _plugin_run(name, extra[name], ctx) if name in extra else builtin_run(name, ctx)
         tick = None if progress is None else (
@@ -423,6 +424,8 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
         run, ts, message, statuses[name] = _one_run(scn, sim, controller, estimator, R_s, tick, keep_series)
         if keep_series:
             series[name] = ts
+        if len(seeds) > 1:
+            run["over_seeds"] = _over_seeds(scn, sim, base, ctx, name, extra, R_s, run, seeds)
         metrics["runs"][name] = run
         if message:
             messages.append(f"{name}: {message}")
@@ -439,13 +442,46 @@ def _run_production(scn: Scenario, integrator: str, tol: Tolerances, figures: bo
                            statuses)
 
 
-def _calibration(scn: Scenario, startup):
-    """The thermometers' calibration over the last minutes of ``startup`` (a Plant at t_p)."""
+def _calibration(scn: Scenario, startup, seed: int | None = None):
+    """The thermometers' calibration over the last minutes of ``startup`` (a Plant at t_p),
+    with the noise of ``seed`` (default the scenario's)."""
     from ..estimation.calibration import calibrate
 
     t, y = startup.states()
-    return calibrate(scn.column, t, y, window=scn.control.cgmc.calibration_time, noise=scn.schedule.noise,
+    noise = scn.schedule.noise if seed is None else replace(scn.schedule.noise, seed=seed)
+    return calibrate(scn.column, t, y, window=scn.control.cgmc.calibration_time, noise=noise,
                      faults=scn.schedule.faults)
+
+
+#: The metrics a run's ``over_seeds`` summarises.
+SEED_METRICS = ("ise", "iae", "max_abs_error", "reflux_total_variation", "time_at_bound_min", "reflux_swings",
+                "distillate_on_spec_mol", "distillate_mol")
+
+
+def _seeds(scn: Scenario) -> list[int]:
+    """The noise seeds a control scenario runs: ``noise_seeds`` from the scenario's seed on,
+    or the scenario's alone (no noise, or an estimator scenario)."""
+    s = scn.schedule.noise
+    if scn.kind != "control" or not s.active:
+        return [s.seed]
+    return [s.seed + k for k in range(scn.noise_seeds)]
+
+
+def _over_seeds(scn, sim, startup, ctx, name, extra, R_s, first: dict, seeds: list[int]) -> dict:
+    """Run ``name`` again with each further seed (a calibration of its own each, the same
+    startup) and summarise :data:`SEED_METRICS` over all seeds: ``{"seeds", "completed",
+    "median": {...}, "p90": {...}, "max": {...}}``."""
+    rows, done = [first], [bool(first["completed"])]
+    for seed in seeds[1:]:
+        c = replace(ctx, calibration=_calibration(scn, startup, seed) if ctx.calibration is not None else None)
+        controller, estimator = _plugin_run(name, extra[name], c) if name in extra else builtin_run(name, c)
+        run, _, _, _ = _one_run(scn, sim, controller, estimator, R_s, None, False, seed=seed)
+        rows.append(run)
+        done.append(bool(run["completed"]))
+    out = {"seeds": list(seeds), "completed": sum(done)}
+    for label, q in (("median", 50.0), ("p90", 90.0), ("max", 100.0)):
+        out[label] = {k: float(np.percentile([float(r[k]) for r in rows], q)) for k in SEED_METRICS}
+    return out
 
 
 def _startup_stopped(scn: Scenario, sim, metrics: dict, err, figures: bool, status: RunStatus) -> ScenarioOutcome:
@@ -467,14 +503,16 @@ def _startup_stopped(scn: Scenario, sim, metrics: dict, err, figures: bool, stat
     return ScenarioOutcome(scn, files, metrics, figs, metrics["message"], status)
 
 
-def _one_run(scn: Scenario, sim, controller, estimator, R_s: float, tick, keep_series: bool):
+def _one_run(scn: Scenario, sim, controller, estimator, R_s: float, tick, keep_series: bool,
+             seed: int | None = None):
     """``(metrics, series, message, status)`` of one run of a production scenario from the
-    simulator's startup (the series a table, or the columns without one)."""
+    simulator's startup (the series a table, or the columns without one), with the noise of
+    ``seed`` (default the scenario's)."""
     from ..metrics import estimator_metrics, run_metrics
     from ..simulation.simulator import run_closed_loop
 
     col, op, t_p = scn.column, scn.operation, scn.operation.production_start
-    sim.reset()
+    sim.reset(seed)
     out = run_closed_loop(sim, controller=controller, estimator=estimator, open_loop_reflux=R_s, progress=tick)
     ts = out.timeseries() if keep_series else out.columns()
     run = {"completed": out.message is None, "message": out.message,
