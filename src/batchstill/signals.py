@@ -94,6 +94,9 @@ class Estimate(NamedTuple):
         False when the estimate must not be followed.
     x_NT, theta_drum, theta_tray : float or None
         The cascade observer's top-tray composition [-] and parameters [-].
+    noise : float or None
+        The noise the estimator measures on the top-tray thermometer it reads [K] (the
+        cascade observer's; a controller may schedule its gains on it).
     """
 
     t: float
@@ -105,6 +108,7 @@ class Estimate(NamedTuple):
     x_NT: float | None = None
     theta_drum: float | None = None
     theta_tray: float | None = None
+    noise: float | None = None
 
 
 # -- the records as float vectors, for compiled code ----------------------------------------------
@@ -114,8 +118,8 @@ class Estimate(NamedTuple):
  M_VNT, M_PM) = range(17)
 N_MEAS = 17
 #: Positions of the :class:`Estimate` fields in its float vector (None as NaN, valid as 0/1).
-E_T, E_VY, E_KB, E_XD, E_XB, E_VALID, E_XNT, E_TD, E_TT = range(9)
-N_EST = 9
+E_T, E_VY, E_KB, E_XD, E_XB, E_VALID, E_XNT, E_TD, E_TT, E_NOISE = range(10)
+N_EST = 10
 
 
 def measurement_array(m: Measurement):
@@ -143,5 +147,5 @@ def estimate_from_array(a) -> Estimate:
         return None if math.isnan(v) else v
 
     return Estimate(float(a[E_T]), opt(a[E_VY]), opt(a[E_KB]), opt(a[E_XD]), opt(a[E_XB]), bool(a[E_VALID] > 0.5),
-                    opt(a[E_XNT]), opt(a[E_TD]), opt(a[E_TT]))
+                    opt(a[E_XNT]), opt(a[E_TD]), opt(a[E_TT]), opt(a[E_NOISE]))
 

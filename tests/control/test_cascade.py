@@ -101,3 +101,29 @@ def test_cgmc_ase_follows_a_set_point_ramp_no_worse_than_either_pi(start, end):
                         {"schedule.setpoint": steps, "scenario.assessment_start": 150.0})
     runs = run_scenario(scn, figures=False, series=False).metrics["runs"]
     assert runs["cgmc_ase"]["ise"] <= 1.03 * min(runs["pi"]["ise"], runs["pi_tuned"]["ise"])
+
+
+def test_the_inner_loop_scheduled_on_noise_trades_ise_for_a_reflux_that_is_no_relay():
+    """noisy-servo over its 20 seeds: unscheduled, the reflux is a relay (most of the batch at
+    a bound, about 30 swings); with noise_ref_inner = 0.008 K less than half the batch at a
+    bound and at most 10 swings at the 90th percentile, at a higher ISE that still beats
+    both PIs at the median and the 90th percentile."""
+    import dataclasses
+
+    from batchstill.configfile import scenario_with
+    from batchstill.scenarios import get_scenario
+    from batchstill.scenarios.runner import run_scenario
+
+    def over(ref, runs=("cgmc_ase",)):
+        scn = scenario_with(dataclasses.replace(get_scenario("noisy-servo"), controllers=runs),
+                            {"controller.cgmc.noise_ref_inner": ref})
+        return {k: r["over_seeds"] for k, r in run_scenario(scn, figures=False, series=False).metrics["runs"].items()}
+
+    relay = over(None)["cgmc_ase"]
+    assert relay["p90"]["time_at_bound_min"] > 35.0 and relay["p90"]["reflux_swings"] > 20
+    runs = over(0.008, ("cgmc_ase", "pi", "pi_tuned"))
+    smooth = runs["cgmc_ase"]
+    assert smooth["p90"]["time_at_bound_min"] < 22.5 and smooth["p90"]["reflux_swings"] <= 10
+    assert smooth["median"]["ise"] > relay["median"]["ise"]
+    for q in ("median", "p90"):
+        assert smooth[q]["ise"] < min(runs["pi"][q]["ise"], runs["pi_tuned"][q]["ise"])

@@ -76,6 +76,9 @@ class CascadeTuning:
     noise_ref_tray: Annotated[Real | None, setting("T_NT noise at which the top-tray observer's gain halves; "
                                                    "leave out for none", "K", gt=0.0, le=10.0,
                                                    source=_TUNED)] = 0.019251
+    noise_ref_inner: Annotated[Real | None, setting("T_NT noise at which the inner loop's gain K3 halves and its "
+                                                    "floor min_difference doubles; leave out for none", "K",
+                                                    gt=0.0, le=10.0)] = None
     calibration_time: Annotated[Real, setting("the last minutes of the total-reflux startup over which T_D and "
                                               "T_NT are calibrated against the model (0: no calibration)",
                                               "min", ge=0.0, le=1e4)] = 20.0
@@ -129,7 +132,8 @@ class CascadeGMC:
         tn = tuning
         self.par = np.concatenate([[tn.K1, tn.K2, tn.K3, math.nan if tn.K1_up is None else tn.K1_up,
                                     tn.tray_holdup, tn.min_difference, limits.low, limits.high, efficiency,
-                                    pressure, sm.x_top], sm._packed])
+                                    pressure, sm.x_top,
+                                    math.nan if tn.noise_ref_inner is None else tn.noise_ref_inner], sm._packed])
         self.state = np.zeros(K.CG_N_STATE)
         self.state[[K.CG_OUT, K.CG_TARGET, K.CG_SP]] = math.nan
 

@@ -14,7 +14,7 @@ import math
 import numba as nb
 
 from .. import _jitcache  # noqa: F401 - numba's cache keyed on every kernel module (see there)
-from ..signals import E_TD, E_TT, E_VALID, E_VY, E_XD, E_XNT, M_D, M_MD, M_R, M_VNT, M_XD
+from ..signals import E_NOISE, E_TD, E_TT, E_VALID, E_VY, E_XD, E_XNT, M_D, M_MD, M_R, M_VNT, M_XD
 from ..thermo.kernels import bubble_point_1, composition_from_vapour
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
@@ -107,8 +107,8 @@ def gmc_update(st, par, m, est, setpoint, dt):
 CG_I, CG_OUT, CG_FALLBACKS, CG_TARGET, CG_SP, CG_AGE, CG_GAP, CG_STEP, CG_RATE, CG_N_STATE = range(10)
 #: Set-point changes at most this far apart [min], in the same direction, make a ramp.
 RAMP_GAP = 2.0
-(CGP_K1, CGP_K2, CGP_K3, CGP_K1UP, CGP_MNT, CGP_DMIN, CGP_LOW, CGP_HIGH, CGP_E, CGP_P, CGP_XTOP,
- CGP_MIX) = range(12)
+(CGP_K1, CGP_K2, CGP_K3, CGP_K1UP, CGP_MNT, CGP_DMIN, CGP_LOW, CGP_HIGH, CGP_E, CGP_P, CGP_XTOP, CGP_NREF,
+ CGP_MIX) = range(13)
 
 
 @nb.njit(**_JIT)
@@ -165,8 +165,13 @@ def cascade_update(st, par, m, est, setpoint, dt):
     target = composition_from_vapour((y_target - est[E_TD]) / E, par[CGP_P], packed, par[CGP_XTOP])
     st[CG_TARGET] = target
     y_star = bubble_point_1(min(max(x_NT, 0.0), 1.0), par[CGP_P], packed)[1]
-    raw = ((par[CGP_MNT] * par[CGP_K3] * (target - x_NT) - m[M_VNT] * (est[E_TT] - E * y_star))
-           / max(x_D - x_NT, par[CGP_DMIN]))
+    # under noise the inner loop slows: K3 w and a floor min_difference / w, with the weight
+    # w = 1 / (1 + sigma_T / noise_ref_inner) of the top-tray thermometer's measured noise
+    w = 1.0
+    if math.isfinite(par[CGP_NREF]) and math.isfinite(est[E_NOISE]):
+        w = 1.0 / (1.0 + est[E_NOISE] / par[CGP_NREF])
+    raw = ((par[CGP_MNT] * par[CGP_K3] * w * (target - x_NT) - m[M_VNT] * (est[E_TT] - E * y_star))
+           / max(x_D - x_NT, par[CGP_DMIN] / w))
     out = min(max(raw, par[CGP_LOW]), min(par[CGP_HIGH], m[M_VNT]))
     # more reflux when the distillate is lean: saturation high is "pushed" by e > 0
     st[CG_I] = accept(st[CG_I], cand, raw, out, e > 0)

@@ -15,7 +15,7 @@ import numba as nb
 import numpy as np
 
 from .. import _jitcache  # noqa: F401 - numba's cache keyed on every kernel module (see there)
-from ..signals import (E_KB, E_T, E_TD, E_TT, E_VALID, E_VY, E_XB, E_XD, E_XNT, M_D, M_MB, M_MD, M_P,
+from ..signals import (E_KB, E_NOISE, E_T, E_TD, E_TT, E_VALID, E_VY, E_XB, E_XD, E_XNT, M_D, M_MB, M_MD, M_P,
                        M_PM, M_QR, M_R, M_T, M_T1, M_TB, M_TD, M_TNT, M_VNT, M_X1, M_XB, M_XD, N_MEAS)
 from ..thermo.kernels import (bubble_point_1, bubble_T_y, composition_from_temperature_ends,
                               liquid_enthalpy_1, vapor_enthalpy_1)
@@ -214,6 +214,7 @@ def cascade_estimate(st, par, est):
     if ok:
         est[E_VY] = st[CO_PV] * (theta_d + par[CP_E] * y_star(x_NT, par[CP_P], par[CP_MIX:]))
     est[E_XD], est[E_XNT], est[E_TD], est[E_TT] = x_D, x_NT, theta_d, theta_t
+    est[E_NOISE] = math.sqrt(st[CO_VAR_T])
     est[E_VALID] = 1.0 if ok else 0.0
 
 
