@@ -219,6 +219,35 @@ def distillate_on_spec(t, D, x, sp, band: float = STEADY_STATE_BAND) -> float:
     return float(np.sum((0.5 * (D[:-1] + D[1:]) * np.diff(t))[both]))
 
 
+def distillate_at_spec(t, D, x, sp, band: float = STEADY_STATE_BAND) -> float:
+    """Product [mol] whose receiver meets its specification: each stretch of constant set point
+    is a cut, and a cut counts whole when the average composition of what it drew, ∫D x dt /
+    ∫D dt, is at least its set point less ``band`` (trapezoids on the samples).
+
+    Unlike :func:`distillate_on_spec`, a draw is judged by the cut it goes into, not by the
+    instant: product drawn while x_D sweeps through the band on its way down does not count
+    when the cut it dilutes is off specification, and purity above the set point is no fault.
+
+    >>> distillate_at_spec([0, 1, 2, 3], [10.0, 10.0, 10.0, 10.0], [0.86, 0.84, 0.84, 0.84], [0.85] * 4)
+    0.0
+    >>> distillate_at_spec([0, 1, 2, 3], [10.0, 10.0, 10.0, 10.0], [0.86, 0.846, 0.846, 0.846], [0.85] * 4)
+    30.0
+    """
+    t, D, x, sp = (np.asarray(v, dtype=float) for v in (t, D, x, sp))
+    if t.size < 2:
+        return 0.0
+    dm = 0.5 * (D[:-1] + D[1:]) * np.diff(t)
+    dx = 0.5 * (D[:-1] * x[:-1] + D[1:] * x[1:]) * np.diff(t)
+    total = 0.0
+    cut = np.r_[0, np.cumsum(sp[1:-1] != sp[:-2])] if t.size > 2 else np.zeros(1, dtype=int)
+    for k in np.unique(cut):
+        m = cut == k
+        amount = float(np.sum(dm[m]))
+        if amount > 0.0 and np.sum(dx[m]) / amount >= sp[:-1][m][0] - band:
+            total += amount
+    return total
+
+
 def _nan_or(reduce, a) -> float:
     """``reduce`` over the finite values of ``a``, NaN (silently) if there are none."""
     a = np.asarray(a, dtype=float)
@@ -294,6 +323,7 @@ def run_metrics(ts, *, drum: int, t_p: float, dt: float, reflux_bounds: tuple[fl
         "distillate_mol": float(received[-1] - received[0]),
         "distillate_purity": float(col("receiver_x")[-1]),
         "distillate_on_spec_mol": distillate_on_spec(t, col("D"), x, sp),
+        "distillate_at_spec_mol": distillate_at_spec(t, col("D"), x, sp),
         "energy_used_kJ": float(np.sum(0.5 * (heat[:-1] + heat[1:]) * np.diff(t))),
         "x_D_end": float(x[-1]),
     }

@@ -455,7 +455,7 @@ def _calibration(scn: Scenario, startup, seed: int | None = None):
 
 #: The metrics a run's ``over_seeds`` summarises.
 SEED_METRICS = ("ise", "iae", "max_abs_error", "reflux_total_variation", "time_at_bound_min", "reflux_swings",
-                "distillate_on_spec_mol", "distillate_mol")
+                "distillate_on_spec_mol", "distillate_at_spec_mol", "distillate_mol")
 
 
 def _seeds(scn: Scenario) -> list[int]:

@@ -21,8 +21,9 @@ DISTRIBUTIONS = ("uniform", "normal", "lognormal", "grid")
 
 #: Metrics of each (run, controller) row, in order (see batchstill.metrics.run_metrics).
 METRICS = ("ise", "iae", "max_abs_error", "reflux_total_variation", "time_at_reflux_bound_min",
-           "time_at_total_reflux_min", "time_at_bound_min", "reflux_swings", "reflux_min", "reflux_max", "drum_holdup_range_pct", "drum_at_minimum_min",
-           "distillate_mol", "distillate_purity", "distillate_on_spec_mol", "energy_used_kJ", "x_D_end",
+           "time_at_total_reflux_min", "time_at_bound_min", "reflux_swings", "reflux_min", "reflux_max",
+           "drum_holdup_range_pct", "drum_at_minimum_min", "distillate_mol", "distillate_purity",
+           "distillate_on_spec_mol", "distillate_at_spec_mol", "energy_used_kJ", "x_D_end",
            "controller_fallbacks", "conservation_total_rel_error", "conservation_ethanol_rel_error")
 
 
