@@ -165,7 +165,8 @@ def ase_update(st, par, m1, est):
 
 HIST = 256  # ring buffer of recent readings (t, T_D, T_NT) for the noise estimate
 (CO_T, CO_XD, CO_THD, CO_XNT, CO_THT, CO_TFD, CO_TFT, CO_VAR_D, CO_VAR_T, CO_W_D, CO_W_T, CO_FRESH,
- CO_PR, CO_PMD, CO_PV, CO_PXD, CO_PXNT, CO_HEAD, CO_COUNT, CO_HIST) = range(20)
+ CO_PR, CO_PMD, CO_PV, CO_PXD, CO_PXNT, CO_GAP_D, CO_GAP_T, CO_HEAD, CO_COUNT, CO_HIST) = range(22)
+# CO_GAP_D, CO_GAP_T: 1 while the T_D, T_NT reading is missing (its channel runs on the model)
 CO_N_STATE = CO_HIST + 3 * HIST
 (CP_P, CP_XTOP, CP_E, CP_FILTER, CP_MNT, CP_NREF, CP_NREF_T, CP_NMEM, CP_NLAG, CP_AXD, CP_ATD, CP_AXT, CP_ATT,
  CP_HOT, CP_COLD, CP_BD, CP_BT, CP_T0D, CP_T0T, CP_V0D, CP_V0T, CP_BP, CP_MIX) = range(23)
@@ -219,6 +220,19 @@ def cascade_estimate(st, par, est):
 
 
 @nb.njit(**_JIT)
+def _flows_usable(m):
+    return (math.isfinite(m[M_MD]) and math.isfinite(m[M_R]) and math.isfinite(m[M_VNT]) and m[M_MD] > 0.0
+            and m[M_VNT] > 0.0)
+
+
+@nb.njit(**_JIT)
+def _predicted(x, th, f0, f1, g0, g1, h):
+    """``x`` after ``h`` of ``x' = f theta + g`` with ``f, g`` linear over the step: a channel
+    without its reading, on the model alone."""
+    return x + 0.5 * h * (th * (f0 + f1) + g0 + g1)
+
+
+@nb.njit(**_JIT)
 def _usable(m):
     return (math.isfinite(m[M_TD]) and math.isfinite(m[M_TNT]) and math.isfinite(m[M_MD]) and math.isfinite(m[M_R])
             and math.isfinite(m[M_VNT]) and m[M_MD] > 0.0 and m[M_VNT] > 0.0)
@@ -269,13 +283,24 @@ def cascade_obs_update(st, par, m, est):
     if not h > 0:
         return -1
     st[CO_T] = m[M_T]
-    if not _usable(m):
+    have = (math.isfinite(m[M_TD]), math.isfinite(m[M_TNT]))
+    if not (_flows_usable(m) and (have[0] or have[1])):
         st[CO_FRESH] = 0.0  # hold the estimate, marked invalid
         cascade_estimate(st, par, est)
         return 0
     t = m[M_T]
     T_new = (compensated(m[M_TD] - par[CP_BD], st[CO_XD], m, par),
              compensated(m[M_TNT] - par[CP_BT], st[CO_XNT], m, par))
+    packed = par[CP_MIX:]
+    P, x_top, E, m_NT = par[CP_P], par[CP_XTOP], par[CP_E], par[CP_MNT]
+    for s in range(2):
+        if not have[s]:
+            st[CO_GAP_D + s] = 1.0
+        elif st[CO_GAP_D + s] > 0.5:
+            # back after a gap: the filter restarts from the estimate's temperature, not from
+            # the last reading before the gap (no bump)
+            st[CO_TFD + s] = bubble_point_1(min(max(st[CO_XD + 2 * s], 0.0), 1.0), P, packed)[0]
+            st[CO_GAP_D + s] = 0.0
     # second differences over a fixed time lag: drop readings older than 2 lags (keeping two)
     _push(st, t, T_new[0], T_new[1])
     lag = par[CP_NLAG]
@@ -296,28 +321,39 @@ def cascade_obs_update(st, par, m, est):
     b = -math.expm1(-h / par[CP_NMEM])
     for s in range(2):
         d2 = T_new[s] - 2.0 * st[CO_HIST + 3 * i1 + 1 + s] + st[CO_HIST + 3 * i2 + 1 + s]
-        st[CO_VAR_D + s] += b * (d2 * d2 / 6.0 - st[CO_VAR_D + s])
+        if math.isfinite(d2):  # not across a gap in the reading
+            st[CO_VAR_D + s] += b * (d2 * d2 / 6.0 - st[CO_VAR_D + s])
         st[CO_W_D + s] = 1.0 if math.isnan(par[CP_NREF]) else 1.0 / (1.0 + math.sqrt(st[CO_VAR_D + s]) / par[CP_NREF])
     for s in range(2):
-        tf = par[CP_FILTER] * (1.0 - st[CO_W_D + s]) if not math.isnan(par[CP_NREF]) else par[CP_FILTER]
-        st[CO_TFD + s] += (1.0 if tf <= 0.0 else -math.expm1(-h / tf)) * (T_new[s] - st[CO_TFD + s])
-    packed = par[CP_MIX:]
-    P, x_top, E, m_NT = par[CP_P], par[CP_XTOP], par[CP_E], par[CP_MNT]
-    x_D = reading(st[CO_TFD], st[CO_XD], P, packed, x_top)
-    x_NT = reading(st[CO_TFT], st[CO_XNT], P, packed, x_top)
+        if have[s]:
+            tf = par[CP_FILTER] * (1.0 - st[CO_W_D + s]) if not math.isnan(par[CP_NREF]) else par[CP_FILTER]
+            st[CO_TFD + s] += (1.0 if tf <= 0.0 else -math.expm1(-h / tf)) * (T_new[s] - st[CO_TFD + s])
+    # a channel without its reading takes its estimate for the reading, and runs on the model
+    x_D = reading(st[CO_TFD], st[CO_XD], P, packed, x_top) if have[0] else st[CO_XD]
+    x_NT = reading(st[CO_TFT], st[CO_XNT], P, packed, x_top) if have[1] else st[CO_XNT]
     R0, mD0, V0, xD0, xNT0 = st[CO_PR], st[CO_PMD], st[CO_PV], st[CO_PXD], st[CO_PXNT]
     sD = st[CO_W_D]
-    ok, x, th = farza1_step(st[CO_XD], st[CO_THD], xD0, x_D, V0 / mD0, m[M_VNT] / m[M_MD],
-                            V0 * (E * y_star(xNT0, P, packed) - xD0) / mD0,
-                            m[M_VNT] * (E * y_star(x_NT, P, packed) - x_D) / m[M_MD], 0.0, 0.0,
-                            par[CP_AXD] * sD, par[CP_ATD] * sD * sD, h)
-    st[CO_XD], st[CO_THD] = (x, th) if ok else (np.nan, np.nan)
+    f0, f1 = V0 / mD0, m[M_VNT] / m[M_MD]
+    g0 = V0 * (E * y_star(xNT0, P, packed) - xD0) / mD0
+    g1 = m[M_VNT] * (E * y_star(x_NT, P, packed) - x_D) / m[M_MD]
+    if have[0]:
+        ok, x, th = farza1_step(st[CO_XD], st[CO_THD], xD0, x_D, f0, f1, g0, g1, 0.0, 0.0,
+                                par[CP_AXD] * sD, par[CP_ATD] * sD * sD, h)
+        st[CO_XD], st[CO_THD] = (x, th) if ok else (np.nan, np.nan)
+    else:
+        st[CO_XD] = _predicted(st[CO_XD], st[CO_THD], f0, f1, g0, g1, h)
+        x_D = st[CO_XD]
     sT = 1.0 if math.isnan(par[CP_NREF_T]) else 1.0 / (1.0 + math.sqrt(st[CO_VAR_T]) / par[CP_NREF_T])
-    ok, x, th = farza1_step(st[CO_XNT], st[CO_THT], xNT0, x_NT, V0 / m_NT, m[M_VNT] / m_NT,
-                            (R0 * (xD0 - xNT0) - V0 * E * y_star(xNT0, P, packed)) / m_NT,
-                            (m[M_R] * (x_D - x_NT) - m[M_VNT] * E * y_star(x_NT, P, packed)) / m_NT, 0.0, 0.0,
-                            par[CP_AXT] * sT, par[CP_ATT] * sT * sT, h)
-    st[CO_XNT], st[CO_THT] = (x, th) if ok else (np.nan, np.nan)
+    f0, f1 = V0 / m_NT, m[M_VNT] / m_NT
+    g0 = (R0 * (xD0 - xNT0) - V0 * E * y_star(xNT0, P, packed)) / m_NT
+    g1 = (m[M_R] * (x_D - x_NT) - m[M_VNT] * E * y_star(x_NT, P, packed)) / m_NT
+    if have[1]:
+        ok, x, th = farza1_step(st[CO_XNT], st[CO_THT], xNT0, x_NT, f0, f1, g0, g1, 0.0, 0.0,
+                                par[CP_AXT] * sT, par[CP_ATT] * sT * sT, h)
+        st[CO_XNT], st[CO_THT] = (x, th) if ok else (np.nan, np.nan)
+    else:
+        st[CO_XNT] = _predicted(st[CO_XNT], st[CO_THT], f0, f1, g0, g1, h)
+        x_NT = st[CO_XNT]
     st[CO_PR], st[CO_PMD], st[CO_PV], st[CO_PXD], st[CO_PXNT] = m[M_R], m[M_MD], m[M_VNT], x_D, x_NT
     st[CO_FRESH] = 1.0
     cascade_estimate(st, par, est)
