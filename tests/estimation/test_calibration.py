@@ -90,7 +90,8 @@ def test_cgmc_ase_under_offsets_present_from_the_start():
         m = _cgmc("heat-step", faults=faults)
         assert m["runs"]["cgmc_ase"]["ise"] == pytest.approx(clean, rel=1e-6)
         assert "calibration" in m["meta"]["at_t_p"]
-    raw = _cgmc("heat-step", {"controller.cgmc.calibration_time": 0.0}, faults=(_bias("T_NT", -0.3),))
+    raw = _cgmc("heat-step", {"controller.cgmc.calibration_time": 0.0, "controller.cgmc.jump_threshold": None},
+                faults=(_bias("T_NT", -0.3),))
     assert raw["runs"]["cgmc_ase"]["ise"] > 100 * clean and "calibration" not in raw["meta"]["at_t_p"]
 
 
@@ -105,3 +106,31 @@ def test_the_filtered_start_lowers_noisy_servo_ise_over_20_seeds():
                                 for seed in range(1, 21)])
     assert np.median(ise[20.0]) < 0.7 * np.median(ise[0.0])
     assert np.percentile(ise[20.0], 90) < 0.5 * np.percentile(ise[0.0], 90)
+
+
+@pytest.mark.parametrize("sensor", ["T_NT", "T_D"])
+def test_an_offset_appearing_mid_batch_is_taken_as_a_jump_of_the_thermometer(sensor):
+    """An offset from 160 min, 0.3 min before the heat step: the reading steps by more than the
+    model's change over a sample, the step is taken as the thermometer's, and the run is the
+    unbiased one.  Without the detector a -0.3 K T_NT offset made the reflux a relay."""
+    clean = _cgmc("heat-step")["runs"]["cgmc_ase"]["ise"]
+    for value in (-0.5, -0.05, 0.05, 0.3):
+        run = _cgmc("heat-step", faults=(_bias(sensor, value, start=160.0),))["runs"]["cgmc_ase"]
+        assert run["ise"] == pytest.approx(clean, rel=0.01), value
+    off = _cgmc("heat-step", {"controller.cgmc.jump_threshold": None}, faults=(_bias(sensor, -0.3, start=160.0),))
+    assert off["runs"]["cgmc_ase"]["ise"] > 100 * clean
+
+
+@pytest.mark.parametrize("scn_id,values", [
+    ("heat-step", {"schedule.heat_input": [[160.3, 3000.0], [165.0, 5000.0]]}),
+    ("efficiency-step", {"schedule.efficiency": [[160.3, 0.2], [165.0, 0.8]]}),
+    ("servo", {"schedule.setpoint": [[140.0, 0.87], [155.0, 0.80], [170.0, 0.86]]}),
+    ("servo", {"column.n_trays": 20}),
+    ("servo", {"schedule.pressure": [[160.0, 800.0 / 760.0 * 101325.0]]}),
+])
+def test_the_process_itself_never_trips_the_jump_detector(scn_id, values):
+    """Large process disturbances move the readings by less than the threshold beyond what the
+    model predicts: the runs are the same with the detector off."""
+    on = _cgmc(scn_id, values)["runs"]["cgmc_ase"]["ise"]
+    off = _cgmc(scn_id, {**values, "controller.cgmc.jump_threshold": None})["runs"]["cgmc_ase"]["ise"]
+    assert on == off

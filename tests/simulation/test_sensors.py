@@ -86,9 +86,15 @@ def test_cgmc_ase_compensates_a_measured_pressure_change():
         scn = dataclasses.replace(scn, schedule=dataclasses.replace(scn.schedule, faults=faults))
         return run_scenario(scn, figures=False, series=False).metrics["runs"]["cgmc_ase"]["ise"]
 
-    step = {"schedule.pressure": [[160.0, 780.0 / 760.0 * 101325.0]]}
+    P0, P1 = 101325.0, 780.0 / 760.0 * 101325.0
+    step = {"schedule.pressure": [[160.0, P1]]}
+    drift = {"schedule.pressure": [[160.0 + 0.05 * k, P0 + (P1 - P0) * k / 200] for k in range(1, 201)]}
     base = ise({})
-    assert ise(step) == pytest.approx(base, rel=0.02)
-    assert ise(step, (SensorFault("P", "missing", 0.0, 1e5),)) > 5 * base
+    no_gauge = (SensorFault("P", "missing", 0.0, 1e5),)
+    assert ise(step) == pytest.approx(base, rel=0.02) and ise(drift) == pytest.approx(base, rel=0.02)
+    # without the gauge a drift over 10 min biases every reading; a step moves both
+    # thermometers at once and is taken as their offsets (jump_threshold)
+    assert ise(drift, no_gauge) > 5 * base
+    assert ise(step, no_gauge) == pytest.approx(base, rel=0.02)
     # an offset of the gauge is calibrated at total reflux against the nominal pressure
     assert ise(step, (SensorFault("P", "bias", 0.0, 1e5, -1500.0),)) == pytest.approx(base, rel=0.02)

@@ -79,6 +79,10 @@ class CascadeTuning:
     noise_ref_inner: Annotated[Real | None, setting("T_NT noise at which the inner loop's gain K3 halves and its "
                                                     "floor min_difference doubles; leave out for none", "K",
                                                     gt=0.0, le=10.0)] = None
+    jump_threshold: Annotated[Real | None, setting("the least step of T_D or T_NT between two samples taken as a "
+                                                   "new offset of the thermometer, not a change of the process "
+                                                   "(also at least 6 noise deviations); leave out for none", "K",
+                                                   gt=0.0, le=100.0)] = 0.03
     calibration_time: Annotated[Real, setting("the last minutes of the total-reflux startup over which T_D and "
                                               "T_NT are calibrated against the model (0: no calibration)",
                                               "min", ge=0.0, le=1e4)] = 20.0
@@ -93,7 +97,8 @@ class CascadeTuning:
         return CascadeObserver(mixture, pressure, efficiency=efficiency, alpha_drum=self.alpha_drum,
                                alpha_tray=self.alpha_tray, filter_time=self.filter_time,
                                tray_holdup=self.tray_holdup, noise_ref=self.noise_ref,
-                               noise_ref_tray=self.noise_ref_tray, calibration=calibration)
+                               noise_ref_tray=self.noise_ref_tray, calibration=calibration,
+                               jump_threshold=self.jump_threshold)
 
 
 #: The design point of docs/cgmc.md (from the column's time scales), where tuning starts.

@@ -96,6 +96,9 @@ class CascadeObserver:
         (:func:`batchstill.estimation.calibration.calibrate`): its corrected offsets are taken
         out of every T_D, T_NT and pressure reading, and the observer starts from its filtered
         temperatures and noise; None: no offsets, the first reading and no noise.
+    jump_threshold : float or None
+        The least step of T_D or T_NT between two samples [K] taken as a new offset of the
+        thermometer (see :func:`batchstill.estimation.kernels._offset_jumps`); None: none.
     """
 
     name = "cascade_observer"
@@ -103,7 +106,7 @@ class CascadeObserver:
     def __init__(self, mixture: Mixture, pressure: float, *, efficiency: float, alpha_drum: float,
                  alpha_tray: float, filter_time: float, tray_holdup: float, noise_ref: float | None = None,
                  noise_ref_tray: float | None = None, noise_memory: float = 2.0, noise_lag: float = 0.1,
-                 calibration: Calibration | None = None):
+                 calibration: Calibration | None = None, jump_threshold: float | None = None):
         sm = SensorModel(mixture, pressure)
         self._packed, self.x_top, self._P = sm._packed, sm.x_top, pressure
         self.efficiency, self.filter_time, self.tray_holdup = efficiency, filter_time, tray_holdup
@@ -116,10 +119,12 @@ class CascadeObserver:
         nan = math.nan
         self.calibration = calibration
         cal = [0.0, 0.0, nan, nan, 0.0, 0.0, 0.0]
+        self.jump_threshold = jump_threshold
         if calibration is not None:
             d, t = calibration.of("T_D"), calibration.of("T_NT")
             cal = [d["corrected"], t["corrected"], d["start"], t["start"], _variance(d["noise"]),
                    _variance(t["noise"]), calibration.of("P")["corrected"]]
+        cal.append(nan if jump_threshold is None else jump_threshold)
         self.par = np.concatenate([[pressure, sm.x_top, efficiency, filter_time, tray_holdup,
                                     nan if noise_ref is None else noise_ref,
                                     nan if noise_ref_tray is None else noise_ref_tray, noise_memory, noise_lag,
@@ -145,6 +150,11 @@ class CascadeObserver:
     def weights(self) -> tuple[float, float]:
         """The readings' weights ``1 / (1 + sigma / noise_ref)`` (T_D, T_NT)."""
         return float(self.state[K.CO_W_D]), float(self.state[K.CO_W_T])
+
+    @property
+    def offsets(self) -> tuple[float, float]:
+        """The offsets of T_D and T_NT found in production [K] (beyond the calibration's)."""
+        return float(self.state[K.CO_OFF_D]), float(self.state[K.CO_OFF_T])
 
     @property
     def z_drum(self) -> np.ndarray:

@@ -165,15 +165,21 @@ def ase_update(st, par, m1, est):
 
 HIST = 256  # ring buffer of recent readings (t, T_D, T_NT) for the noise estimate
 (CO_T, CO_XD, CO_THD, CO_XNT, CO_THT, CO_TFD, CO_TFT, CO_VAR_D, CO_VAR_T, CO_W_D, CO_W_T, CO_FRESH,
- CO_PR, CO_PMD, CO_PV, CO_PXD, CO_PXNT, CO_GAP_D, CO_GAP_T, CO_HEAD, CO_COUNT, CO_HIST) = range(22)
-# CO_GAP_D, CO_GAP_T: 1 while the T_D, T_NT reading is missing (its channel runs on the model)
+ CO_PR, CO_PMD, CO_PV, CO_PXD, CO_PXNT, CO_GAP_D, CO_GAP_T, CO_OFF_D, CO_OFF_T, CO_LAST_D, CO_LAST_T, CO_HEAD,
+ CO_COUNT, CO_HIST) = range(26)
+# CO_GAP_D, CO_GAP_T: 1 while the T_D, T_NT reading is missing (its channel runs on the model);
+# CO_OFF_D, CO_OFF_T: the offsets found in production (jumps, see _offset_jumps) [K];
+# CO_LAST_D, CO_LAST_T: the last readings with every offset taken out [K] (NaN after a gap)
 CO_N_STATE = CO_HIST + 3 * HIST
 (CP_P, CP_XTOP, CP_E, CP_FILTER, CP_MNT, CP_NREF, CP_NREF_T, CP_NMEM, CP_NLAG, CP_AXD, CP_ATD, CP_AXT, CP_ATT,
- CP_HOT, CP_COLD, CP_BD, CP_BT, CP_T0D, CP_T0T, CP_V0D, CP_V0T, CP_BP, CP_MIX) = range(23)
+ CP_HOT, CP_COLD, CP_BD, CP_BT, CP_T0D, CP_T0T, CP_V0D, CP_V0T, CP_BP, CP_JUMP, CP_MIX) = range(24)
 # CP_BD, CP_BT: the offsets subtracted from T_D, T_NT [K]; CP_T0D, CP_T0T: the filtered
 # temperatures at the start [K] (NaN: the first reading); CP_V0D, CP_V0T: the noise variances
 # at the start [K^2]; CP_BP: the offset subtracted from the pressure reading [Pa] (see
-# batchstill.estimation.calibration)
+# batchstill.estimation.calibration); CP_JUMP: the least jump of a reading taken as a new
+# offset [K] (NaN: none)
+#: A jump must also exceed this many standard deviations of a difference of two noisy readings.
+JUMP_SIGMAS = 6.0
 
 
 @nb.njit(**_JIT)
@@ -220,6 +226,42 @@ def cascade_estimate(st, par, est):
 
 
 @nb.njit(**_JIT)
+def _offset_jumps(st, par, m, T_new, have, h):
+    """The readings with the offsets found in production taken out (updated here).
+
+    A thermometer that steps between two samples by more than ``jump_threshold`` (beyond the
+    change the observer's model predicts over the sample) and more than :data:`JUMP_SIGMAS`
+    noise standard deviations of a difference has moved, not the process: the model's drum and
+    top tray follow the metered flows, a drum temperature changes by about 0.001 K in a sample
+    of this column, and a pressure change is compensated before.  The step is taken as a new
+    offset (an offset appearing mid-batch, or going away).
+    """
+    packed = par[CP_MIX:]
+    P, E = par[CP_P], par[CP_E]
+    xD, xNT = st[CO_XD], st[CO_XNT]
+    ys = y_star(xNT, P, packed)
+    # the model's change of each estimate over the sample, from its balance at the estimates
+    dx = (h * m[M_VNT] * (st[CO_THD] + E * ys - xD) / m[M_MD],
+          h * (m[M_R] * (xD - xNT) + m[M_VNT] * (st[CO_THT] - E * ys)) / par[CP_MNT])
+    out = [T_new[0], T_new[1]]
+    for s in range(2):
+        if not have[s]:
+            st[CO_LAST_D + s] = np.nan
+            continue
+        x = min(max(st[CO_XD + 2 * s], 0.0), 1.0)
+        T = T_new[s] - st[CO_OFF_D + s]
+        jump = T - st[CO_LAST_D + s] - bubble_point_1(x, P, packed)[3] * dx[s]
+        limit = max(par[CP_JUMP], JUMP_SIGMAS * math.sqrt(2.0 * st[CO_VAR_D + s]))
+        if math.isfinite(jump) and abs(jump) > limit:
+            st[CO_OFF_D + s] += jump
+            T -= jump
+            # the next comparison is from this reading, as the process would have had it
+        st[CO_LAST_D + s] = T
+        out[s] = T
+    return out[0], out[1]
+
+
+@nb.njit(**_JIT)
 def _flows_usable(m):
     return (math.isfinite(m[M_MD]) and math.isfinite(m[M_R]) and math.isfinite(m[M_VNT]) and m[M_MD] > 0.0
             and m[M_VNT] > 0.0)
@@ -261,6 +303,7 @@ def cascade_obs_start(st, par, m, est):
     st[CO_TFD] = T_D if math.isnan(par[CP_T0D]) else par[CP_T0D]
     st[CO_TFT] = T_NT if math.isnan(par[CP_T0T]) else par[CP_T0T]
     st[CO_VAR_D], st[CO_VAR_T] = par[CP_V0D], par[CP_V0T]
+    st[CO_LAST_D], st[CO_LAST_T] = T_D, T_NT
     for s in range(2):
         st[CO_W_D + s] = 1.0 if math.isnan(par[CP_NREF]) else 1.0 / (1.0 + math.sqrt(st[CO_VAR_D + s]) / par[CP_NREF])
     x_D = composition_from_temperature_ends(st[CO_TFD], P, packed, x_top, hot, cold)
@@ -293,6 +336,8 @@ def cascade_obs_update(st, par, m, est):
              compensated(m[M_TNT] - par[CP_BT], st[CO_XNT], m, par))
     packed = par[CP_MIX:]
     P, x_top, E, m_NT = par[CP_P], par[CP_XTOP], par[CP_E], par[CP_MNT]
+    if not math.isnan(par[CP_JUMP]):
+        T_new = _offset_jumps(st, par, m, T_new, have, h)
     for s in range(2):
         if not have[s]:
             st[CO_GAP_D + s] = 1.0
