@@ -69,3 +69,24 @@ def test_a_tuning_worker_that_fails_or_dies_is_an_error(in_new_process, kind):
         assert said.strip() == "ArithmeticError: noisy-servo could not be computed"
     else:
         assert said.strip() == "RuntimeError: a worker process died (killed by SIGKILL); the tuning stops"
+
+
+def test_a_training_set_with_noise_seeds_takes_the_medians_over_them():
+    """``seeds``: a noisy scenario of the training set runs its first seeds, and the objective
+    reads the median ISE and reflux variation; a noise-free scenario runs once."""
+    import dataclasses
+
+    import numpy as np
+
+    from batchstill.scenarios import get_scenario
+
+    scn = get_scenario("noisy-servo")
+    one = [tuning.run_metrics(dataclasses.replace(scn, schedule=dataclasses.replace(
+        scn.schedule, noise=dataclasses.replace(scn.schedule.noise, seed=scn.schedule.noise.seed + k))), "pi")
+        for k in range(3)]
+    ise, tv = tuning.run_metrics(scn, "pi", seeds=3)
+    assert ise == float(np.median([o[0] for o in one])) and tv == float(np.median([o[1] for o in one]))
+    assert tuning.run_metrics(scn, "pi") == one[0]  # the default: the scenario's own seed
+    assert tuning.run_metrics(get_scenario("servo"), "pi", seeds=3) == tuning.run_metrics(get_scenario("servo"), "pi")
+    with pytest.raises(ValueError, match=r"seeds = 0 is outside the allowed range \[1, 1000\]"):
+        tuning.check_tune_request("cgmc_ase", ("servo",), 10, seeds=0)

@@ -86,19 +86,24 @@ _STARTUPS: dict = {}
 _STARTUPS_KEPT = 8
 
 
-def run_metrics(scenario: Scenario, run: str, control=None) -> tuple[float, float]:
+def run_metrics(scenario: Scenario, run: str, control=None, seeds: int = 1) -> tuple[float, float]:
     """(ISE, reflux total variation) of the run ``run`` of ``scenario`` (with ``control`` if
-    given); (inf, inf) if it fails.  The startup is computed once per scenario and reused (the
-    same numbers: ``run_scenario``'s ``startup_cache``)."""
+    given); (inf, inf) if it fails.  A scenario with noise runs its first ``seeds`` noise seeds
+    and gives the medians over them (it fails if any seed does).  The startup is computed once
+    per scenario and reused (the same numbers: ``run_scenario``'s ``startup_cache``)."""
     from .scenarios.runner import run_scenario
 
-    # the scenario's own noise seed: its further seeds are for judging, not for the objective
-    scn = replace(scenario, controllers=(run,), control=control or scenario.control, noise_seeds=1)
+    # the training set's seeds, not the ones a scenario is judged over
+    scn = replace(scenario, controllers=(run,), control=control or scenario.control, noise_seeds=seeds)
     r = run_scenario(scn, figures=False, series=False, startup_cache=_STARTUPS).metrics["runs"][run]
     for key in list(_STARTUPS)[:-_STARTUPS_KEPT]:
         _STARTUPS.pop(key, None)
-    if not (r["completed"] and math.isfinite(r["ise"])):
+    over = r.get("over_seeds")
+    failed = over is not None and over["completed"] < len(over["seeds"])
+    if failed or not (r["completed"] and math.isfinite(r["ise"])):
         return math.inf, math.inf
+    if over is not None:
+        return over["median"]["ise"], over["median"]["reflux_total_variation"]
     return r["ise"], r["reflux_total_variation"]
 
 
@@ -127,6 +132,8 @@ class TuneResult:
         Evaluations made.
     history : list of dict
         Every evaluation.
+    seeds : int
+        Noise seeds each noisy scenario of the training set ran.
     """
 
     controller: str
@@ -141,11 +148,12 @@ class TuneResult:
     reference_ise: dict
     evaluations: int
     history: list = field(repr=False, default_factory=list)
+    seeds: int = 1
 
     def as_dict(self) -> dict:
         d = {k: getattr(self, k) for k in ("controller", "scenarios", "keys", "start", "best", "objective_start",
                                             "objective_best", "ise_start", "ise_best", "reference_ise",
-                                            "evaluations")}
+                                            "evaluations", "seeds")}
         d["scenarios"], d["keys"] = list(self.scenarios), list(self.keys)
         return d
 
@@ -174,7 +182,8 @@ def _resolve(item) -> Scenario:
     return get_scenario(item)  # raises with the list of known ids
 
 
-def check_tune_request(controller: str, scenarios=TUNING_SCENARIOS, max_evals: int = 400) -> list[Scenario]:
+def check_tune_request(controller: str, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
+                       seeds: int = 1) -> list[Scenario]:
     """The scenarios of a :func:`tune` request, or ``ValueError`` naming what is wrong with it
     (before any simulation: the command line's bad input)."""
     table = _tunables()
@@ -182,6 +191,8 @@ def check_tune_request(controller: str, scenarios=TUNING_SCENARIOS, max_evals: i
         raise ValueError(f"controller = {controller!r} cannot be tuned; choose one of {', '.join(table)}")
     if not (is_integer(max_evals) and 3 <= max_evals <= 10_000):
         raise ValueError(f"max_evals = {max_evals!r} is outside the allowed range [3, 10000]")
+    if not (is_integer(seeds) and 1 <= seeds <= 1000):
+        raise ValueError(f"seeds = {seeds!r} is outside the allowed range [1, 1000]")
     scns = [_resolve(s) for s in scenarios]
     if not scns:
         raise ValueError("scenarios: give at least one scenario")
@@ -200,11 +211,11 @@ _TUNING: dict = {}
 
 
 def _evaluate_in_worker(i: int, control) -> tuple[float, float]:
-    return run_metrics(_TUNING["scenarios"][i], _TUNING["run"], control)
+    return run_metrics(_TUNING["scenarios"][i], _TUNING["run"], control, _TUNING["seeds"])
 
 
 def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
-         progress=None, workers: int | None = None) -> TuneResult:
+         progress=None, workers: int | None = None, seeds: int = 1) -> TuneResult:
     """Tune ``controller`` (``pi_tuned`` or ``cgmc_ase``) on ``scenarios`` (built-in ids,
     TOML files or :class:`~batchstill.scenarios.Scenario` objects).
 
@@ -219,6 +230,12 @@ def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
     process (the sweep's pool); where that is not possible (not Linux, another thread in this
     process) the scenarios run here.
 
+    ``seeds``: the noise seeds of the training set: each scenario with noise runs its first
+    ``seeds`` seeds, and the objective takes the medians of ISE and reflux variation over them
+    (default 1: the scenario's own seed).  With scenario files the training set can hold
+    thermometer offsets and faults too; the report's section "Trust" holds cases that the
+    default set does not.
+
     Parameters
     ----------
     controller : {"pi_tuned", "cgmc_ase"}
@@ -231,6 +248,8 @@ def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
         ``progress(done, total)``.
     workers : int, optional
         Local processes (default: every core).
+    seeds : int
+        Noise seeds per noisy scenario, in [1, 1000].
 
     Returns
     -------
@@ -240,25 +259,25 @@ def tune(controller: str, *, scenarios=TUNING_SCENARIOS, max_evals: int = 400,
     from .parallel import can_fork, check_worker_count, forked_pool
 
     check_worker_count(workers)
-    scns = check_tune_request(controller, scenarios, max_evals)
-    max_evals = int(max_evals)
+    scns = check_tune_request(controller, scenarios, max_evals, seeds)
+    max_evals, seeds = int(max_evals), int(seeds)
     tn = _tunables()[controller]
     n_workers = min(int(workers) if workers is not None else (os.cpu_count() or 1), len(scns))
     if n_workers == 1 or not can_fork():
-        return _tune(scns, controller, tn, max_evals, progress, None)
-    _TUNING.update(scenarios=scns, run=tn.run)
+        return _tune(scns, controller, tn, max_evals, progress, None, seeds)
+    _TUNING.update(scenarios=scns, run=tn.run, seeds=seeds)
     try:
         with forked_pool(n_workers, "the tuning stops") as pool:
-            return _tune(scns, controller, tn, max_evals, progress, pool)
+            return _tune(scns, controller, tn, max_evals, progress, pool, seeds)
     finally:
         _TUNING.clear()
 
 
-def _tune(scns, controller, tn, max_evals, progress, pool) -> TuneResult:
+def _tune(scns, controller, tn, max_evals, progress, pool, seeds: int = 1) -> TuneResult:
     """:func:`tune`'s search, each evaluation's scenarios simulated on ``pool`` (or here)."""
     from scipy.optimize import minimize
 
-    refs = {s.id: run_metrics(s, "pi") for s in scns}
+    refs = {s.id: run_metrics(s, "pi", seeds=seeds) for s in scns}
     ref = {k: v[0] for k, v in refs.items()}
     ref_tv = {k: max(v[1], 1e-9) for k, v in refs.items()}
     for sid, v in ref.items():
@@ -276,7 +295,7 @@ def _tune(scns, controller, tn, max_evals, progress, pool) -> TuneResult:
             tvs = dict(parts)
         else:
             if pool is None:
-                results = [run_metrics(s, tn.run, c) for s, c in zip(scns, controls)]
+                results = [run_metrics(s, tn.run, c, seeds) for s, c in zip(scns, controls)]
             else:
                 results = [f.result() for f in [pool.submit(_evaluate_in_worker, i, c)
                                                 for i, c in enumerate(controls)]]
@@ -307,7 +326,7 @@ def _tune(scns, controller, tn, max_evals, progress, pool) -> TuneResult:
     first = history[0]
     return TuneResult(controller, tuple(s.id for s in scns), tn.keys, first["constants"], best["constants"],
                       first["objective"], best["objective"], first["ise"], best["ise"], ref, len(history),
-                      history)
+                      history, seeds)
 
 
 def pi_ise(scenario: Scenario, gain: float, integral_time: float) -> float:

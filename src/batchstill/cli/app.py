@@ -372,7 +372,10 @@ def tune_cmd(controller: str = typer.Argument(..., metavar="CONTROLLER", help="p
              write: Optional[Path] = typer.Option(None, "--write", metavar="FILE", help="also write the constants as a TOML file"),
              workers: Optional[int] = typer.Option(None, "--workers", metavar="N", min=1, max=MAX_WORKERS,
                                                    help="local processes simulating an evaluation's scenarios side by "
-                                                        "side (default: every core; 1: one process)")):
+                                                        "side (default: every core; 1: one process)"),
+             seeds: int = typer.Option(1, "--seeds", metavar="N", min=1, max=1000,
+                                       help="noise seeds each noisy scenario runs; the objective takes the medians "
+                                            "(default 1: the scenario's own seed)")):
     """Tune CONTROLLER's constants on the benchmark (same optimiser, budget and objective for every
     controller; docs/cgmc.md) and print them as a [controller] TOML block."""
     from rich.progress import Progress
@@ -383,14 +386,14 @@ def tune_cmd(controller: str = typer.Argument(..., metavar="CONTROLLER", help="p
     if write is not None:
         _check_file_target(write, "--write", (".toml",))
     try:
-        check_tune_request(controller, tuple(names), max_evals)
+        check_tune_request(controller, tuple(names), max_evals, seeds)
     except ValueError as err:
         raise UserError(str(err)) from None
     # no refresh thread (the bar is refreshed at each evaluation), so that the workers can be
     # forked from this process
     with running(), Progress(transient=True, disable=as_json or STATE["quiet"], auto_refresh=False) as prog:
         task = prog.add_task(f"tuning {controller}", total=max_evals)
-        res = tune(controller, scenarios=tuple(names), max_evals=max_evals, workers=workers,
+        res = tune(controller, scenarios=tuple(names), max_evals=max_evals, workers=workers, seeds=seeds,
                    progress=lambda n, total: prog.update(task, completed=n, refresh=True))
     _print_tuning(controller, res, as_json)  # the result first: a failed --write loses nothing
     if write is not None:
