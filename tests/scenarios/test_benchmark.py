@@ -101,3 +101,65 @@ def test_halving_the_sample_time_changes_the_cascade_ise_by_less_than_2_percent(
     scn = dataclasses.replace(get_scenario(sid), controllers=("cgmc_ase",))
     half = run_scenario(dataclasses.replace(scn, control_interval=scn.control_interval / 2), figures=False)
     assert half.metrics["runs"]["cgmc_ase"]["ise"] == pytest.approx(physical(sid)["cgmc_ase"]["ise"], rel=0.02)
+
+
+@pytest.mark.system
+@pytest.mark.parametrize("sid", ["sensor-bias", "bias-onset", "pressure-step"])
+def test_halving_the_sample_time_leaves_the_cascade_ise_of_the_trust_cases(sid):
+    scn = dataclasses.replace(get_scenario(sid), controllers=("cgmc_ase",))
+    whole = run_scenario(scn, figures=False, series=False).metrics["runs"]["cgmc_ase"]["ise"]
+    half = run_scenario(dataclasses.replace(scn, control_interval=scn.control_interval / 2), figures=False,
+                        series=False).metrics["runs"]["cgmc_ase"]["ise"]
+    assert half == pytest.approx(whole, rel=0.02)
+
+
+def _random_case(rng):
+    """A seeded case of the kinds a plant meets (docs/cgmc.md, "Trust"): a thermometer offset
+    from the start or appearing mid-batch, noise on both thermometers, a set-point ramp, a
+    measured pressure step, or an offset with noise; on one of the three noise-free benchmark
+    scenarios.  Returns (scenario id, values, faults)."""
+    from batchstill.simulation.schedule import SensorFault
+
+    kind = rng.choice(["bias", "onset", "noise", "ramp", "pressure", "combined"])
+    sid = str(rng.choice(["servo", "heat-step", "efficiency-step"]))
+    values, faults = {}, []
+    if kind in ("bias", "onset", "combined"):
+        start = 0.0 if kind != "onset" else round(float(rng.uniform(145.0, 175.0)), 2)
+        faults.append(SensorFault(str(rng.choice(["T_NT", "T_D"])), "bias", start, 1e5,
+                                  round(float(rng.uniform(-0.5, 0.5)), 3)))
+    if kind in ("noise", "combined"):
+        sd = round(float(rng.uniform(0.02, 0.15)), 3)
+        values.update({"measurement.noise.T_D": sd, "measurement.noise.T_NT": sd,
+                       "measurement.noise.seed": int(rng.integers(0, 10_000))})
+    if kind == "ramp":
+        a, b = (round(float(v), 3) for v in rng.uniform(0.80, 0.87, 2))
+        t0, span, step = round(float(rng.uniform(145.0, 160.0)), 1), float(rng.uniform(10.0, 25.0)), \
+            float(rng.choice([0.05, 0.25, 0.5, 1.0]))
+        n = max(1, round(span / step))
+        values["schedule.setpoint"] = [[140.0, a]] + [[round(t0 + step * k, 4), round(a + (b - a) * k / n, 6)]
+                                                      for k in range(1, n + 1)]
+        sid = "servo"
+    if kind == "pressure":
+        values["schedule.pressure"] = [[round(float(rng.uniform(150.0, 175.0)), 1),
+                                        float(rng.uniform(740.0, 790.0)) / 760.0 * 101325.0]]
+    return sid, values, tuple(faults)
+
+
+@pytest.mark.system
+def test_cgmc_ase_on_sixty_seeded_cases_it_was_not_tuned_on():
+    """The acceptance of docs/cgmc.md on cases drawn at random: ISE at most 1.03 x the better PI's
+    in at least 90 % of them, never 2 x worse, never more than 50 swings of the reflux."""
+    from batchstill.configfile import scenario_with
+
+    rng = np.random.default_rng(11)
+    ratios, swings = [], []
+    for _ in range(60):
+        sid, values, faults = _random_case(rng)
+        scn = scenario_with(get_scenario(sid), values) if values else get_scenario(sid)
+        scn = dataclasses.replace(scn, controllers=("cgmc_ase", "pi", "pi_tuned"), noise_seeds=1,
+                                  schedule=dataclasses.replace(scn.schedule, faults=faults))
+        r = run_scenario(scn, figures=False, series=False).metrics["runs"]
+        ratios.append(r["cgmc_ase"]["ise"] / min(r["pi"]["ise"], r["pi_tuned"]["ise"]))
+        swings.append(r["cgmc_ase"]["reflux_swings"])
+    ratios = np.array(ratios)
+    assert np.mean(ratios <= 1.03) >= 0.9 and ratios.max() < 2.0 and max(swings) <= 50
