@@ -83,10 +83,10 @@ class CascadeTuning:
                                                    "new offset of the thermometer, not a change of the process "
                                                    "(also at least 6 noise deviations); leave out for none", "K",
                                                    gt=0.0, le=100.0)] = 0.03
-    calibration_time: Annotated[Real, setting("the last minutes of the total-reflux startup over which T_D and "
-                                              "T_NT are calibrated against the model (0: no calibration)",
+    calibration_time: Annotated[Real, setting("the last minutes of the total-reflux startup over which T_D, T_NT "
+                                              "and the pressure gauge are calibrated against the model (0: no "
+                                              "calibration)",
                                               "min", ge=0.0, le=1e4)] = 20.0
-
 
     def observer(self, mixture: Mixture, pressure: float, efficiency: float, calibration=None):
         """The :class:`~batchstill.estimation.CascadeObserver` with these gains, for a column of

@@ -40,6 +40,14 @@ filter engages with the noise (its time constant ``filter_time (1 - 1 / (1 + sig
 per sensor): a clean reading is not delayed.  Between two samples
 each observer is integrated exactly with its data varying linearly (first-order hold), like
 the paper's ASE.
+
+Real instruments (docs/cgmc.md, "Calibration at total reflux"): a ``calibration`` at total
+reflux takes the thermometers' and the gauge's offsets out of every reading and starts the
+observer from the startup's filtered history; a reading that steps between two samples by
+more than the model can explain (``jump_threshold``) is taken as a new offset of its
+thermometer; and a channel whose reading is missing runs on its balance with its parameter
+held (the estimate stays valid), its filter restarting from the estimate when the reading
+returns.
 """
 
 from __future__ import annotations

@@ -255,8 +255,7 @@ def _offset_jumps(st, par, m, T_new, have, h):
         if math.isfinite(jump) and abs(jump) > limit:
             st[CO_OFF_D + s] += jump
             T -= jump
-            # the next comparison is from this reading, as the process would have had it
-        st[CO_LAST_D + s] = T
+        st[CO_LAST_D + s] = T  # the next sample compares with this reading, offsets taken out
         out[s] = T
     return out[0], out[1]
 

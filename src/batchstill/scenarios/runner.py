@@ -13,6 +13,7 @@ import pandas as pd
 
 from .. import __version__
 from ..column.config import describe
+from ..estimation.calibration import Calibration
 from ..io import output_folder, safe_name, save_figure, write_csv, write_json
 from ..metrics import startup_metrics
 from ..simulation.engine import BatchStopped, Plant, startup_inputs
@@ -322,9 +323,10 @@ class RunContext:
     Vy0, kB0 : float
         The initial estimates the scenario declares (the true values if it declares none).
     calibration : Calibration or None
-        The thermometers' calibration at total reflux over the startup's last
+        The instruments' calibration at total reflux over the startup's last
         ``controller.cgmc.calibration_time`` minutes
-        (:func:`batchstill.estimation.calibration.calibrate`), None without one.
+        (:func:`batchstill.estimation.calibration.calibrate`), with the run's noise seed; made
+        where ``cgmc_ase`` runs, else None.
     """
 
     scenario: Scenario
@@ -333,7 +335,7 @@ class RunContext:
     true_kB: float
     Vy0: float
     kB0: float
-    calibration: object = None
+    calibration: Calibration | None = None
 
     def ase(self):
         """The paper's ASE with the scenario's gains and initial estimates."""
