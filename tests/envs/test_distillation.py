@@ -146,3 +146,53 @@ def test_the_environment_takes_numpy_integer_seeds_and_refuses_others_as_the_sim
     for bad in (-1, 2.5, "3", True):
         with pytest.raises(ValueError, match=r"^seed = .* must be a non-negative integer"):
             env.reset(seed=bad)
+
+
+def test_a_normalised_environment_passes_the_checker_without_warnings_and_maps_to_the_physical_one():
+    import warnings
+
+    from gymnasium.utils.env_checker import check_env
+
+    from batchstill.envs import DEFAULT_EPISODE_STEPS, scales
+
+    env = gym.make("batchstill/BatchDistillation-v0", normalize=True, render_mode="rgb_array")
+    assert env.spec.max_episode_steps == DEFAULT_EPISODE_STEPS == 900
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # any warning of the checker fails the test
+        check_env(env.unwrapped, skip_render_check=False)
+    norm, phys = BatchDistillationEnv("noisy-servo", normalize=True), BatchDistillationEnv("noisy-servo")
+    low, high = scales(norm.scenario)
+    a, _ = norm.reset(seed=4)
+    b, _ = phys.reset(seed=4)
+    for _ in range(50):  # the action -1 ... 1 is the reflux 0 ... R_max
+        a, ra, *_ = norm.step([0.2])
+        b, rb, *_ = phys.step([0.6 * norm.scenario.operation.reflux_max])
+    assert ra == rb and np.all(np.abs(a) <= 1.0)
+    assert np.allclose(a, np.clip(2.0 * (b - low) / (high - low) - 1.0, -1.0, 1.0), rtol=0, atol=1e-12)
+
+
+def test_an_environment_pickles_mid_episode_and_goes_on_as_the_original():
+    import pickle
+
+    env = BatchDistillationEnv("noisy-servo", render_mode="rgb_array")
+    env.reset(seed=7)
+    for R in np.linspace(0.0, 128.0, 40):
+        env.step([R])
+    env.render()
+    twin = pickle.loads(pickle.dumps(env))
+    for _ in range(20):
+        a, b = env.step([90.0]), twin.step([90.0])
+        assert np.array_equal(a[0], b[0]) and a[1] == b[1] and a[2] == b[2]
+    assert np.array_equal(env.render(), twin.render())
+    fresh = pickle.loads(pickle.dumps(BatchDistillationEnv("fig8")))  # before any reset
+    with pytest.raises(RuntimeError):
+        fresh.step([1.0])
+
+
+def test_info_holds_no_nan_to_the_end_of_an_episode():
+    env = BatchDistillationEnv("fig8")
+    env.reset()
+    done = False
+    while not done:
+        *_, done, _, info = env.step([110.0])
+        assert np.isfinite(info["distillate_demand"]) and np.isfinite(info["x_D_true"])
