@@ -51,13 +51,13 @@ def test_a_tuning_worker_that_fails_or_dies_is_an_error(in_new_process, kind):
         from batchstill import tuning
         real, command = tuning.run_metrics, os.getpid()
 
-        def run(scn, run_name, control=None):  # the forked workers inherit it
+        def run(scn, run_name, control=None, seeds=1):  # the forked workers inherit it
             if scn.id == "noisy-servo" and run_name == "cgmc_ase":  # an evaluation
                 assert os.getpid() != command, "an evaluation ran in the command's process"
                 if {kind!r} == "dies":
                     os.kill(os.getpid(), signal.SIGKILL)
                 raise ArithmeticError("noisy-servo could not be computed")
-            return real(scn, run_name, control)
+            return real(scn, run_name, control, seeds)
 
         tuning.run_metrics = run
         try:
