@@ -267,10 +267,17 @@ def _flows_usable(m):
 
 
 @nb.njit(**_JIT)
-def _predicted(x, th, f0, f1, g0, g1, h):
-    """``x`` after ``h`` of ``x' = f theta + g`` with ``f, g`` linear over the step: a channel
-    without its reading, on the model alone."""
-    return x + 0.5 * h * (th * (f0 + f1) + g0 + g1)
+def _channel(st, i, have, y0, y1, f0, f1, g0, g1, a_x, a_th, h):
+    """Advance one observer channel (its estimate at ``st[i]``, its parameter at ``st[i + 1]``)
+    over ``h`` with ``x' = f theta + g``, ``f, g`` linear over the step: the Farza step with
+    the readings ``y0, y1`` where the reading is there, else the model alone with theta held.
+    Returns the composition the channel's data takes for its reading at the step's end."""
+    if have:
+        ok, x, th = farza1_step(st[i], st[i + 1], y0, y1, f0, f1, g0, g1, 0.0, 0.0, a_x, a_th, h)
+        st[i], st[i + 1] = (x, th) if ok else (np.nan, np.nan)
+        return y1
+    st[i] = st[i] + 0.5 * h * (st[i + 1] * (f0 + f1) + g0 + g1)
+    return st[i]
 
 
 @nb.njit(**_JIT)
@@ -380,24 +387,12 @@ def cascade_obs_update(st, par, m, est):
     f0, f1 = V0 / mD0, m[M_VNT] / m[M_MD]
     g0 = V0 * (E * y_star(xNT0, P, packed) - xD0) / mD0
     g1 = m[M_VNT] * (E * y_star(x_NT, P, packed) - x_D) / m[M_MD]
-    if have[0]:
-        ok, x, th = farza1_step(st[CO_XD], st[CO_THD], xD0, x_D, f0, f1, g0, g1, 0.0, 0.0,
-                                par[CP_AXD] * sD, par[CP_ATD] * sD * sD, h)
-        st[CO_XD], st[CO_THD] = (x, th) if ok else (np.nan, np.nan)
-    else:
-        st[CO_XD] = _predicted(st[CO_XD], st[CO_THD], f0, f1, g0, g1, h)
-        x_D = st[CO_XD]
+    x_D = _channel(st, CO_XD, have[0], xD0, x_D, f0, f1, g0, g1, par[CP_AXD] * sD, par[CP_ATD] * sD * sD, h)
     sT = 1.0 if math.isnan(par[CP_NREF_T]) else 1.0 / (1.0 + math.sqrt(st[CO_VAR_T]) / par[CP_NREF_T])
     f0, f1 = V0 / m_NT, m[M_VNT] / m_NT
     g0 = (R0 * (xD0 - xNT0) - V0 * E * y_star(xNT0, P, packed)) / m_NT
     g1 = (m[M_R] * (x_D - x_NT) - m[M_VNT] * E * y_star(x_NT, P, packed)) / m_NT
-    if have[1]:
-        ok, x, th = farza1_step(st[CO_XNT], st[CO_THT], xNT0, x_NT, f0, f1, g0, g1, 0.0, 0.0,
-                                par[CP_AXT] * sT, par[CP_ATT] * sT * sT, h)
-        st[CO_XNT], st[CO_THT] = (x, th) if ok else (np.nan, np.nan)
-    else:
-        st[CO_XNT] = _predicted(st[CO_XNT], st[CO_THT], f0, f1, g0, g1, h)
-        x_NT = st[CO_XNT]
+    x_NT = _channel(st, CO_XNT, have[1], xNT0, x_NT, f0, f1, g0, g1, par[CP_AXT] * sT, par[CP_ATT] * sT * sT, h)
     st[CO_PR], st[CO_PMD], st[CO_PV], st[CO_PXD], st[CO_PXNT] = m[M_R], m[M_MD], m[M_VNT], x_D, x_NT
     st[CO_FRESH] = 1.0
     cascade_estimate(st, par, est)
