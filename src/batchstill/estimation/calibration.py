@@ -44,7 +44,8 @@ class Calibration:
     t_start, t_end : float
         The window of readings [min] (``t_end`` is t_p).
     readings : int
-        Number of readings in the window.
+        Number of reading times in the window (a missing reading is left out of its sensor's
+        numbers).
     offset : tuple of float
         Mean reading minus the model's value.
     standard_error : tuple of float
@@ -117,7 +118,6 @@ def calibrate(column, startup_t: np.ndarray, startup_y: np.ndarray, *, window: f
     measured = read_instruments_at(column, t, y, draws, faults)
     model = model_temperatures(column, y)
     resid = measured - model
-    n = np.sum(np.isfinite(resid), axis=0)
     offset, se, corr, start, spread = [], [], [], [], []
     for i in range(len(SENSORS)):
         r = resid[np.isfinite(resid[:, i]), i]
@@ -130,5 +130,5 @@ def calibrate(column, startup_t: np.ndarray, startup_y: np.ndarray, *, window: f
         c = b if abs(b) > SIGNIFICANCE * s else 0.0
         offset.append(b), se.append(s), corr.append(c), spread.append(sd_i)
         start.append(float(model[-1, i]))
-    return Calibration(float(t[0]), t_p, int(n.min()), tuple(offset), tuple(se), tuple(corr), tuple(start),
+    return Calibration(float(t[0]), t_p, int(t.size), tuple(offset), tuple(se), tuple(corr), tuple(start),
                        tuple(spread))
