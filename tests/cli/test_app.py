@@ -26,9 +26,23 @@ def run_cli(*args):
                           text=True, timeout=patience(300))
 
 
-def test_list_names_fig2(capsys):
+def test_list_names_every_scenario_in_aligned_columns(capsys):
+    from batchstill.scenarios import SCENARIOS
+
     assert main(["list"]) == 0
-    assert "fig2" in capsys.readouterr().out
+    lines = capsys.readouterr().out.splitlines()
+    assert [ln.split()[0] for ln in lines] == list(SCENARIOS)
+    # the figure and the title start in the same column on every line, however long the id
+    starts = {(ln.index(s.figure, len(s.id)), ln.index(s.title, len(s.id) + len(s.figure)))
+              for ln, s in zip(lines, SCENARIOS.values())}
+    assert len(starts) == 1
+
+
+@pytest.mark.parametrize("command", ["", "list", "run", "config", "vle", "fit-wilson", "bench", "tune-pi", "tune",
+                                     "sweep", "reproduce"])
+def test_every_command_takes_dash_h_for_its_help(command, capsys):
+    args = ([command] if command else []) + ["-h"]
+    assert main(args) == 0 and "Usage:" in capsys.readouterr().out
 
 
 def test_vle_json_has_the_documented_keys(capsys):

@@ -16,6 +16,7 @@ from ..parallel import MAX_WORKERS
 from .common import STATE, UserError, output_target, running
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
+                  context_settings={"help_option_names": ["-h", "--help"]},
                   help="Simulate, estimate and control batch distillation columns "
                        "(reproduction of Jana 2007, ISA Trans. 46:49-57).")
 
@@ -125,8 +126,10 @@ def list_scenarios():
     """List the scenarios with a one-line description."""
     from ..scenarios import SCENARIOS
 
+    width = max(len(s.id) for s in SCENARIOS.values())
+    fig = max(len(s.figure) for s in SCENARIOS.values())
     for s in SCENARIOS.values():
-        typer.echo(f"{s.id:<8} {s.figure:<8} {s.title}")
+        typer.echo(f"{s.id:<{width}}  {s.figure:<{fig}}  {s.title}")
 
 
 @app.command()
