@@ -189,11 +189,18 @@ def y_star(x, P, packed):
 
 
 @nb.njit(**_JIT)
-def reading(T, x_hat, P, packed, x_top):
-    """The composition reading linearised about the estimate (see
-    :meth:`batchstill.estimation.CascadeObserver._reading`)."""
+def about(x_hat, P, packed, x_top):
+    """``(x, bubble point of x)``: the estimate kept below the azeotrope, where the readings
+    are linearised, and its bubble point ``(T, y, K1, dT_dx, dy_dx, dT_dP)``; one evaluation a
+    channel and sample, for the reading, the jump test and the filter's restart."""
     xl = min(max(x_hat, 0.0), x_top - 0.01)
-    r = bubble_point_1(xl, P, packed)
+    return xl, bubble_point_1(xl, P, packed)
+
+
+@nb.njit(**_JIT)
+def reading(T, xl, r):
+    """The composition reading of temperature ``T`` linearised about the estimate ``xl`` with
+    its bubble point ``r`` (:func:`about`): ``x^ + (T - T_bubble(x^)) / (dT/dx)(x^)``."""
     return xl + (T - r[0]) / r[3]
 
 
@@ -226,7 +233,7 @@ def cascade_estimate(st, par, est):
 
 
 @nb.njit(**_JIT)
-def _offset_jumps(st, par, m, T_new, have, h):
+def _offset_jumps(st, par, m, T_new, have, h, rD, rT):
     """The readings with the offsets found in production taken out (updated here).
 
     A thermometer that steps between two samples by more than ``jump_threshold`` (beyond the
@@ -234,12 +241,13 @@ def _offset_jumps(st, par, m, T_new, have, h):
     noise standard deviations of a difference has moved, not the process: the model's drum and
     top tray follow the metered flows, a drum temperature changes by about 0.001 K in a sample
     of this column, and a pressure change is compensated before.  The step is taken as a new
-    offset (an offset appearing mid-batch, or going away).
+    offset (an offset appearing mid-batch, or going away).  ``rD, rT``: the bubble points at the
+    estimates (:func:`about`).
     """
-    packed = par[CP_MIX:]
-    P, E = par[CP_P], par[CP_E]
+    E = par[CP_E]
     xD, xNT = st[CO_XD], st[CO_XNT]
-    ys = y_star(xNT, P, packed)
+    ys = rT[1]
+    slope = (rD[3], rT[3])
     # the model's change of each estimate over the sample, from its balance at the estimates
     dx = (h * m[M_VNT] * (st[CO_THD] + E * ys - xD) / m[M_MD],
           h * (m[M_R] * (xD - xNT) + m[M_VNT] * (st[CO_THT] - E * ys)) / par[CP_MNT])
@@ -248,9 +256,8 @@ def _offset_jumps(st, par, m, T_new, have, h):
         if not have[s]:
             st[CO_LAST_D + s] = np.nan
             continue
-        x = min(max(st[CO_XD + 2 * s], 0.0), 1.0)
         T = T_new[s] - st[CO_OFF_D + s]
-        jump = T - st[CO_LAST_D + s] - bubble_point_1(x, P, packed)[3] * dx[s]
+        jump = T - st[CO_LAST_D + s] - slope[s] * dx[s]
         limit = max(par[CP_JUMP], JUMP_SIGMAS * math.sqrt(2.0 * st[CO_VAR_D + s]))
         if math.isfinite(jump) and abs(jump) > limit:
             st[CO_OFF_D + s] += jump
@@ -342,15 +349,17 @@ def cascade_obs_update(st, par, m, est):
              compensated(m[M_TNT] - par[CP_BT], st[CO_XNT], m, par))
     packed = par[CP_MIX:]
     P, x_top, E, m_NT = par[CP_P], par[CP_XTOP], par[CP_E], par[CP_MNT]
+    xlD, rD = about(st[CO_XD], P, packed, x_top)
+    xlT, rT = about(st[CO_XNT], P, packed, x_top)
     if not math.isnan(par[CP_JUMP]):
-        T_new = _offset_jumps(st, par, m, T_new, have, h)
+        T_new = _offset_jumps(st, par, m, T_new, have, h, rD, rT)
     for s in range(2):
         if not have[s]:
             st[CO_GAP_D + s] = 1.0
         elif st[CO_GAP_D + s] > 0.5:
             # back after a gap: the filter restarts from the estimate's temperature, not from
             # the last reading before the gap (no bump)
-            st[CO_TFD + s] = bubble_point_1(min(max(st[CO_XD + 2 * s], 0.0), 1.0), P, packed)[0]
+            st[CO_TFD + s] = rD[0] if s == 0 else rT[0]
             st[CO_GAP_D + s] = 0.0
     # second differences over a fixed time lag: drop readings older than 2 lags (keeping two)
     _push(st, t, T_new[0], T_new[1])
@@ -380,18 +389,19 @@ def cascade_obs_update(st, par, m, est):
             tf = par[CP_FILTER] * (1.0 - st[CO_W_D + s]) if not math.isnan(par[CP_NREF]) else par[CP_FILTER]
             st[CO_TFD + s] += (1.0 if tf <= 0.0 else -math.expm1(-h / tf)) * (T_new[s] - st[CO_TFD + s])
     # a channel without its reading takes its estimate for the reading, and runs on the model
-    x_D = reading(st[CO_TFD], st[CO_XD], P, packed, x_top) if have[0] else st[CO_XD]
-    x_NT = reading(st[CO_TFT], st[CO_XNT], P, packed, x_top) if have[1] else st[CO_XNT]
+    x_D = reading(st[CO_TFD], xlD, rD) if have[0] else st[CO_XD]
+    x_NT = reading(st[CO_TFT], xlT, rT) if have[1] else st[CO_XNT]
     R0, mD0, V0, xD0, xNT0 = st[CO_PR], st[CO_PMD], st[CO_PV], st[CO_PXD], st[CO_PXNT]
     sD = st[CO_W_D]
     f0, f1 = V0 / mD0, m[M_VNT] / m[M_MD]
-    g0 = V0 * (E * y_star(xNT0, P, packed) - xD0) / mD0
-    g1 = m[M_VNT] * (E * y_star(x_NT, P, packed) - x_D) / m[M_MD]
+    ys0, ys1 = y_star(xNT0, P, packed), y_star(x_NT, P, packed)  # both channels' equilibrium terms
+    g0 = V0 * (E * ys0 - xD0) / mD0
+    g1 = m[M_VNT] * (E * ys1 - x_D) / m[M_MD]
     x_D = _channel(st, CO_XD, have[0], xD0, x_D, f0, f1, g0, g1, par[CP_AXD] * sD, par[CP_ATD] * sD * sD, h)
     sT = 1.0 if math.isnan(par[CP_NREF_T]) else 1.0 / (1.0 + math.sqrt(st[CO_VAR_T]) / par[CP_NREF_T])
     f0, f1 = V0 / m_NT, m[M_VNT] / m_NT
-    g0 = (R0 * (xD0 - xNT0) - V0 * E * y_star(xNT0, P, packed)) / m_NT
-    g1 = (m[M_R] * (x_D - x_NT) - m[M_VNT] * E * y_star(x_NT, P, packed)) / m_NT
+    g0 = (R0 * (xD0 - xNT0) - V0 * E * ys0) / m_NT
+    g1 = (m[M_R] * (x_D - x_NT) - m[M_VNT] * E * ys1) / m_NT
     x_NT = _channel(st, CO_XNT, have[1], xNT0, x_NT, f0, f1, g0, g1, par[CP_AXT] * sT, par[CP_ATT] * sT * sT, h)
     st[CO_PR], st[CO_PMD], st[CO_PV], st[CO_PXD], st[CO_PXNT] = m[M_R], m[M_MD], m[M_VNT], x_D, x_NT
     st[CO_FRESH] = 1.0
